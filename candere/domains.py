@@ -1,0 +1,232 @@
+"""Domains: the Gymnasium environments of the paper, behind a registry of short names.
+
+A :class:`Domain` builds its environment with the wrappers the paper needs, so that every
+agent observation is a fixed-shape ``float32`` vector of ``obs_dim`` entries and the action
+space is ``Discrete(n_actions)``. It also carries the pretraining-state sampler of the paper's
+appendix ("Collecting the pretraining dataset").
+
+A user adds a domain by registering one function that returns a :class:`Domain`::
+
+    @register_domain("mountaincar")
+    def _mountaincar() -> Domain:
+        return Domain(name="mountaincar", make_env=lambda: gym.make("MountainCar-v0"), ...)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Protocol
+
+import gymnasium as gym
+import numpy as np
+
+if TYPE_CHECKING:
+    from candere.teachers import Teacher
+
+
+class StateSampler(Protocol):
+    """Draws ``n`` pretraining states, shape ``(n, obs_dim)`` float32, from one generator."""
+
+    def __call__(
+        self, domain: Domain, n: int, rng: np.random.Generator, teacher: Teacher | None
+    ) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class Domain:
+    """One task of the paper, as the rest of the package sees it."""
+
+    name: str
+    """Short registry name, e.g. ``"cartpole"``."""
+    env_id: str
+    """The Gymnasium id the environment is built from."""
+    make_env: Callable[[], gym.Env]
+    """Builds a fresh environment whose observations are float32 vectors of ``obs_dim``."""
+    obs_dim: int
+    """Length of the agent's observation vector."""
+    n_actions: int
+    """Number of discrete actions."""
+    state_sampler: StateSampler
+    """The appendix's pretraining-state distribution."""
+    success_return: float | None = None
+    """Episode return the paper counts as success (LunarLander: 200), if it names one."""
+    max_return: float | None = None
+    """Largest episode return the domain allows, if bounded (CartPole: 1000)."""
+    sampler_description: str = ""
+    """One line on how ``state_sampler`` draws states, for docs and logs."""
+    extra: dict = field(default_factory=dict)
+    """Domain-specific constants (e.g. the CartPole sampling box)."""
+
+    def sample_pretrain_states(
+        self, n: int, rng: np.random.Generator, teacher: Teacher | None = None
+    ) -> np.ndarray:
+        """``n`` states from the pretraining distribution, shape ``(n, obs_dim)`` float32.
+
+        Samplers that roll out the expert (DoorKey, LunarLander) need ``teacher``.
+        """
+        if n < 1:
+            raise ValueError(f"number of pretraining states must be >= 1, got {n}")
+        states = self.state_sampler(self, n, rng, teacher)
+        return np.asarray(states, dtype=np.float32).reshape(n, self.obs_dim)
+
+
+_REGISTRY: dict[str, Callable[[], Domain]] = {}
+
+
+def register_domain(name: str) -> Callable[[Callable[[], Domain]], Callable[[], Domain]]:
+    """Decorator: register a zero-argument function returning a :class:`Domain` under ``name``."""
+
+    def decorator(factory: Callable[[], Domain]) -> Callable[[], Domain]:
+        if name in _REGISTRY:
+            raise ValueError(f"domain {name!r} is already registered")
+        _REGISTRY[name] = factory
+        return factory
+
+    return decorator
+
+
+def domain_names() -> list[str]:
+    """Names of every registered domain, sorted."""
+    return sorted(_REGISTRY)
+
+
+def get_domain(name: str) -> Domain:
+    """The :class:`Domain` registered as ``name``; an unknown name lists the known ones."""
+    try:
+        factory = _REGISTRY[name]
+    except KeyError:
+        raise ValueError(
+            f"unknown domain {name!r}; known domains: {', '.join(domain_names())}"
+        ) from None
+    return factory()
+
+
+# --- pretraining-state samplers -------------------------------------------------------------
+
+
+def uniform_box_sampler(
+    domain: Domain, n: int, rng: np.random.Generator, teacher: Teacher | None
+) -> np.ndarray:
+    """Uniform states in the box ``domain.extra["state_low"] .. ["state_high"]``."""
+    low = np.asarray(domain.extra["state_low"], dtype=np.float64)
+    high = np.asarray(domain.extra["state_high"], dtype=np.float64)
+    return rng.uniform(low, high, size=(n, low.size)).astype(np.float32)
+
+
+MIXED_POLICY_EXPERT_PROB = 0.5
+"""Probability that the pretraining-state policy takes the expert's action (appendix)."""
+MIXED_POLICY_POOL_FACTOR = 10
+"""The mixed policy visits at least this many times ``n`` states before ``n`` are drawn."""
+
+
+def mixed_policy_sampler(
+    domain: Domain, n: int, rng: np.random.Generator, teacher: Teacher | None
+) -> np.ndarray:
+    """States visited by a policy taking the expert's action with probability 0.5.
+
+    Whole episodes are rolled out until at least ``MIXED_POLICY_POOL_FACTOR * n`` states are
+    visited; then ``n`` distinct visited states are drawn uniformly. Drawing from a pool, rather
+    than keeping the first ``n`` states, spreads the sample over many episodes and phases.
+    """
+    if teacher is None:
+        raise ValueError(f"the {domain.name} pretraining sampler rolls out the expert: pass a teacher")
+    env = domain.make_env()
+    pool: list[np.ndarray] = []
+    while len(pool) < MIXED_POLICY_POOL_FACTOR * n:
+        obs, _ = env.reset(seed=int(rng.integers(2**31 - 1)))
+        done = False
+        while not done:
+            pool.append(obs)
+            if rng.random() < MIXED_POLICY_EXPERT_PROB:
+                action = int(teacher.act(obs))
+            else:
+                action = int(rng.integers(domain.n_actions))
+            obs, _, terminated, truncated, _ = env.step(action)
+            done = terminated or truncated
+    env.close()
+    chosen = rng.choice(len(pool), size=n, replace=False)
+    return np.stack([pool[i] for i in chosen])
+
+
+# --- the paper's three domains --------------------------------------------------------------
+
+CARTPOLE_MAX_STEPS = 1000
+"""The paper's CartPole returns reach 1000, so episodes are cut at 1000 steps (not v1's 500)."""
+CARTPOLE_STATE_LOW = (-2.4, -2.4, -0.418, -0.418)
+CARTPOLE_STATE_HIGH = (2.4, 2.4, 0.418, 0.418)
+
+
+@register_domain("cartpole")
+def _cartpole() -> Domain:
+    return Domain(
+        name="cartpole",
+        env_id="CartPole-v1",
+        make_env=lambda: gym.make("CartPole-v1", max_episode_steps=CARTPOLE_MAX_STEPS),
+        obs_dim=4,
+        n_actions=2,
+        state_sampler=uniform_box_sampler,
+        max_return=float(CARTPOLE_MAX_STEPS),
+        sampler_description="uniform in the appendix's clipped box (position, velocity, "
+        "angle, angular velocity) = +-(2.4, 2.4, 0.418, 0.418)",
+        extra={"state_low": CARTPOLE_STATE_LOW, "state_high": CARTPOLE_STATE_HIGH},
+    )
+
+
+@register_domain("lunarlander")
+def _lunarlander() -> Domain:
+    return Domain(
+        name="lunarlander",
+        env_id="LunarLander-v3",
+        make_env=lambda: gym.make("LunarLander-v3"),
+        obs_dim=8,
+        n_actions=4,
+        state_sampler=mixed_policy_sampler,
+        success_return=200.0,
+        sampler_description="states of trajectories of a 50% expert / 50% random policy",
+    )
+
+
+class FlatFullyObservableGrid(gym.ObservationWrapper):
+    """MiniGrid with the full grid encoding (object, colour, state per cell) as a float vector.
+
+    The agent's position and direction are part of the encoding (MiniGrid's
+    ``FullyObsWrapper``), so the vector is a complete, Markov description of the state.
+    Shape ``(width * height * 3,)``, values are MiniGrid's small integer codes (0..10).
+    """
+
+    def __init__(self, env: gym.Env):
+        from minigrid.wrappers import FullyObsWrapper, ImgObsWrapper
+
+        env = ImgObsWrapper(FullyObsWrapper(env))
+        super().__init__(env)
+        self.grid_shape = env.observation_space.shape
+        size = int(np.prod(self.grid_shape))
+        self.observation_space = gym.spaces.Box(0.0, 255.0, (size,), dtype=np.float32)
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        return np.asarray(observation, dtype=np.float32).reshape(-1)
+
+
+def _make_doorkey() -> gym.Env:
+    import minigrid  # noqa: F401  (registers the MiniGrid environments)
+
+    return FlatFullyObservableGrid(gym.make("MiniGrid-DoorKey-5x5-v0"))
+
+
+DOORKEY_GRID_SHAPE = (5, 5, 3)
+
+
+@register_domain("doorkey")
+def _doorkey() -> Domain:
+    return Domain(
+        name="doorkey",
+        env_id="MiniGrid-DoorKey-5x5-v0",
+        make_env=_make_doorkey,
+        obs_dim=int(np.prod(DOORKEY_GRID_SHAPE)),
+        n_actions=7,
+        state_sampler=mixed_policy_sampler,
+        max_return=1.0,
+        sampler_description="states of trajectories of a 50% expert / 50% random policy",
+        extra={"grid_shape": DOORKEY_GRID_SHAPE},
+    )

@@ -1,0 +1,72 @@
+"""Every metric key a run reports, documented in one place.
+
+A run's ``advance`` returns a flat ``dict[str, float]`` whose keys are listed in
+:data:`METRICS`; Ray Tune stores each dict as one line of the trial's ``result.json``
+(beside Tune's own keys such as ``training_iteration`` and ``config``). ``analysis/`` reads
+only keys listed here. Keys are ``prefix/name``:
+
+- ``env/``: environment progress (the x axis of every figure is ``env/steps``);
+- ``eval/``: the frozen greedy policy on a separate evaluation environment;
+- ``train/``: the behaviour (sampling) policy's own episodes;
+- ``feedback/``: what the teacher said;
+- ``filter/``: the noise filter's selection, averaged over the updates of the report window;
+- ``learner/``: the policy (or H-model) updates;
+- ``time/``: wall-clock cost.
+
+Window metrics (``filter/*``, ``learner/loss``, ``train/*``) average over the steps since
+the previous report and are NaN when nothing happened in that window (e.g. no update yet).
+Metrics computed from the ground-truth label (``feedback/wrong_share``, ``filter/pure_ratio``,
+``filter/raw_pure_ratio``, ``filter/flip_*``, ``filter/classifier_accuracy``) are for
+evaluation only; no learning code reads the truth.
+"""
+
+from __future__ import annotations
+
+METRICS: dict[str, str] = {
+    "env/steps": "environment steps taken so far (cumulative; the x axis)",
+    "env/episodes": "training episodes finished so far (cumulative)",
+    "train/episode_return_mean": "mean environment return of the training (sampling) episodes "
+    "that finished in this report window; NaN if none did",
+    "eval/return_mean": "mean return of the greedy frozen policy over the evaluation episodes "
+    "run at the end of this report window",
+    "eval/return_std": "standard deviation of those evaluation returns",
+    "eval/success_rate": "share of evaluation episodes whose return reaches the domain's "
+    "success return (LunarLander: 200); NaN for domains without one",
+    "feedback/used": "labels received so far (cumulative; one query spends one unit of budget)",
+    "feedback/remaining": "budget left (cumulative); -1 for an unlimited budget",
+    "feedback/wrong_share": "share of labels received so far whose noisy label differs from "
+    "the truth (cumulative; truth-based, metrics only)",
+    "feedback/positive_share": "share of labels received so far that are +1 (cumulative)",
+    "buffer/size": "feedback events in the buffer (each with its eligibility window)",
+    "learner/updates": "minibatch updates done so far (cumulative)",
+    "learner/loss": "mean learner loss over the updates of this window",
+    "learner/entropy": "mean entropy (nats) of the policy on the states of the sampled "
+    "minibatches of this window (COACH); NaN for TAMER",
+    "filter/pure_ratio": "share of the filtered batch (B_c plus relabelled B_n) whose label "
+    "equals the truth, averaged over this window's updates; for algorithms without a filter "
+    "the share of the sampled batch whose label equals the truth",
+    "filter/raw_pure_ratio": "share of the sampled minibatch whose stored label equals the "
+    "truth, before filtering",
+    "filter/kept_share": "(|B_c| + |B_n|) / |B|: share of the sampled batch used for training",
+    "filter/flip_precision": "share of the flipped samples (B_n) whose stored label was wrong; "
+    "NaN when nothing was flipped",
+    "filter/flip_recall": "share of the wrong labels in the sampled batch that were flipped; "
+    "NaN when the batch held no wrong label",
+    "filter/classifier_accuracy": "share of the sampled batch where the classifier's predicted "
+    "label equals the truth (before its online update)",
+    "filter/positive_share": "share of +1 labels in the filtered batch",
+    "time/steps_per_second": "environment steps per wall-clock second in this report window "
+    "(including updates and evaluation)",
+}
+
+TRUTH_BASED = (
+    "feedback/wrong_share",
+    "filter/pure_ratio",
+    "filter/raw_pure_ratio",
+    "filter/flip_precision",
+    "filter/flip_recall",
+    "filter/classifier_accuracy",
+)
+"""Metrics computed from the ground-truth label: for evaluation only."""
+
+FILTER_METRICS = tuple(key for key in METRICS if key.startswith("filter/"))

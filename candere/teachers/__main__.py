@@ -1,0 +1,52 @@
+"""``python -m candere.teachers {train,evaluate} DOMAIN``: train or evaluate a PPO expert."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from candere.domains import domain_names
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point; returns the exit code."""
+    parser = argparse.ArgumentParser(prog="python -m candere.teachers", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    train = sub.add_parser("train", help="train an expert and commit it into the package")
+    train.add_argument("domain", choices=domain_names())
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--timesteps", type=int, default=None, help="override the PPO steps")
+    train.add_argument("--eval-episodes", type=int, default=100)
+    evaluate = sub.add_parser("evaluate", help="mean and std of the deterministic expert's return")
+    evaluate.add_argument("domain", choices=domain_names())
+    evaluate.add_argument("--episodes", type=int, default=20)
+    evaluate.add_argument("--path", default=None, help="expert file (default: the committed one)")
+    evaluate.add_argument("--trust-unlisted", action="store_true",
+                          help="load a file whose sha256 is not in the manifest")
+    args = parser.parse_args(argv)
+
+    from candere.teachers.expert import Teacher
+    from candere.teachers.training import evaluate_teacher, save_expert, train_expert
+
+    if args.command == "train":
+        start = time.perf_counter()
+        model = train_expert(args.domain, seed=args.seed, total_timesteps=args.timesteps)
+        entry = save_expert(model, args.domain, args.seed, eval_episodes=args.eval_episodes)
+        evaluation = entry["evaluation"]
+        print(f"{args.domain}: trained {entry['total_timesteps']} steps in "
+              f"{time.perf_counter() - start:.0f} s; return over {evaluation['episodes']} "
+              f"episodes {evaluation['mean']:.3f} +- {evaluation['std']:.3f}")
+        return 0
+    if args.episodes < 1:
+        parser.error(f"--episodes must be >= 1, got {args.episodes}")
+    teacher = Teacher.load(args.domain, args.path, trust_unlisted=args.trust_unlisted)
+    returns = evaluate_teacher(teacher, args.episodes)
+    print(f"{args.domain}: mean return {returns.mean():.3f} std {returns.std():.3f} "
+          f"over {args.episodes} episodes")
+    print(f"{returns.mean():.6g}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,83 @@
+"""PPO settings of the scripted teachers (paper appendix "Scripted teacher"; RL Zoo ``ppo.yml``).
+
+Where the appendix table and RL Zoo differ, the table is followed for the network (2x64,
+ReLU) and RL Zoo for the optimisation settings the issue lists; the differences are listed in
+``docs/teachers.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+from torch import nn
+
+
+@dataclass(frozen=True)
+class PPOSettings:
+    """Arguments of ``stable_baselines3.PPO`` for one domain's expert."""
+
+    total_timesteps: int
+    """Environment steps of PPO training."""
+    n_envs: int
+    """Parallel environments (``DummyVecEnv``)."""
+    n_steps: int
+    """Rollout length per environment."""
+    batch_size: int
+    gae_lambda: float
+    gamma: float
+    n_epochs: int
+    learning_rate: float
+    """Initial learning rate; ``linear_lr`` decays it linearly to 0."""
+    linear_lr: bool = False
+    clip_range: float = 0.2
+    linear_clip: bool = False
+    ent_coef: float = 0.0
+    net_arch: tuple[int, ...] = (64, 64)
+    cnn: bool = False
+    """Use :class:`candere.teachers.networks.GridCNN` as features extractor (DoorKey)."""
+    extra: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        """Plain dict for the manifest."""
+        return asdict(self)
+
+    def ppo_kwargs(self, grid_shape=None) -> dict:
+        """Keyword arguments for ``PPO(policy, env, **kwargs)``."""
+
+        def schedule(value: float, linear: bool):
+            return (lambda progress: progress * value) if linear else value
+
+        policy_kwargs: dict = {"net_arch": list(self.net_arch), "activation_fn": nn.ReLU}
+        if self.cnn:
+            from candere.teachers.networks import GridCNN
+
+            policy_kwargs["features_extractor_class"] = GridCNN
+            policy_kwargs["features_extractor_kwargs"] = {"grid_shape": grid_shape}
+        return {
+            "n_steps": self.n_steps,
+            "batch_size": self.batch_size,
+            "gae_lambda": self.gae_lambda,
+            "gamma": self.gamma,
+            "n_epochs": self.n_epochs,
+            "learning_rate": schedule(self.learning_rate, self.linear_lr),
+            "clip_range": schedule(self.clip_range, self.linear_clip),
+            "ent_coef": self.ent_coef,
+            "policy_kwargs": policy_kwargs,
+        }
+
+
+PPO_SETTINGS: dict[str, PPOSettings] = {
+    "cartpole": PPOSettings(
+        total_timesteps=100_000, n_envs=8, n_steps=32, batch_size=256, gae_lambda=0.8,
+        gamma=0.98, n_epochs=20, learning_rate=1e-3, linear_lr=True, clip_range=0.2,
+        linear_clip=True,
+    ),
+    "lunarlander": PPOSettings(
+        total_timesteps=1_000_000, n_envs=16, n_steps=1024, batch_size=64, gae_lambda=0.98,
+        gamma=0.999, n_epochs=4, learning_rate=3e-4, ent_coef=0.01,
+    ),
+    "doorkey": PPOSettings(
+        total_timesteps=100_000, n_envs=8, n_steps=128, batch_size=64, gae_lambda=0.95,
+        gamma=0.99, n_epochs=10, learning_rate=2.5e-4, clip_range=0.2, cnn=True,
+    ),
+}

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Set up candere on a fresh machine: a virtual environment with torch and the package.
+#
+#   CANDERE_VENV   where the environment lives (default: .venv in the checkout)
+#   CANDERE_TORCH  the torch requirement installed before the package
+#                  (default: torch==2.13.0, the CPU build; a GPU machine sets its own,
+#                  e.g. CANDERE_TORCH="torch==2.5.1" with its CUDA index configured in pip)
+# Re-running is cheap: the package is reinstalled only when pyproject.toml changes.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+venv=${CANDERE_VENV:-.venv}
+[[ -x "$venv/bin/python" ]] || python3 -m venv "$venv"
+py="$venv/bin/python"
+if ! "$py" -c "import torch" 2>/dev/null; then
+  "$py" -m pip install -q "${CANDERE_TORCH:-torch==2.13.0}"
+fi
+stamp="$venv/.candere-installed"
+want=$(sha256sum pyproject.toml | cut -d' ' -f1)
+if [[ ! -f "$stamp" || "$(cat "$stamp")" != "$want" ]]; then
+  "$py" -m pip install -q -e ".[test]"
+  echo "$want" > "$stamp"
+fi

@@ -1,0 +1,35 @@
+"""Shared fixtures: explicit generators (never global seeding) and a tiny scripted teacher."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    """A fresh generator with a fixed seed for each test."""
+    return np.random.default_rng(12345)
+
+
+class ThresholdTeacher:
+    """A stand-in expert: action 1 where obs[0] > 0, else 0; confident far from the threshold."""
+
+    domain = "cartpole"
+
+    def act(self, obs):
+        obs = np.asarray(obs)
+        actions = (obs[..., 0] > 0).astype(np.int64)
+        return int(actions) if obs.ndim == 1 else actions
+
+    def action_probabilities(self, obs):
+        obs = np.atleast_2d(obs)
+        p1 = 1.0 / (1.0 + np.exp(-4.0 * obs[:, 0]))
+        probs = np.stack([1 - p1, p1], axis=1)
+        return probs[0] if np.ndim(obs) == 1 else probs
+
+
+@pytest.fixture
+def threshold_teacher() -> ThresholdTeacher:
+    """A deterministic teacher that needs no trained model."""
+    return ThresholdTeacher()
