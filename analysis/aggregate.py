@@ -1,0 +1,211 @@
+"""Across-seed statistics over the wide per-report frame of :mod:`analysis.load`.
+
+Curves: per condition (the keys of :data:`tune_configs.figures.CONDITION_KEYS`) and per
+``step`` (environment steps; seeds are aligned on equal ``step`` values, so a step reported by
+only some seeds has fewer seeds), the mean and the interquartile mean (IQM, the mean of the
+middle 50%: ``scipy.stats.trim_mean(x, 0.25)``, as rliable defines it) over seeds, each with a
+95% percentile-bootstrap confidence interval from :func:`scipy.stats.bootstrap` with a fixed
+seed. One seed gives CI = NaN; constant data gives CI = the point.
+
+Smoothing is **off by default** (``smooth=1``); ``smooth=k`` replaces each trial's metric by
+the trailing rolling mean over its last ``k`` reports (``min_periods=1``) before the
+statistics across seeds.
+
+Final performance: per trial, the mean of a metric over the reports whose step lies in the
+last ``last_frac`` (default 10%) of that trial's own steps.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings as _warnings
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from analysis.load import ID_COLUMNS
+from tune_configs.figures import CONDITION_KEYS
+
+CURVE_COLUMNS = ("step", "n_seeds", "mean", "mean_low", "mean_high", "iqm", "iqm_low",
+                 "iqm_high")
+"""Columns of :func:`aggregate_curves` besides the condition keys and ``metric``."""
+
+
+def iqm(values: np.ndarray, axis: int = -1) -> np.ndarray | float:
+    """Interquartile mean along ``axis``: ``trim_mean(values, 0.25)`` (cuts ``floor(n/4)``
+    values at each end; for n < 4 this is the plain mean)."""
+    return stats.trim_mean(values, 0.25, axis=axis)
+
+
+def _mean(values: np.ndarray, axis: int = -1) -> np.ndarray:
+    return np.mean(values, axis=axis)
+
+
+def bootstrap_ci(
+    samples: np.ndarray,
+    statistic: str = "mean",
+    confidence: float = 0.95,
+    n_resamples: int = 2000,
+    seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Point estimate and percentile-bootstrap CI of each row of ``samples``.
+
+    ``samples``: shape ``(k, n)``, k independent rows of n seeds each (no NaN).
+    ``statistic``: ``"mean"`` or ``"iqm"``. Returns ``(point, low, high)``, each shape ``(k,)``.
+    Rows with n < 2 get a NaN interval; constant rows get the point as both bounds.
+    """
+    samples = np.asarray(samples, dtype=float)
+    function = {"mean": _mean, "iqm": iqm}[statistic]
+    point = np.asarray(function(samples, axis=-1), dtype=float).reshape(samples.shape[0])
+    low = np.full_like(point, math.nan)
+    high = np.full_like(point, math.nan)
+    if samples.shape[0] == 0 or samples.shape[1] < 2:
+        return point, low, high
+    constant = np.all(samples == samples[:, :1], axis=1)
+    low[constant] = point[constant]
+    high[constant] = point[constant]
+    varying = ~constant
+    if varying.any():
+        with _warnings.catch_warnings():
+            _warnings.simplefilter("ignore")
+            result = stats.bootstrap(
+                (samples[varying],), function, n_resamples=n_resamples,
+                confidence_level=confidence, method="percentile", axis=-1, vectorized=True,
+                rng=np.random.default_rng(seed),
+            )
+        low[varying] = result.confidence_interval.low
+        high[varying] = result.confidence_interval.high
+    return point, low, high
+
+
+def smooth_trials(wide: pd.DataFrame, metrics: Sequence[str], window: int) -> pd.DataFrame:
+    """Per trial, the trailing rolling mean over ``window`` reports of each metric
+    (``min_periods=1``; NaN ignored). ``window <= 1`` returns ``wide`` unchanged."""
+    if window <= 1:
+        return wide
+    out = wide.sort_values(["trial_id", "step"]).copy()
+    grouped = out.groupby("trial_id", sort=False)[list(metrics)]
+    out[list(metrics)] = grouped.transform(
+        lambda s: s.rolling(window, min_periods=1).mean()
+    )
+    return out
+
+
+def aggregate_curves(
+    wide: pd.DataFrame,
+    metrics: Sequence[str] = ("eval/return_mean",),
+    smooth: int = 1,
+    n_resamples: int = 2000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """Mean and IQM across seeds with bootstrap CIs, per condition, metric and step.
+
+    ``wide``: the frame of :class:`analysis.load.Results` (one row per trial and report).
+    Returns one row per (condition, metric, step) with columns :data:`CONDITION_KEYS`,
+    ``metric`` and :data:`CURVE_COLUMNS` (``n_seeds``: seeds with a finite value at that
+    step). Units are those of the metric; ``step`` is environment steps.
+    """
+    metrics = [m for m in metrics if m in wide.columns]
+    frame = smooth_trials(wide, metrics, smooth)
+    parts = []
+    for metric in metrics:
+        values = frame[[*CONDITION_KEYS, "seed", "step", metric]].dropna(subset=[metric])
+        values = values[np.isfinite(values[metric])]
+        if values.empty:
+            continue
+        for condition, group in values.groupby(list(CONDITION_KEYS), dropna=False, sort=True):
+            pivot = group.pivot_table(index="step", columns="seed", values=metric,
+                                      aggfunc="mean")
+            part = _curve_stats(pivot, n_resamples, confidence, seed)
+            for key, value in zip(CONDITION_KEYS, condition, strict=True):
+                part[key] = value
+            part["metric"] = metric
+            parts.append(part)
+    columns = [*CONDITION_KEYS, "metric", *CURVE_COLUMNS]
+    if not parts:
+        return pd.DataFrame(columns=columns)
+    return pd.concat(parts, ignore_index=True)[columns]
+
+
+def _curve_stats(pivot: pd.DataFrame, n_resamples: int, confidence: float,
+                 seed: int) -> pd.DataFrame:
+    """Statistics of each row of a (steps x seeds) table; rows grouped by seed count so that
+    each group is one vectorised bootstrap call."""
+    data = pivot.to_numpy(dtype=float)
+    counts = np.isfinite(data).sum(axis=1)
+    out = pd.DataFrame({"step": pivot.index.to_numpy(dtype="int64"), "n_seeds": counts})
+    for name in CURVE_COLUMNS[2:]:
+        out[name] = math.nan
+    for count in np.unique(counts):
+        if count == 0:
+            continue
+        rows = np.flatnonzero(counts == count)
+        block = np.stack([data[r][np.isfinite(data[r])] for r in rows])
+        for statistic in ("mean", "iqm"):
+            point, low, high = bootstrap_ci(block, statistic, confidence, n_resamples, seed)
+            out.loc[rows, statistic] = point
+            out.loc[rows, f"{statistic}_low"] = low
+            out.loc[rows, f"{statistic}_high"] = high
+    return out
+
+
+def final_performance(
+    wide: pd.DataFrame, metric: str = "eval/return_mean", last_frac: float = 0.1
+) -> pd.DataFrame:
+    """Per trial, the mean of ``metric`` over its final evaluation window.
+
+    The window is every report with ``step >= (1 - last_frac) * last_step`` of that trial
+    (at least its last report). Returns one row per trial: the id columns, ``last_step``
+    (environment steps), ``reports`` (rows in the window) and ``final`` (metric units; NaN
+    if the metric is NaN throughout the window).
+    """
+    if metric not in wide.columns:
+        return pd.DataFrame(columns=[*ID_COLUMNS, "last_step", "reports", "final"])
+    rows = []
+    for _, group in wide.groupby("trial_id", sort=False):
+        last = group["step"].max()
+        window = group[group["step"] >= (1.0 - last_frac) * last]
+        values = window[metric].to_numpy(dtype=float)
+        values = values[np.isfinite(values)]
+        record = {key: group[key].iloc[0] for key in ID_COLUMNS}
+        record.update(last_step=int(last), reports=len(window),
+                      final=float(values.mean()) if values.size else math.nan)
+        rows.append(record)
+    return pd.DataFrame(rows)
+
+
+def coverage(trials: pd.DataFrame) -> pd.DataFrame:
+    """What was found per condition: seeds found vs expected, environment steps reached.
+
+    ``trials``: :attr:`analysis.load.Results.trials`. *Expected* seeds are the seeds of any
+    trial folder in the experiments holding that condition (a grid runs every condition over
+    the same seeds). Returns one row per condition: ``experiments`` (text), ``seeds_found``
+    (seeds with a used trial), ``seeds_expected``, ``missing_seeds`` (text),
+    ``min_last_step`` / ``max_last_step`` (environment steps of the used trials) and
+    ``target_steps`` (the config's ``steps``; NaN if not set).
+    """
+    rows = []
+    known = trials[trials["status"] != "bad config"]
+    if known.empty:
+        return pd.DataFrame()
+    seeds_by_experiment = known.groupby("experiment")["seed"].agg(lambda s: set(s.astype(int)))
+    for condition, group in known.groupby(list(CONDITION_KEYS), dropna=False, sort=True):
+        experiments = sorted(set(group["experiment"]))
+        expected = sorted(set().union(*(seeds_by_experiment[e] for e in experiments)))
+        used = group[group["status"] == "used"]
+        found = sorted(set(used["seed"].astype(int)))
+        target = pd.to_numeric(group["target_steps"], errors="coerce")
+        rows.append({
+            **dict(zip(CONDITION_KEYS, condition, strict=True)),
+            "experiments": ", ".join(experiments),
+            "seeds_found": len(found),
+            "seeds_expected": len(expected),
+            "missing_seeds": ", ".join(str(s) for s in expected if s not in found),
+            "min_last_step": used["last_step"].min() if len(used) else math.nan,
+            "max_last_step": used["last_step"].max() if len(used) else math.nan,
+            "target_steps": target.max(),
+        })
+    return pd.DataFrame(rows)

@@ -1,0 +1,306 @@
+"""The paper's figures from aggregated curves, one entry point per LaTeX label.
+
+Every figure is drawn from its definition in :data:`tune_configs.figures.FIGURES`: each
+:class:`~tune_configs.figures.Panel` becomes one axis whose curves are the rows of the curve
+frame (:func:`analysis.aggregate.aggregate_curves`) matching ``panel.conditions()``; x is
+environment steps, y is ``panel.metric``, hue is ``panel.hue``. Lines are the across-seed
+mean (or IQM) and the shaded band its 95% bootstrap CI.
+
+Colours are colour-blind-safe and fixed: every algorithm has the same colour in every figure
+(:data:`ALGORITHM_COLORS`, seaborn's ``colorblind`` palette); ordered hues (noise, budget,
+pretraining size) use the ``viridis`` map. Plot functions take data and return
+``(fig, axes)``; they compute nothing beyond selecting rows.
+"""
+
+from __future__ import annotations
+
+import math
+import textwrap
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import seaborn as sns
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure as MplFigure
+
+from analysis.load import select_condition
+from tune_configs.figures import (
+    ALGORITHM_LABELS,
+    FIGURES,
+    PURE_RATIO,
+    RETURN,
+    Figure,
+    Panel,
+)
+
+ALGORITHM_COLORS: dict[str, str] = {
+    # seaborn's "colorblind" palette (Okabe-Ito family), one colour per algorithm.
+    "candere_coach": "#0173b2",
+    "candere_coach_no_ar": "#029e73",
+    "candere_coach_no_ar_no_ot": "#cc78bc",
+    "deep_coach": "#d55e00",
+    "deep_coach_preload": "#de8f05",
+    "candere_tamer": "#56b4e9",
+    "candere_tamer_no_ar": "#ca9161",
+    "deep_tamer": "#949494",
+    "deep_tamer_preload": "#fbafe4",
+}
+"""One fixed colour per algorithm (colour-blind-safe), the same in every figure."""
+
+ALGORITHM_LINESTYLES: dict[str, str] = {
+    "deep_coach": "--", "deep_coach_preload": "-.", "deep_tamer": "--",
+    "deep_tamer_preload": "-.",
+}
+"""Baselines are dashed (a second cue besides colour); CANDERE variants solid."""
+
+METRIC_LABELS = {RETURN: "Evaluation return", PURE_RATIO: "Pure ratio"}
+HUE_NAMES = {"algorithm": "Algorithm", "noise": "Noise", "budget": "Budget",
+             "pretrain_size": "Pretrain size"}
+
+
+def hue_label(hue: str, value) -> str:
+    """Legend text of one hue value: paper names for algorithms, ``"30%"`` for noise rates,
+    ``"unlimited"`` for a ``None`` budget."""
+    if hue == "algorithm":
+        return ALGORITHM_LABELS.get(value, str(value))
+    if hue in ("noise", "pretrain_noise"):
+        return f"{value:.0%}"
+    if hue == "budget":
+        return "unlimited" if value is None else f"{value:g}"
+    return str(value)
+
+
+def hue_colors(panel: Panel) -> list:
+    """Colours of the panel's curves, in ``panel.hue_values`` order."""
+    if panel.hue == "algorithm":
+        return [ALGORITHM_COLORS.get(v, (0.3, 0.3, 0.3)) for v in panel.hue_values]
+    return list(sns.color_palette("viridis", len(panel.hue_values)))
+
+
+def plot_panel(ax: Axes, panel: Panel, curves: pd.DataFrame, stat: str = "mean") -> int:
+    """Draw one panel on ``ax`` from the curve frame; returns the number of curves drawn.
+
+    ``curves``: rows of :func:`analysis.aggregate.aggregate_curves`. Conditions without rows
+    appear in the legend as "no results"; an entirely empty panel is annotated.
+    """
+    rows = curves[curves["metric"] == panel.metric] if len(curves) else curves
+    drawn = 0
+    for condition, value, color in zip(panel.conditions(), panel.hue_values, hue_colors(panel),
+                                       strict=True):
+        name = hue_label(panel.hue, value)
+        data = select_condition(rows, condition).sort_values("step") if len(rows) else rows
+        if data.empty:
+            ax.plot([], [], color=color, linestyle=":", label=f"{name}: no results")
+            continue
+        seeds = int(data["n_seeds"].max())
+        style = ALGORITHM_LINESTYLES.get(value, "-") if panel.hue == "algorithm" else "-"
+        ax.plot(data["step"], data[stat], color=color, linewidth=1.6, linestyle=style,
+                label=f"{name} (n={seeds})")
+        low, high = data[f"{stat}_low"], data[f"{stat}_high"]
+        if np.isfinite(low).any():
+            ax.fill_between(data["step"], low, high, color=color, alpha=0.2, linewidth=0)
+        drawn += 1
+    if drawn == 0:
+        ax.text(0.5, 0.5, "no results", transform=ax.transAxes, ha="center", va="center",
+                fontsize=14, color="0.45")
+    ax.set_title("\n".join(textwrap.wrap(panel.title, 40)), fontsize=10)
+    ax.set_xlabel("Environment steps")
+    ax.set_ylabel(METRIC_LABELS.get(panel.metric, panel.metric))
+    if panel.metric == PURE_RATIO:
+        ax.set_ylim(0.0, 1.02)
+    ax.grid(True, alpha=0.3)
+    ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))
+    ax.legend(title=HUE_NAMES.get(panel.hue, panel.hue), fontsize=7, title_fontsize=8,
+              loc="best", framealpha=0.8)
+    return drawn
+
+
+def plot_figure(figure: Figure, curves: pd.DataFrame, stat: str = "mean",
+                max_columns: int = 3) -> tuple[MplFigure, np.ndarray]:
+    """Draw every panel of ``figure`` (a :class:`~tune_configs.figures.Figure`).
+
+    Returns ``(fig, axes)`` with ``axes`` a flat array of one axis per panel.
+    ``stat``: ``"mean"`` or ``"iqm"`` (the line; the band is its 95% CI).
+    """
+    n = len(figure.panels)
+    columns = min(n, max_columns)
+    rows = math.ceil(n / columns)
+    fig = MplFigure(figsize=(4.6 * columns, 3.7 * rows + 0.8))
+    axes = fig.subplots(rows, columns, squeeze=False)
+    flat = axes.ravel()
+    for ax, panel in zip(flat, figure.panels, strict=False):
+        plot_panel(ax, panel, curves, stat)
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    what = "mean" if stat == "mean" else "IQM"
+    title = f"{figure.label}: {figure.caption}"
+    fig.suptitle("\n".join(textwrap.wrap(title, 60 * columns // 2 + 30)), fontsize=11)
+    fig.text(0.99, 0.005, f"line: {what} over seeds; band: 95% bootstrap CI", ha="right",
+             va="bottom", fontsize=7, color="0.4")
+    fig.tight_layout(rect=(0, 0.02, 1, 1))
+    return fig, flat[:n]
+
+
+def figure_filename(label: str) -> str:
+    """File stem of a figure: ``"fig:exp1"`` -> ``"fig_exp1"``."""
+    return label.replace(":", "_")
+
+
+def save_figure(fig: MplFigure, out_dir: str | Path, label: str,
+                formats: Sequence[str] = ("png", "pdf"), dpi: int = 120) -> list[Path]:
+    """Write ``fig`` as ``<out_dir>/<fig_label>.<format>`` for each format; returns the paths."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for fmt in formats:
+        path = out_dir / f"{figure_filename(label)}.{fmt}"
+        fig.savefig(path, dpi=dpi)
+        paths.append(path)
+    return paths
+
+
+def _entry(label: str) -> Callable[..., tuple[MplFigure, np.ndarray]]:
+    def draw(curves: pd.DataFrame, stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+        return plot_figure(FIGURES[label], curves, stat)
+
+    draw.__name__ = figure_filename(label)
+    draw.__doc__ = f"Draw {label} ({FIGURES[label].caption}). Returns ``(fig, axes)``."
+    return draw
+
+
+def fig_exp1(curves: pd.DataFrame, stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+    """fig:exp1: Deep COACH under noise 0-40%, unlimited vs limited (1000) budget, CartPole."""
+    return plot_figure(FIGURES["fig:exp1"], curves, stat)
+
+
+def fig_exp1_dk(curves: pd.DataFrame, stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+    """fig:exp1_dk: Deep COACH under noise 0-40%, unlimited vs limited (500) budget, DoorKey."""
+    return plot_figure(FIGURES["fig:exp1_dk"], curves, stat)
+
+
+def fig_exp1_ll(curves: pd.DataFrame, stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+    """fig:exp1_ll: Deep COACH under noise 0-40%, unlimited vs limited (2000) budget,
+    LunarLander."""
+    return plot_figure(FIGURES["fig:exp1_ll"], curves, stat)
+
+
+def fig_all_plot(curves: pd.DataFrame, stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+    """fig:all_plot: CANDERE-COACH vs baselines, three domains, 30% and 40% noise."""
+    return plot_figure(FIGURES["fig:all_plot"], curves, stat)
+
+
+def fig_CANDERE_noisy_dataset(curves: pd.DataFrame,  # noqa: N802 (the paper's label)
+                              stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+    """fig:CANDERE_noisy_dataset: CartPole with a noisy pretraining dataset (10-30%)."""
+    return plot_figure(FIGURES["fig:CANDERE_noisy_dataset"], curves, stat)
+
+
+def fig_abaltion_ot_n30_pr(curves: pd.DataFrame,
+                           stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+    """fig:abaltion_ot_n30_pr: pure ratio with and without online training, 30% noise."""
+    return plot_figure(FIGURES["fig:abaltion_ot_n30_pr"], curves, stat)
+
+
+def fig_ablation_ot_n30(curves: pd.DataFrame,
+                        stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+    """fig:ablation_ot_n30: return with and without online training, 30% noise, size 25."""
+    return plot_figure(FIGURES["fig:ablation_ot_n30"], curves, stat)
+
+
+def fig_ablation_ot_n40(curves: pd.DataFrame,
+                        stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+    """fig:ablation_ot_n40: return and pure ratio with and without online training, 40%."""
+    return plot_figure(FIGURES["fig:ablation_ot_n40"], curves, stat)
+
+
+def fig_candere_tamaer(curves: pd.DataFrame,
+                       stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+    """fig:candere_tamaer: CANDERE-TAMER vs Deep TAMER baselines, CartPole 30% and 40%."""
+    return plot_figure(FIGURES["fig:candere_tamaer"], curves, stat)
+
+
+def fig_exp2(curves: pd.DataFrame, stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+    """fig:exp2: unlimited budget, 40% noise, pretraining sizes 20/25/30."""
+    return plot_figure(FIGURES["fig:exp2"], curves, stat)
+
+
+def fig_reward_CP_CANOR_N30(curves: pd.DataFrame,  # noqa: N802 (the paper's label)
+                            stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+    """fig:reward_CP_CANOR_N30: w/o AR w/o OT vs Deep COACH, 30% noise, sizes 25/30/35."""
+    return plot_figure(FIGURES["fig:reward_CP_CANOR_N30"], curves, stat)
+
+
+def fig_pure_ratio_CP_CANOR_N30(curves: pd.DataFrame,  # noqa: N802 (the paper's label)
+                                stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+    """fig:pure_ratio_CP_CANOR_N30: pure ratio of w/o AR w/o OT, 30% noise, sizes 25/30/35."""
+    return plot_figure(FIGURES["fig:pure_ratio_CP_CANOR_N30"], curves, stat)
+
+
+def fig_reward_CP_CANOR_N40(curves: pd.DataFrame,  # noqa: N802 (the paper's label)
+                            stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+    """fig:reward_CP_CANOR_N40: w/o AR w/o OT vs Deep COACH, 40% noise, sizes 30/35/40."""
+    return plot_figure(FIGURES["fig:reward_CP_CANOR_N40"], curves, stat)
+
+
+def fig_canor_ot_cp_n30(curves: pd.DataFrame,
+                        stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+    """fig:canor_ot_cp_n30: w/o AR with online training, 30% noise, return and pure ratio."""
+    return plot_figure(FIGURES["fig:canor_ot_cp_n30"], curves, stat)
+
+
+def fig_canor_ot_cp_n40(curves: pd.DataFrame,
+                        stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+    """fig:canor_ot_cp_n40: w/o AR with online training, 40% noise, sizes 25 and 30."""
+    return plot_figure(FIGURES["fig:canor_ot_cp_n40"], curves, stat)
+
+
+def fig_n20(curves: pd.DataFrame, stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+    """fig:n20: the main comparison at 20% noise in the three domains."""
+    return plot_figure(FIGURES["fig:n20"], curves, stat)
+
+
+def fig_budget_study(curves: pd.DataFrame, stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+    """fig:budget_study: Deep COACH (Preload) over budgets 500-2000, noise 0-40%, CartPole."""
+    return plot_figure(FIGURES["fig:budget_study"], curves, stat)
+
+
+FIGURE_FUNCTIONS: dict[str, Callable[..., tuple[MplFigure, np.ndarray]]] = {
+    "fig:exp1": fig_exp1,
+    "fig:exp1_dk": fig_exp1_dk,
+    "fig:exp1_ll": fig_exp1_ll,
+    "fig:all_plot": fig_all_plot,
+    "fig:CANDERE_noisy_dataset": fig_CANDERE_noisy_dataset,
+    "fig:abaltion_ot_n30_pr": fig_abaltion_ot_n30_pr,
+    "fig:ablation_ot_n30": fig_ablation_ot_n30,
+    "fig:ablation_ot_n40": fig_ablation_ot_n40,
+    "fig:candere_tamaer": fig_candere_tamaer,
+    "fig:exp2": fig_exp2,
+    "fig:reward_CP_CANOR_N30": fig_reward_CP_CANOR_N30,
+    "fig:pure_ratio_CP_CANOR_N30": fig_pure_ratio_CP_CANOR_N30,
+    "fig:reward_CP_CANOR_N40": fig_reward_CP_CANOR_N40,
+    "fig:canor_ot_cp_n30": fig_canor_ot_cp_n30,
+    "fig:canor_ot_cp_n40": fig_canor_ot_cp_n40,
+    "fig:n20": fig_n20,
+    "fig:budget_study": fig_budget_study,
+}
+"""Entry point of each figure label of :data:`tune_configs.figures.FIGURES` (tables excluded).
+A label added there without an entry here is still drawn by :func:`draw_all` (generically)."""
+
+
+def paper_figure_labels() -> list[str]:
+    """Labels of every figure (not table) in :data:`tune_configs.figures.FIGURES`."""
+    return [label for label, fig in FIGURES.items() if "table" not in fig.tags]
+
+
+def draw_all(curves: pd.DataFrame, out_dir: str | Path, stat: str = "mean",
+             formats: Sequence[str] = ("png", "pdf"), labels: Sequence[str] | None = None,
+             dpi: int = 120) -> dict[str, list[Path]]:
+    """Draw and save every paper figure; returns ``{label: [written paths]}``."""
+    written = {}
+    for label in labels or paper_figure_labels():
+        function = FIGURE_FUNCTIONS.get(label) or _entry(label)
+        fig, _ = function(curves, stat=stat)
+        written[label] = save_figure(fig, out_dir, label, formats, dpi)
+    return written

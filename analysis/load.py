@@ -1,0 +1,392 @@
+"""Read stored Ray Tune results into tidy pandas frames, without importing Ray.
+
+A *storage root* holds experiment folders; an *experiment folder* holds Tune's own files
+(``experiment_state-*.json``, ``tuner.pkl`` ...) and one folder per trial; a *trial folder*
+holds ``params.json`` (the trial's config), ``result.json`` (JSON lines, one per report) and
+``progress.csv``. :func:`load_results` accepts any of the three levels, local or by URI
+(``s3://``, ``gs://``, ``file://``; opened with :func:`pyarrow.fs.FileSystem.from_uri`).
+
+Deduplication (the rules ``docs/analysis.md`` states):
+
+1. within one ``result.json`` a repeated ``training_iteration`` (re-reported after a resume)
+   keeps its **last** line;
+2. one ``trial_id`` found in several trial folders is counted once: the folder with the most
+   iterations wins (ties: the larger last ``env/steps``, then the folder path sorted last);
+3. one condition + seed found in several experiments (e.g. a single-figure run and
+   ``paper_figures``) is aggregated once: the trial with the largest last ``env/steps`` wins
+   (ties: more iterations, then the experiment name sorted first).
+
+Nothing is raised for a bad file: each problem becomes one warning string naming the file, the
+rest is still loaded. Only "no results at all" raises :class:`NoResultsError`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import posixpath
+import re
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+import pyarrow.fs as pafs
+
+from candere.metrics import METRICS
+from tune_configs.figures import CONDITION_KEYS
+
+STEP = "env/steps"
+"""The metric used as the x axis; it becomes the ``step`` column."""
+
+ID_COLUMNS = ("experiment", "trial_id", *CONDITION_KEYS, "seed")
+"""Columns that identify a trial (one seed of one condition) in every frame."""
+
+LONG_COLUMNS = (*ID_COLUMNS, "step", "metric", "value")
+"""Columns of the tidy long frame."""
+
+_TRIAL_FILES = ("params.json", "result.json", "progress.csv")
+_TRIAL_ID_RE = re.compile(r"_([0-9a-f]{5}_\d{5})_")
+
+
+class NoResultsError(RuntimeError):
+    """Raised when none of the given paths holds a single usable result row."""
+
+
+@dataclass
+class Results:
+    """Everything :func:`load_results` read.
+
+    ``wide``: one row per (trial, report) after deduplication; columns :data:`ID_COLUMNS`,
+    ``training_iteration``, ``step`` (environment steps, int) and one float column per key of
+    :data:`candere.metrics.METRICS` present in the files (NaN where absent).
+    ``trials``: one row per trial folder found (also empty and dropped ones); columns
+    :data:`ID_COLUMNS`, ``path``, ``rows``, ``last_step``, ``target_steps`` (config ``steps``
+    if set), ``status`` (``used`` / ``no results`` / ``duplicate trial`` / ``duplicate seed``
+    / ``bad config``).
+    ``warnings``: human-readable problems, each naming its file.
+    """
+
+    wide: pd.DataFrame
+    trials: pd.DataFrame
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def long(self) -> pd.DataFrame:
+        """The tidy frame: one row per (trial, step, metric); columns :data:`LONG_COLUMNS`.
+
+        NaN values are dropped (a metric that was not measured in a window has no row).
+        """
+        return to_long(self.wide)
+
+    @property
+    def metrics(self) -> list[str]:
+        """The metric columns of ``wide``, in :data:`candere.metrics.METRICS` order."""
+        return [m for m in METRICS if m in self.wide.columns]
+
+
+# --- file system -----------------------------------------------------------------------------
+
+
+def open_filesystem(path: str) -> tuple[pafs.FileSystem, str]:
+    """The pyarrow file system and the path inside it for a local path or a URI."""
+    if "://" in path:
+        return pafs.FileSystem.from_uri(path)
+    return pafs.LocalFileSystem(), os.path.abspath(os.path.expanduser(path)).replace(os.sep, "/")
+
+
+def _read_text(fs: pafs.FileSystem, path: str) -> str:
+    with fs.open_input_stream(path) as stream:
+        return stream.read().decode("utf-8", errors="replace")
+
+
+def _list_dir(fs: pafs.FileSystem, path: str) -> list[pafs.FileInfo]:
+    return fs.get_file_info(pafs.FileSelector(path, allow_not_found=True, recursive=False))
+
+
+def find_trial_dirs(fs: pafs.FileSystem, path: str, max_depth: int = 3) -> list[str]:
+    """Trial folders (holding ``params.json``, ``result.json`` or ``progress.csv``) under
+    ``path``, searched at most ``max_depth`` folder levels down, sorted; ``checkpoint_*``
+    folders are not entered."""
+    entries = _list_dir(fs, path)
+    names = {e.base_name for e in entries if e.type == pafs.FileType.File}
+    if names & set(_TRIAL_FILES):
+        return [path]
+    if max_depth == 0:
+        return []
+    found: list[str] = []
+    for entry in sorted(entries, key=lambda e: e.path):
+        if entry.type == pafs.FileType.Directory and not entry.base_name.startswith(
+            ("checkpoint_", ".")
+        ):
+            found.extend(find_trial_dirs(fs, entry.path, max_depth - 1))
+    return found
+
+
+# --- one trial -------------------------------------------------------------------------------
+
+
+def parse_result_lines(text: str, source: str) -> tuple[list[dict], list[str]]:
+    """Parse ``result.json`` text (JSON lines; ``NaN`` literals allowed) into dicts.
+
+    Returns ``(rows, warnings)``; a line that is not valid JSON (e.g. truncated by a crash)
+    is skipped with a warning naming ``source`` and the line number.
+    """
+    rows, warnings = [], []
+    lines = text.splitlines()
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError as error:
+            where = "last line" if number == len(lines) else f"line {number}"
+            warnings.append(
+                f"{source}: {where} is not valid JSON ({error.msg}; truncated write?), skipped"
+            )
+            continue
+        if isinstance(row, dict):
+            rows.append(row)
+        else:
+            warnings.append(f"{source}: line {number} is not a JSON object, skipped")
+    return rows, warnings
+
+
+def _find_condition(config: dict) -> tuple[dict, list[str]]:
+    """Condition keys and seed from a (possibly nested) Tune config; missing keys listed."""
+    flat = dict(config)
+    for value in config.values():
+        if isinstance(value, dict):
+            for key, inner in value.items():
+                flat.setdefault(key, inner)
+    wanted = (*CONDITION_KEYS, "seed")
+    missing = [key for key in wanted if key not in flat]
+    return {key: flat.get(key) for key in wanted}, missing
+
+
+def _normalise_condition(values: dict) -> dict:
+    """Consistent types: noise rates float, sizes int, ``budget`` float with NaN = unlimited."""
+    out = dict(values)
+    for key in ("noise", "pretrain_noise"):
+        out[key] = float(out[key]) if out[key] is not None else 0.0
+    out["budget"] = math.nan if out["budget"] is None else float(out["budget"])
+    out["pretrain_size"] = int(out["pretrain_size"]) if out["pretrain_size"] is not None else 0
+    out["seed"] = int(out["seed"]) if out["seed"] is not None else -1
+    return out
+
+
+def _trial_frame(rows: list[dict]) -> pd.DataFrame:
+    """Result rows to one frame of ``training_iteration``, ``step`` and metric columns."""
+    records = []
+    for i, row in enumerate(rows):
+        record = {key: row.get(key) for key in METRICS if key in row}
+        record["training_iteration"] = row.get("training_iteration", i + 1)
+        records.append(record)
+    frame = pd.DataFrame.from_records(records)
+    metric_cols = [c for c in frame.columns if c != "training_iteration"]
+    frame[metric_cols] = frame[metric_cols].apply(pd.to_numeric, errors="coerce")
+    frame = frame.drop_duplicates("training_iteration", keep="last")
+    return frame.sort_values("training_iteration").reset_index(drop=True)
+
+
+def read_trial(fs: pafs.FileSystem, trial_dir: str) -> tuple[dict, pd.DataFrame, list[str]]:
+    """Read one trial folder.
+
+    Returns ``(info, frame, warnings)``: ``info`` holds ``trial_id``, the condition keys,
+    ``seed``, ``target_steps`` and ``status``; ``frame`` has one row per distinct
+    ``training_iteration`` (last report kept), columns ``training_iteration`` and the metric
+    keys found (``env/steps`` in environment steps).
+    """
+    warnings: list[str] = []
+    result_path = posixpath.join(trial_dir, "result.json")
+    params_path = posixpath.join(trial_dir, "params.json")
+    progress_path = posixpath.join(trial_dir, "progress.csv")
+    present = {e.base_name for e in _list_dir(fs, trial_dir)}
+
+    rows: list[dict] = []
+    if "result.json" in present:
+        rows, bad = parse_result_lines(_read_text(fs, result_path), result_path)
+        warnings.extend(bad)
+    config: dict | None = None
+    if "params.json" in present:
+        try:
+            config = json.loads(_read_text(fs, params_path))
+        except json.JSONDecodeError as error:
+            warnings.append(f"{params_path}: not valid JSON ({error.msg}); using result.json")
+    if config is None:
+        config = next((r["config"] for r in rows if isinstance(r.get("config"), dict)), None)
+
+    frame = pd.DataFrame()
+    if rows:
+        frame = _trial_frame(rows)
+    elif "progress.csv" in present:
+        try:
+            with fs.open_input_stream(progress_path) as stream:
+                progress = pd.read_csv(stream)
+            frame = _trial_frame(progress.to_dict("records"))
+        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as error:
+            warnings.append(f"{progress_path}: unreadable ({error})")
+
+    trial_id = next((r["trial_id"] for r in rows if r.get("trial_id")), None)
+    if trial_id is None:
+        match = _TRIAL_ID_RE.search(posixpath.basename(trial_dir))
+        trial_id = match.group(1) if match else posixpath.basename(trial_dir)
+    info: dict = {"trial_id": str(trial_id), "path": trial_dir, "status": "used"}
+
+    if config is None:
+        warnings.append(f"{trial_dir}: no params.json and no config in result.json; skipped")
+        info["status"] = "bad config"
+        return info, pd.DataFrame(), warnings
+    condition, missing = _find_condition(config)
+    if missing:
+        warnings.append(f"{params_path}: config lacks {', '.join(missing)}; trial skipped")
+        info["status"] = "bad config"
+        return info, pd.DataFrame(), warnings
+    info.update(_normalise_condition(condition))
+    info["target_steps"] = config.get("steps")
+
+    if frame.empty or STEP not in frame.columns:
+        what = "no result rows yet" if frame.empty else f"no '{STEP}' column"
+        warnings.append(f"{trial_dir}: {what} (result.json missing, empty or unusable)")
+        info["status"] = "no results"
+        return info, pd.DataFrame(), warnings
+    no_step = frame[STEP].isna()
+    if no_step.any():
+        warnings.append(f"{result_path}: {int(no_step.sum())} row(s) without '{STEP}' dropped")
+        frame = frame[~no_step]
+    all_nan = [c for c in frame.columns if c not in ("training_iteration", STEP)
+               and frame[c].isna().all() and c in ("eval/return_mean", "filter/pure_ratio")]
+    if all_nan:
+        warnings.append(f"{result_path}: {', '.join(all_nan)} is NaN in every row")
+    return info, frame, warnings
+
+
+# --- many trials -----------------------------------------------------------------------------
+
+
+def _experiment_name(trial_dir: str, root: str) -> str:
+    parent = posixpath.dirname(trial_dir)
+    if trial_dir == root:
+        parent = posixpath.dirname(root)
+    return posixpath.basename(parent) or parent
+
+
+def load_results(paths: str | Sequence[str], max_depth: int = 3) -> Results:
+    """Load one or many experiment folders (or storage roots, or trial folders).
+
+    ``paths``: local paths or URIs. Returns :class:`Results` after the deduplication rules of
+    this module. Raises :class:`NoResultsError` if no path yields a single result row.
+    """
+    if isinstance(paths, str):
+        paths = [paths]
+    warnings: list[str] = []
+    infos: list[dict] = []
+    frames: list[pd.DataFrame] = []
+    for path in paths:
+        fs, root = open_filesystem(path)
+        kind = fs.get_file_info(root).type
+        if kind == pafs.FileType.NotFound:
+            warnings.append(f"{path}: no such file or folder")
+            continue
+        trial_dirs = find_trial_dirs(fs, root, max_depth) if kind == pafs.FileType.Directory else []
+        if not trial_dirs:
+            warnings.append(f"{path}: no trial folders (params.json / result.json) found")
+            continue
+        for trial_dir in trial_dirs:
+            info, frame, bad = read_trial(fs, trial_dir)
+            info["experiment"] = _experiment_name(trial_dir, root)
+            warnings.extend(bad)
+            info["rows"] = len(frame)
+            info["last_step"] = float(frame[STEP].max()) if len(frame) else math.nan
+            infos.append(info)
+            frames.append(frame)
+
+    trials = pd.DataFrame(infos)
+    if trials.empty or not (trials["status"] == "used").any():
+        raise NoResultsError(
+            f"no results found in {', '.join(paths)}"
+            + (f" ({warnings[-1]})" if warnings else "")
+        )
+    trials["order"] = range(len(trials))
+    _mark_duplicates(trials, warnings)
+
+    used = trials[trials["status"] == "used"]
+    parts = []
+    for _, info in used.iterrows():
+        frame = frames[int(info["order"])].copy()
+        for key in ID_COLUMNS:
+            frame[key] = info[key]
+        parts.append(frame)
+    wide = pd.concat(parts, ignore_index=True)
+    wide["step"] = wide[STEP].astype("int64")
+    metric_cols = [m for m in METRICS if m in wide.columns]
+    wide = wide[[*ID_COLUMNS, "training_iteration", "step", *metric_cols]]
+    wide = wide.sort_values([*ID_COLUMNS, "step"], na_position="first").reset_index(drop=True)
+    trials = trials.drop(columns="order")
+    keep = [c for c in (*ID_COLUMNS, "path", "rows", "last_step", "target_steps", "status")
+            if c in trials.columns]
+    return Results(wide=wide, trials=trials[keep], warnings=warnings)
+
+
+def _mark_duplicates(trials: pd.DataFrame, warnings: list[str]) -> None:
+    """Apply dedup rules 2 and 3 in place on ``trials['status']``."""
+    used = trials["status"] == "used"
+    ranked = trials[used].assign(path_key=trials["path"]).sort_values(
+        ["rows", "last_step", "path_key"], ascending=[False, False, False]
+    )
+    for trial_id, group in ranked.groupby("trial_id", sort=False):
+        for index in group.index[1:]:
+            trials.loc[index, "status"] = "duplicate trial"
+            warnings.append(
+                f"{trials.loc[index, 'path']}: trial {trial_id} also in "
+                f"{trials.loc[group.index[0], 'path']} (more iterations); this copy ignored"
+            )
+    used = trials["status"] == "used"
+    key_cols = [*CONDITION_KEYS, "seed"]
+    ranked = trials[used].sort_values(
+        ["last_step", "rows", "experiment"], ascending=[False, False, True]
+    )
+    keyed = pd.Series([repr(tuple(row)) for row in ranked[key_cols].itertuples(index=False)],
+                      index=ranked.index)
+    for _, group in ranked.groupby(keyed, sort=False):
+        best = group.index[0]
+        for index in group.index[1:]:
+            trials.loc[index, "status"] = "duplicate seed"
+            warnings.append(
+                f"{trials.loc[index, 'path']}: same condition and seed as "
+                f"{trials.loc[best, 'path']} (more env steps); counted once"
+            )
+
+
+# --- reshaping -------------------------------------------------------------------------------
+
+
+def to_long(wide: pd.DataFrame, metrics: Iterable[str] | None = None) -> pd.DataFrame:
+    """Wide per-report frame to the tidy long frame (columns :data:`LONG_COLUMNS`).
+
+    ``metrics``: which metric columns to keep (default: every :data:`METRICS` key present
+    except ``env/steps``, which is the ``step`` column). NaN values are dropped.
+    """
+    if metrics is None:
+        metrics = [m for m in METRICS if m in wide.columns and m != STEP]
+    long = wide.melt(id_vars=[*ID_COLUMNS, "step"], value_vars=list(metrics),
+                     var_name="metric", value_name="value")
+    long = long[np.isfinite(long["value"].astype(float))]
+    return long[list(LONG_COLUMNS)].reset_index(drop=True)
+
+
+def select_condition(frame: pd.DataFrame, condition: dict) -> pd.DataFrame:
+    """Rows of ``frame`` whose condition columns equal ``condition`` (a dict over
+    :data:`CONDITION_KEYS` or a subset); ``budget=None`` matches unlimited (NaN) rows and
+    float keys match within 1e-9."""
+    mask = pd.Series(True, index=frame.index)
+    for key, value in condition.items():
+        column = frame[key]
+        if key == "budget" and value is None:
+            mask &= column.isna()
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            mask &= np.isclose(column.astype(float), float(value), rtol=0, atol=1e-9)
+        else:
+            mask &= column == value
+    return frame[mask]
