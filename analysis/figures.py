@@ -24,6 +24,7 @@ import pandas as pd
 import seaborn as sns
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure as MplFigure
+from matplotlib.ticker import FuncFormatter
 
 from analysis.load import select_condition
 from tune_configs.figures import (
@@ -79,6 +80,15 @@ def hue_colors(panel: Panel) -> list:
     return list(sns.color_palette("viridis", len(panel.hue_values)))
 
 
+def _steps_text(value: float, _position: int) -> str:
+    """Tick text for environment steps: 500, 5k, 1.5M."""
+    if abs(value) >= 1e6:
+        return f"{value / 1e6:g}M"
+    if abs(value) >= 1e3:
+        return f"{value / 1e3:g}k"
+    return f"{value:g}"
+
+
 def plot_panel(ax: Axes, panel: Panel, curves: pd.DataFrame, stat: str = "mean") -> int:
     """Draw one panel on ``ax`` from the curve frame; returns the number of curves drawn.
 
@@ -111,7 +121,7 @@ def plot_panel(ax: Axes, panel: Panel, curves: pd.DataFrame, stat: str = "mean")
     if panel.metric == PURE_RATIO:
         ax.set_ylim(0.0, 1.02)
     ax.grid(True, alpha=0.3)
-    ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))
+    ax.xaxis.set_major_formatter(FuncFormatter(_steps_text))
     ax.legend(title=HUE_NAMES.get(panel.hue, panel.hue), fontsize=7, title_fontsize=8,
               loc="best", framealpha=0.8)
     return drawn

@@ -1,0 +1,86 @@
+"""From stored results to every output: load, aggregate, draw, tabulate, check, report."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from analysis.aggregate import aggregate_curves, coverage, final_performance
+from analysis.claims import ClaimData, check_claims, paper_claims
+from analysis.figures import draw_all
+from analysis.load import load_results
+from analysis.report import ReportInputs, write_report
+from analysis.summary import (
+    comparisons_markdown,
+    summary_comparisons,
+    summary_latex,
+    summary_markdown,
+    summary_table,
+)
+from tune_configs.figures import PURE_RATIO, RETURN
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Analysis options (all documented in ``docs/analysis.md``)."""
+
+    smooth: int = 1
+    """Rolling-mean window over report steps before averaging seeds; 1 = off (default)."""
+    stat: str = "mean"
+    """Figure line: ``"mean"`` or ``"iqm"`` (band: its 95% bootstrap CI)."""
+    last_frac: float = 0.1
+    """Final evaluation window: the last ``last_frac`` of each seed's steps."""
+    alpha: float = 0.05
+    """Significance level of the one-sided Welch t-tests."""
+    n_resamples: int = 2000
+    """Bootstrap resamples per CI."""
+    seed: int = 0
+    """Seed of the bootstrap generator (fixed: outputs are reproducible)."""
+    formats: tuple[str, ...] = ("png", "pdf")
+    """Figure file formats."""
+    dpi: int = 120
+
+
+def run_analysis(paths: Sequence[str], out_dir: str | Path,
+                 settings: Settings | None = None) -> dict[str, object]:
+    """Write figures, summary (``summary.md``, ``summary.tex``), tables (CSV) and
+    ``report.md`` into ``out_dir``. Returns the written paths and the loader's warnings.
+    Raises :class:`analysis.load.NoResultsError` when nothing can be read."""
+    settings = settings or Settings()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    results = load_results(list(paths))
+    curves = aggregate_curves(results.wide, (RETURN, PURE_RATIO), smooth=settings.smooth,
+                              n_resamples=settings.n_resamples, seed=settings.seed)
+    finals = final_performance(results.wide, RETURN, settings.last_frac)
+    comparisons = summary_comparisons(finals, settings.alpha)
+    table = summary_table(comparisons)
+    (out_dir / "summary.md").write_text(summary_markdown(table), encoding="utf-8")
+    (out_dir / "summary.tex").write_text(summary_latex(table), encoding="utf-8")
+    claims = check_claims(paper_claims(), ClaimData(results.wide, settings.last_frac,
+                                                    settings.alpha))
+    figures = draw_all(curves, out_dir, settings.stat, settings.formats, dpi=settings.dpi)
+    found = coverage(results.trials)
+    results.long.to_csv(out_dir / "tidy.csv.gz", index=False)
+    curves.to_csv(out_dir / "curves.csv", index=False)
+    finals.to_csv(out_dir / "final_returns.csv", index=False)
+    comparisons.to_csv(out_dir / "summary_tests.csv", index=False)
+    claims.to_csv(out_dir / "claims.csv", index=False)
+    found.to_csv(out_dir / "coverage.csv", index=False)
+    report = write_report(ReportInputs(
+        paths=list(paths), wide=results.wide, coverage=found, claims=claims,
+        summary_markdown=summary_markdown(table),
+        comparisons_markdown=comparisons_markdown(comparisons), figures=figures,
+        warnings=results.warnings, settings=asdict(settings),
+    ), out_dir)
+    return {"report": report, "figures": figures, "warnings": results.warnings,
+            "claims": claims, "summary": table}
+
+
+def claims_overview(claims: pd.DataFrame) -> str:
+    """One line: how many claims are supported / contradicted / missing."""
+    counts = claims["status"].value_counts().to_dict()
+    return ", ".join(f"{counts.get(k, 0)} {k}" for k in ("supported", "contradicted", "missing"))
