@@ -167,7 +167,7 @@ def final_performance(
     rows = []
     for _, group in wide.groupby("trial_id", sort=False):
         last = group["step"].max()
-        window = group[group["step"] >= (1.0 - last_frac) * last]
+        window = group[(group["step"] > (1.0 - last_frac) * last) | (group["step"] == last)]
         values = window[metric].to_numpy(dtype=float)
         values = values[np.isfinite(values)]
         record = {key: group[key].iloc[0] for key in ID_COLUMNS}

@@ -99,7 +99,7 @@ def seed_scores(data: ClaimData, cond: dict, metric: str = RETURN,
         first, last = steps.min(), steps.max()
         span = max(last - first, 1.0)
         if kind == "final":
-            score = values[steps >= last - data.last_frac * last].mean()
+            score = values[(steps > last - data.last_frac * last) | (steps == last)].mean()
         elif kind == "area":
             score = values.mean()
         elif kind == "early":

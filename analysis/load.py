@@ -105,22 +105,27 @@ def _list_dir(fs: pafs.FileSystem, path: str) -> list[pafs.FileInfo]:
     return fs.get_file_info(pafs.FileSelector(path, allow_not_found=True, recursive=False))
 
 
-def find_trial_dirs(fs: pafs.FileSystem, path: str, max_depth: int = 3) -> list[str]:
+def find_trial_dirs(fs: pafs.FileSystem, path: str, max_depth: int = 3,
+                    empty: list[str] | None = None) -> list[str]:
     """Trial folders (holding ``params.json``, ``result.json`` or ``progress.csv``) under
     ``path``, searched at most ``max_depth`` folder levels down, sorted; ``checkpoint_*``
-    folders are not entered."""
+    folders are not entered. Experiment folders (with ``experiment_state-*.json``) that hold
+    no trial folder are appended to ``empty`` if given."""
     entries = _list_dir(fs, path)
     names = {e.base_name for e in entries if e.type == pafs.FileType.File}
     if names & set(_TRIAL_FILES):
         return [path]
-    if max_depth == 0:
-        return []
     found: list[str] = []
-    for entry in sorted(entries, key=lambda e: e.path):
-        if entry.type == pafs.FileType.Directory and not entry.base_name.startswith(
-            ("checkpoint_", ".")
-        ):
-            found.extend(find_trial_dirs(fs, entry.path, max_depth - 1))
+    if max_depth > 0:
+        for entry in sorted(entries, key=lambda e: e.path):
+            if entry.type == pafs.FileType.Directory and not entry.base_name.startswith(
+                ("checkpoint_", ".")
+            ):
+                found.extend(find_trial_dirs(fs, entry.path, max_depth - 1, empty))
+    if not found and empty is not None and any(
+        n.startswith("experiment_state-") for n in names
+    ):
+        empty.append(path)
     return found
 
 
@@ -289,7 +294,11 @@ def load_results(paths: str | Sequence[str], max_depth: int = 3) -> Results:
         if kind == pafs.FileType.NotFound:
             warnings.append(f"{path}: no such file or folder")
             continue
-        trial_dirs = find_trial_dirs(fs, root, max_depth) if kind == pafs.FileType.Directory else []
+        empty: list[str] = []
+        trial_dirs = (find_trial_dirs(fs, root, max_depth, empty)
+                      if kind == pafs.FileType.Directory else [])
+        warnings.extend(f"{e}: experiment folder without trial folders (not started?)"
+                        for e in empty if e != root)
         if not trial_dirs:
             warnings.append(f"{path}: no trial folders (params.json / result.json) found")
             continue

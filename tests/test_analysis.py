@@ -1,0 +1,270 @@
+"""analysis/: loading with Tune's quirks, hand-checkable statistics, figures, summary, CLI.
+
+Every test writes its own small fake Tune results into ``tmp_path`` (no committed data).
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis.__main__ import main
+from analysis.aggregate import aggregate_curves, bootstrap_ci, final_performance, iqm
+from analysis.claims import ClaimData, check_claims, outperforms, paper_claims
+from analysis.figures import ALGORITHM_COLORS, FIGURE_FUNCTIONS, paper_figure_labels
+from analysis.load import NoResultsError, load_results, select_condition
+from analysis.summary import summary_comparisons, summary_table, verdict
+from analysis.synthetic import write_experiment_files, write_trial
+from candere.metrics import METRICS
+from tune_configs.figures import FIGURES, SUMMARY_BASELINES, SUMMARY_VARIANTS
+
+STEPS = list(range(100, 1001, 100))
+"""Ten reports per trial: the final 10% window is the last report only (step 1000)."""
+
+
+def rows_for(values: list[float], pure: float = math.nan) -> list[dict]:
+    """One report per step of :data:`STEPS` with ``eval/return_mean`` from ``values``."""
+    rows = []
+    for step, value in zip(STEPS, values, strict=True):
+        row = {key: math.nan for key in METRICS}
+        row.update({"env/steps": step, "eval/return_mean": float(value),
+                    "filter/pure_ratio": pure})
+        rows.append(row)
+    return rows
+
+
+def summary_panel_conditions(domain: str = "doorkey", noise: float = 0.3) -> dict[str, dict]:
+    """``{algorithm: condition}`` of the tab:summary panel for one domain and noise."""
+    panel = next(p for p in FIGURES["tab:summary"].panels
+                 if p.fixed["domain"] == domain and p.fixed["noise"] == noise)
+    return {c["algorithm"]: c for c in panel.conditions()}
+
+
+def config_of(condition: dict, seed: int) -> dict:
+    return {**condition, "seed": seed, "steps": STEPS[-1], "eval_every": 100,
+            "actor_hidden": [64, 64]}
+
+
+def write_summary_experiment(root: Path, effect: float, name: str = "summary") -> Path:
+    """DoorKey 30%: baselines end at 0.1-0.2, the variants at that plus ``effect``."""
+    exp = root / name
+    write_experiment_files(exp)
+    index = 0
+    for algorithm, condition in summary_panel_conditions().items():
+        lift = effect if algorithm in SUMMARY_VARIANTS else 0.0
+        for seed, base in enumerate((0.10, 0.15, 0.20)):
+            write_trial(exp, index, config_of(condition, seed), rows_for([base + lift] * 10))
+            index += 1
+    return exp
+
+
+@pytest.fixture
+def messy_root(tmp_path: Path) -> Path:
+    """A storage root with two experiments and every quirk the loader must survive."""
+    root = tmp_path / "storage"
+    exp = root / "exp_a"
+    write_experiment_files(exp, dates=("2026-12-12_19-30-00", "2026-12-12_21-00-00"))
+    cond = FIGURES["fig:exp1"].panels[1].conditions()[0]  # Deep COACH, 0% noise, budget 1000
+    finals = (100.0, 200.0, 600.0)
+    for seed, final in enumerate(finals):
+        rows = rows_for([final / 2] * 9 + [final])
+        extra: list[str] = []
+        if seed == 0:  # resumed: iteration 10 reported twice, the last one wins
+            stale = {**rows[-1], "eval/return_mean": -5.0}
+            rows = rows[:-1] + [stale] + [{**rows[-1], "training_iteration": 10}]
+        if seed == 1:  # crash mid-write
+            extra = ['{"env/steps": 1100, "eval/return_mean": 12']
+        write_trial(exp, seed, config_of(cond, seed), rows, trial_id=f"aaaaa_0000{seed}",
+                    extra_lines=extra)
+    # the same trial in a second folder with fewer iterations: ignored
+    write_trial(exp, 0, config_of(cond, 0), rows_for([1.0] * 10)[:4], trial_id="aaaaa_00000",
+                date="2026-12-12_21-00-00")
+    # a trial whose metrics are all NaN
+    nan_cond = FIGURES["fig:exp1"].panels[1].conditions()[1]
+    write_trial(exp, 7, config_of(nan_cond, 0), rows_for([math.nan] * 10),
+                trial_id="aaaaa_00007")
+    # a trial that has not reported yet
+    folder = write_trial(exp, 8, config_of(nan_cond, 1), [], trial_id="aaaaa_00008")
+    (folder / "result.json").unlink()
+    # the same condition + seed in another experiment, shorter: counted once (exp_a wins)
+    exp_b = root / "exp_b"
+    write_experiment_files(exp_b)
+    write_trial(exp_b, 0, config_of(cond, 2), rows_for([999.0] * 10)[:5], trial_id="bbbbb_00000")
+    # an experiment folder with nothing in it yet
+    write_experiment_files(root / "exp_empty")
+    return root
+
+
+# --- loading ---------------------------------------------------------------------------------
+
+
+def test_load_applies_dedup_rules_and_reports_bad_files(messy_root: Path) -> None:
+    results = load_results(str(messy_root))
+    wide = results.wide
+    assert not wide.duplicated(["trial_id", "training_iteration"]).any()
+    # duplicated iteration: last report kept
+    seed0 = wide[wide["trial_id"] == "aaaaa_00000"]
+    assert len(seed0) == 10
+    assert seed0.loc[seed0["training_iteration"] == 10, "eval/return_mean"].item() == 100.0
+    # duplicate trial folder and duplicate condition+seed each counted once
+    status = results.trials.set_index("path")["status"]
+    assert (status == "duplicate trial").sum() == 1
+    assert (status == "duplicate seed").sum() == 1
+    assert set(wide["experiment"]) == {"exp_a"}
+    assert sorted(wide.loc[wide["algorithm"] == "deep_coach", "seed"].unique()) == [0, 1, 2]
+    # truncated line skipped, the rest of that trial kept
+    assert len(wide[wide["trial_id"] == "aaaaa_00001"]) == 10
+    text = "\n".join(results.warnings)
+    assert "aaaaa_00001" in text and "result.json: last line is not valid JSON" in text
+    assert "eval/return_mean" in text and "NaN in every row" in text
+    assert "no result rows yet" in text and "exp_empty" in text
+    # tidy long frame
+    long = results.long
+    assert list(long.columns) == ["experiment", "trial_id", "domain", "algorithm", "noise",
+                                  "budget", "pretrain_size", "pretrain_noise", "seed", "step",
+                                  "metric", "value"]
+    assert long["value"].notna().all()
+
+
+def test_budget_none_matches_unlimited(messy_root: Path) -> None:
+    wide = load_results(str(messy_root)).wide
+    limited = FIGURES["fig:exp1"].panels[1].conditions()[0]
+    assert len(select_condition(wide, limited)) == 30
+    assert select_condition(wide, {**limited, "budget": None}).empty
+
+
+def test_no_results_raise_and_exit_code(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    write_experiment_files(tmp_path / "exp")
+    with pytest.raises(NoResultsError, match="no trial folders"):
+        load_results(str(tmp_path / "exp"))
+    assert main([str(tmp_path / "exp"), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "no results found" in err
+
+
+# --- statistics ------------------------------------------------------------------------------
+
+
+def test_hand_checkable_aggregates(messy_root: Path) -> None:
+    wide = load_results(str(messy_root)).wide
+    curves = aggregate_curves(wide, ["eval/return_mean"], n_resamples=200)
+    cond = FIGURES["fig:exp1"].panels[1].conditions()[0]
+    last = select_condition(curves, cond).set_index("step").loc[1000]
+    assert last["n_seeds"] == 3
+    assert last["mean"] == pytest.approx(300.0)  # (100 + 200 + 600) / 3
+    assert last["iqm"] == pytest.approx(300.0)  # n = 3: nothing trimmed
+    assert last["mean_low"] <= 300.0 <= last["mean_high"]
+    finals = final_performance(wide)
+    got = select_condition(finals, cond).sort_values("seed")["final"].tolist()
+    assert got == [100.0, 200.0, 600.0]
+
+
+def test_iqm_and_bootstrap_edge_cases() -> None:
+    assert iqm(np.array([1.0, 2.0, 3.0, 10.0])) == pytest.approx(2.5)  # mean of 2 and 3
+    assert iqm(np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 100.0])) == pytest.approx(3.5)
+    point, low, high = bootstrap_ci(np.array([[5.0]]))
+    assert point[0] == 5.0 and math.isnan(low[0]) and math.isnan(high[0])
+    point, low, high = bootstrap_ci(np.array([[7.0, 7.0, 7.0]]), "iqm")
+    assert (point[0], low[0], high[0]) == (7.0, 7.0, 7.0)
+    data = np.array([[1.0, 5.0, 9.0, 2.0], [3.0, 3.0, 4.0, 8.0]])
+    first, second = bootstrap_ci(data, n_resamples=300), bootstrap_ci(data, n_resamples=300)
+    np.testing.assert_array_equal(first[1], second[1])  # fixed seed: reproducible
+    assert np.all(first[1] <= first[0]) and np.all(first[0] <= first[2])
+
+
+def test_smoothing_is_a_rolling_mean_and_off_by_default(messy_root: Path) -> None:
+    wide = load_results(str(messy_root)).wide
+    cond = FIGURES["fig:exp1"].panels[1].conditions()[0]
+    raw = select_condition(aggregate_curves(wide, n_resamples=50), cond).set_index("step")
+    smooth = select_condition(aggregate_curves(wide, smooth=2, n_resamples=50), cond)
+    smooth = smooth.set_index("step")
+    assert raw.loc[1000, "mean"] == pytest.approx(300.0)
+    # per seed (final/2 + final)/2 -> mean 0.75 * 300
+    assert smooth.loc[1000, "mean"] == pytest.approx(225.0)
+
+
+# --- summary and claims ----------------------------------------------------------------------
+
+
+def test_summary_verdict_flips_when_effect_removed(tmp_path: Path) -> None:
+    for effect, expected in ((0.5, "Outperform with pretrain size 12"),
+                             (0.0, "Fail with pretrain size 12")):
+        exp = write_summary_experiment(tmp_path / f"e{effect}", effect)
+        finals = final_performance(load_results(str(exp)).wide)
+        table = summary_table(summary_comparisons(finals))
+        cells = table[(table["domain"] == "doorkey") & (table["noise"] == 0.3)]
+        assert set(cells["ours"]) == {expected}
+        other = table[table["domain"] == "cartpole"]
+        assert set(other["ours"]) == {"missing"}
+
+
+def test_verdict_rule() -> None:
+    assert verdict({20: "fail", 25: "outperform", 30: "outperform"})[0] == (
+        "Outperform with pretrain size 25")
+    assert verdict({20: "fail", 25: "fail"})[0] == "Fail with pretrain size 25"
+    assert verdict({20: "fail", 25: "missing"}) == ("missing", "no data for size 25")
+
+
+def test_claims_are_decided_from_data(tmp_path: Path) -> None:
+    exp = write_summary_experiment(tmp_path, effect=0.5)
+    data = ClaimData(load_results(str(exp)).wide)
+    conds = summary_panel_conditions()
+    check = outperforms(conds["candere_coach"], [conds[b] for b in SUMMARY_BASELINES])
+    assert check(data).status == "supported"
+    check = outperforms(conds["deep_coach"], [conds["candere_coach"]])
+    assert check(data).status == "contradicted"
+    table = check_claims(paper_claims(), data)
+    assert set(table["status"]) <= {"supported", "contradicted", "missing"}
+    assert (table.set_index("id").loc["cp30_candere", "status"]) == "missing"
+
+
+# --- figures, report, command line -----------------------------------------------------------
+
+
+def test_every_figure_has_an_entry_point_and_fixed_colours() -> None:
+    assert list(FIGURE_FUNCTIONS) == paper_figure_labels()
+    curves = pd.DataFrame({
+        "domain": "cartpole", "algorithm": ["candere_coach", "deep_coach"], "noise": 0.3,
+        "budget": 1000.0, "pretrain_size": 30, "pretrain_noise": 0.0,
+        "metric": "eval/return_mean", "step": 100, "n_seeds": 1, "mean": [1.0, 2.0],
+        "mean_low": math.nan, "mean_high": math.nan, "iqm": [1.0, 2.0], "iqm_low": math.nan,
+        "iqm_high": math.nan,
+    })
+    for label in ("fig:all_plot", "fig:n20"):
+        fig, axes = FIGURE_FUNCTIONS[label](curves)
+        names = {ln.get_label().split(" (n=")[0].split(": no results")[0]: ln.get_color()
+                 for ln in axes[0].get_lines()}
+        assert names["Deep COACH"] == ALGORITHM_COLORS["deep_coach"]
+        assert names["CANDERE-COACH"] == ALGORITHM_COLORS["candere_coach"]
+        assert "no results" in [t.get_text() for t in axes[1].texts]  # Door Key: empty panel
+
+
+def test_command_writes_every_figure_table_and_report(messy_root: Path, tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture) -> None:
+    write_summary_experiment(messy_root, effect=0.5)
+    shutil.copytree(messy_root / "summary", tmp_path / "extra" / "summary")
+    out = tmp_path / "out"
+    code = main([str(messy_root), str(tmp_path / "extra"), "--out", str(out),
+                 "--n-resamples", "100", "--formats", "png"])
+    assert code == 0
+    captured = capsys.readouterr()
+    assert "not valid JSON" in captured.err
+    for label in paper_figure_labels():
+        png = out / f"{label.replace(':', '_')}.png"
+        assert png.exists() and png.stat().st_size > 1000, png
+    report = (out / "report.md").read_text()
+    assert "fig_all_plot.png" in report and "summary.tex" in report
+    assert "result.json: last line is not valid JSON" in report
+    assert "Outperform with pretrain size 12" in (out / "summary.md").read_text()
+    assert "\\checkmark" in (out / "summary.tex").read_text()
+    claims = pd.read_csv(out / "claims.csv")
+    assert len(claims) == len(paper_claims())
+    coverage = pd.read_csv(out / "coverage.csv")
+    nan_row = coverage[(coverage["algorithm"] == "deep_coach") & (coverage["noise"] == 0.1)]
+    assert nan_row[["seeds_found", "seeds_expected"]].values.tolist() == [[1, 3]]
+    assert nan_row["missing_seeds"].astype(str).tolist() == ["1, 2"]
