@@ -115,7 +115,9 @@ def plot_panel(ax: Axes, panel: Panel, curves: pd.DataFrame, stat: str = "mean")
     if drawn == 0:
         ax.text(0.5, 0.5, "no results", transform=ax.transAxes, ha="center", va="center",
                 fontsize=14, color="0.45")
-    ax.set_title("\n".join(textwrap.wrap(panel.title, 40)), fontsize=10)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    ax.set_title("\n".join(textwrap.wrap(panel.title, 50)), fontsize=10)
     ax.set_xlabel("Environment steps")
     ax.set_ylabel(METRIC_LABELS.get(panel.metric, panel.metric))
     if panel.metric == PURE_RATIO:
@@ -135,7 +137,7 @@ def plot_figure(figure: Figure, curves: pd.DataFrame, stat: str = "mean",
     ``stat``: ``"mean"`` or ``"iqm"`` (the line; the band is its 95% CI).
     """
     n = len(figure.panels)
-    columns = min(n, max_columns)
+    columns = 2 if n == 4 else min(n, max_columns)
     rows = math.ceil(n / columns)
     fig = MplFigure(figsize=(4.6 * columns, 3.7 * rows + 0.8))
     axes = fig.subplots(rows, columns, squeeze=False)
