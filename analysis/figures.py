@@ -37,7 +37,7 @@ from tune_configs.figures import (
 )
 
 ALGORITHM_COLORS: dict[str, str] = {
-    # seaborn's "colorblind" palette (Okabe-Ito family), one colour per algorithm.
+    # seaborn's "colorblind" palette (Okabe-Ito family) plus black, one colour per algorithm.
     "candere_coach": "#0173b2",
     "candere_coach_no_ar": "#029e73",
     "candere_coach_no_ar_no_ot": "#cc78bc",
@@ -46,7 +46,7 @@ ALGORITHM_COLORS: dict[str, str] = {
     "candere_tamer": "#56b4e9",
     "candere_tamer_no_ar": "#ca9161",
     "deep_tamer": "#949494",
-    "deep_tamer_preload": "#fbafe4",
+    "deep_tamer_preload": "#000000",
 }
 """One fixed colour per algorithm (colour-blind-safe), the same in every figure."""
 
@@ -120,8 +120,8 @@ def plot_panel(ax: Axes, panel: Panel, curves: pd.DataFrame, stat: str = "mean")
     ax.set_title("\n".join(textwrap.wrap(panel.title, 50)), fontsize=10)
     ax.set_xlabel("Environment steps")
     ax.set_ylabel(METRIC_LABELS.get(panel.metric, panel.metric))
-    if panel.metric == PURE_RATIO:
-        ax.set_ylim(0.0, 1.02)
+    if panel.metric == PURE_RATIO and drawn:
+        ax.set_ylim(max(0.0, min(0.5, ax.get_ylim()[0])), 1.01)
     ax.grid(True, alpha=0.3)
     ax.xaxis.set_major_formatter(FuncFormatter(_steps_text))
     ax.legend(title=HUE_NAMES.get(panel.hue, panel.hue), fontsize=7, title_fontsize=8,
@@ -146,13 +146,28 @@ def plot_figure(figure: Figure, curves: pd.DataFrame, stat: str = "mean",
         plot_panel(ax, panel, curves, stat)
     for ax in flat[n:]:
         ax.set_visible(False)
+    _share_y(flat[:n], figure.panels)
     what = "mean" if stat == "mean" else "IQM"
     title = f"{figure.label}: {figure.caption}"
-    fig.suptitle("\n".join(textwrap.wrap(title, 60 * columns // 2 + 30)), fontsize=11)
+    fig.suptitle("\n".join(textwrap.wrap(title, int(11 * 4.6 * columns))), fontsize=11)
     fig.text(0.99, 0.005, f"line: {what} over seeds; band: 95% bootstrap CI", ha="right",
              va="bottom", fontsize=7, color="0.4")
     fig.tight_layout(rect=(0, 0.02, 1, 1))
     return fig, flat[:n]
+
+
+def _share_y(axes: Sequence[Axes], panels: Sequence[Panel]) -> None:
+    """One y range for the drawn panels of the same metric and domain (comparable heights)."""
+    groups: dict[tuple, list[Axes]] = {}
+    for ax, panel in zip(axes, panels, strict=True):
+        if ax.get_lines() and any(len(line.get_xdata()) for line in ax.get_lines()):
+            groups.setdefault((panel.metric, panel.fixed.get("domain")), []).append(ax)
+    for members in groups.values():
+        if len(members) > 1:
+            low = min(ax.get_ylim()[0] for ax in members)
+            high = max(ax.get_ylim()[1] for ax in members)
+            for ax in members:
+                ax.set_ylim(low, high)
 
 
 def figure_filename(label: str) -> str:
