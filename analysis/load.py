@@ -230,7 +230,9 @@ def read_trial(fs: pafs.FileSystem, trial_dir: str) -> tuple[dict, pd.DataFrame,
             with fs.open_input_stream(progress_path) as stream:
                 progress = pd.read_csv(stream)
             frame = _trial_frame(progress.to_dict("records"))
-        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as error:
+        except pd.errors.EmptyDataError:
+            pass  # Tune creates progress.csv before the first report
+        except (pd.errors.ParserError, UnicodeDecodeError) as error:
             warnings.append(f"{progress_path}: unreadable ({error})")
 
     trial_id = next((r["trial_id"] for r in rows if r.get("trial_id")), None)
@@ -260,10 +262,9 @@ def read_trial(fs: pafs.FileSystem, trial_dir: str) -> tuple[dict, pd.DataFrame,
     if no_step.any():
         warnings.append(f"{result_path}: {int(no_step.sum())} row(s) without '{STEP}' dropped")
         frame = frame[~no_step]
-    all_nan = [c for c in frame.columns if c not in ("training_iteration", STEP)
-               and frame[c].isna().all() and c in ("eval/return_mean", "filter/pure_ratio")]
-    if all_nan:
-        warnings.append(f"{result_path}: {', '.join(all_nan)} is NaN in every row")
+    if "eval/return_mean" not in frame.columns or frame["eval/return_mean"].isna().all():
+        warnings.append(f"{result_path}: eval/return_mean is NaN (or absent) in every row; "
+                        "the trial adds nothing to return curves or tests")
     return info, frame, warnings
 
 

@@ -121,7 +121,7 @@ def test_load_applies_dedup_rules_and_reports_bad_files(messy_root: Path) -> Non
     assert len(wide[wide["trial_id"] == "aaaaa_00001"]) == 10
     text = "\n".join(results.warnings)
     assert "aaaaa_00001" in text and "result.json: last line is not valid JSON" in text
-    assert "eval/return_mean" in text and "NaN in every row" in text
+    assert "aaaaa_00007_7" in text and "eval/return_mean is NaN (or absent) in every row" in text
     assert "no result rows yet" in text and "exp_empty" in text
     # tidy long frame
     long = results.long
