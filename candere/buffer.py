@@ -1,0 +1,146 @@
+"""The feedback buffer: one entry per feedback event, with the eligibility window before it.
+
+An event is the teacher's label on the (state, action) of one query step, stored with the
+``window`` most recent steps of the same episode that led to it (the queried step last),
+each with the behaviour policy's log-probability of its action at the time it was taken.
+Windows are right-aligned: a window cut short by the episode start is padded on the left
+and masked. Preloaded pairs (Deep COACH (Preload)) are events of window length 1 whose
+behaviour log-probability is NaN, meaning "no behaviour policy": the learner treats them
+on-policy (importance ratio 1).
+
+The ground-truth label is stored apart and only :meth:`FeedbackBuffer.truth` returns it,
+for metrics; :meth:`FeedbackBuffer.batch` (what learners and the filter see) never does.
+When full, the oldest event is overwritten.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class FeedbackBatch:
+    """A minibatch of ``m`` events as the learner sees it: no ground truth here."""
+
+    states: np.ndarray
+    """``(m, window, obs_dim)`` float32; the queried state is ``states[:, -1]``."""
+    actions: np.ndarray
+    """``(m, window)`` int64."""
+    log_behaviour: np.ndarray
+    """``(m, window)`` float32: log pi_old(a|s) when the action was taken; NaN = on-policy."""
+    mask: np.ndarray
+    """``(m, window)`` bool: which window slots hold a real step."""
+    labels: np.ndarray
+    """``(m,)`` int64 in {-1, +1}: the (noisy) feedback."""
+
+    @property
+    def queried_states(self) -> np.ndarray:
+        """``(m, obs_dim)``: the state each label is about."""
+        return self.states[:, -1]
+
+    @property
+    def queried_actions(self) -> np.ndarray:
+        """``(m,)``: the action each label is about."""
+        return self.actions[:, -1]
+
+    def with_labels(self, labels: np.ndarray) -> FeedbackBatch:
+        """The same events with other labels (e.g. after active relabelling)."""
+        return FeedbackBatch(self.states, self.actions, self.log_behaviour, self.mask, labels)
+
+    def subset(self, index: np.ndarray) -> FeedbackBatch:
+        """The events at ``index`` (shape ``(k,)``)."""
+        return FeedbackBatch(
+            self.states[index], self.actions[index], self.log_behaviour[index],
+            self.mask[index], self.labels[index],
+        )
+
+
+class FeedbackBuffer:
+    """Fixed-capacity store of feedback events (FIFO once full)."""
+
+    def __init__(self, capacity: int, window: int, obs_dim: int):
+        if capacity < 1 or window < 1:
+            raise ValueError(f"capacity and window must be >= 1, got {capacity} and {window}")
+        self.capacity, self.window, self.obs_dim = int(capacity), int(window), int(obs_dim)
+        self._states = np.zeros((capacity, window, obs_dim), dtype=np.float32)
+        self._actions = np.zeros((capacity, window), dtype=np.int64)
+        self._log_behaviour = np.zeros((capacity, window), dtype=np.float32)
+        self._mask = np.zeros((capacity, window), dtype=bool)
+        self._labels = np.zeros(capacity, dtype=np.int64)
+        self._truth = np.zeros(capacity, dtype=np.int64)
+        self.size = 0
+        self._next = 0
+
+    def __len__(self) -> int:
+        return self.size
+
+    def add(
+        self,
+        states: np.ndarray,
+        actions: np.ndarray,
+        log_behaviour: np.ndarray,
+        label: int,
+        true_label: int,
+    ) -> None:
+        """Store one event: ``k <= window`` steps, oldest first (shapes ``(k, obs_dim)``, ``(k,)``)."""
+        k = len(actions)
+        if not 1 <= k <= self.window:
+            raise ValueError(f"an event holds 1..{self.window} steps, got {k}")
+        i = self._next
+        self._states[i] = 0.0
+        self._actions[i] = 0
+        self._log_behaviour[i] = 0.0
+        self._mask[i] = False
+        self._states[i, -k:] = states
+        self._actions[i, -k:] = actions
+        self._log_behaviour[i, -k:] = log_behaviour
+        self._mask[i, -k:] = True
+        self._labels[i] = label
+        self._truth[i] = true_label
+        self._next = (i + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def add_pairs(self, states: np.ndarray, actions: np.ndarray, labels, true_labels) -> None:
+        """Store labelled pairs as one-step, on-policy events (preloading)."""
+        for s, a, f, t in zip(states, actions, labels, true_labels):
+            self.add(s[None], np.array([a]), np.array([np.nan]), int(f), int(t))
+
+    def sample_indices(self, batch_size: int, rng: np.random.Generator) -> np.ndarray:
+        """``batch_size`` distinct event indices (all events if fewer are stored)."""
+        if batch_size >= self.size:
+            return rng.permutation(self.size)
+        return rng.choice(self.size, size=batch_size, replace=False)
+
+    def batch(self, index: np.ndarray) -> FeedbackBatch:
+        """The events at ``index``, without their ground truth."""
+        return FeedbackBatch(
+            self._states[index], self._actions[index], self._log_behaviour[index],
+            self._mask[index], self._labels[index],
+        )
+
+    def truth(self, index: np.ndarray) -> np.ndarray:
+        """Ground-truth labels at ``index``, shape ``(k,)``. For metrics only."""
+        return self._truth[index]
+
+    def state_dict(self) -> dict:
+        """Every stored array and the write position."""
+        n = self.size
+        return {
+            "size": n, "next": self._next,
+            "states": self._states[:n].copy(), "actions": self._actions[:n].copy(),
+            "log_behaviour": self._log_behaviour[:n].copy(), "mask": self._mask[:n].copy(),
+            "labels": self._labels[:n].copy(), "truth": self._truth[:n].copy(),
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore what :meth:`state_dict` returned (same capacity, window and obs_dim)."""
+        n = int(state["size"])
+        self.size, self._next = n, int(state["next"])
+        self._states[:n] = state["states"]
+        self._actions[:n] = state["actions"]
+        self._log_behaviour[:n] = state["log_behaviour"]
+        self._mask[:n] = state["mask"]
+        self._labels[:n] = state["labels"]
+        self._truth[:n] = state["truth"]

@@ -1,0 +1,144 @@
+"""The CANDERE noise filter: small-loss selection, active relabelling, online training.
+
+For a minibatch ``B`` of ``m`` labelled (state, action) pairs (paper section 4.2.2-4.2.3,
+Algorithm 1 lines 7-15):
+
+1. the classifier's per-sample cross entropy ranks the pairs;
+2. ``B_c``: the ``ceil((1 - p) m)`` lowest-loss pairs keep their labels (remember rate
+   ``R(B) = 1 - p``, ``p`` the known noise rate);
+3. ``B_n``: the ``round(R' p m)`` highest-loss pairs have their labels flipped (active
+   relabelling); ``R'`` is a share of the suspected-noisy part, so ``B_c`` and ``B_n``
+   never overlap and the pairs in between are dropped;
+4. the filtered batch ``B_c + B_ar`` trains the learner and, with online training, the
+   classifier (cross entropy, paper eq. 1).
+
+The filter sees states, actions and labels only: it cannot read the ground truth.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from candere.classifier import FeedbackClassifier, cross_entropy_per_sample
+
+
+@dataclass(frozen=True)
+class Selection:
+    """The filter's decision on one minibatch of ``m`` pairs."""
+
+    clean: np.ndarray
+    """Indices into the batch of ``B_c`` (labels kept), lowest loss first."""
+    flipped: np.ndarray
+    """Indices of ``B_n`` (labels flipped), highest loss first; empty without relabelling."""
+    labels: np.ndarray
+    """Labels of the filtered batch, aligned with :attr:`index`."""
+    predicted: np.ndarray
+    """The classifier's predicted label in {-1, +1} for every pair of the batch, ``(m,)``."""
+    losses: np.ndarray
+    """Per-pair cross entropy ``(m,)`` that ranked the batch."""
+
+    @property
+    def index(self) -> np.ndarray:
+        """Indices of the filtered batch: ``B_c`` then ``B_n``."""
+        return np.concatenate([self.clean, self.flipped])
+
+
+def selection_sizes(batch_size: int, noise_rate: float, relabel_rate: float) -> tuple[int, int]:
+    """``(|B_c|, |B_n|) = (ceil((1 - p) m), round(R' p m))``, with ``|B_c| + |B_n| <= m``."""
+    # Rounding to 9 decimals first keeps e.g. ceil(0.7 * 10) at 7, not 8.
+    n_clean = math.ceil(round((1.0 - noise_rate) * batch_size, 9))
+    n_flip = math.floor(round(relabel_rate * noise_rate * batch_size, 9) + 0.5)
+    return n_clean, min(n_flip, batch_size - n_clean)
+
+
+class NoiseFilter:
+    """Classifier-based noise detector in front of a learner (CANDERE).
+
+    Args:
+        classifier: the pretrained :class:`FeedbackClassifier`.
+        noise_rate: the assumed (known) noise rate ``p`` in [0, 0.5).
+        relabel_rate: ``R'``, the share of the ``p m`` suspected pairs that are flipped.
+        relabel: active relabelling on (off: the paper's "w/o AR").
+        online: online training of the classifier on filtered batches (off: "w/o OT").
+        online_lr: Adam learning rate of the online training.
+    """
+
+    def __init__(
+        self,
+        classifier: FeedbackClassifier,
+        noise_rate: float,
+        relabel_rate: float,
+        *,
+        relabel: bool = True,
+        online: bool = True,
+        online_lr: float = 0.01,
+    ):
+        if not 0.0 <= noise_rate < 0.5:
+            raise ValueError(f"assumed noise rate must be in [0, 0.5), got {noise_rate}")
+        if not 0.0 <= relabel_rate <= 1.0:
+            raise ValueError(f"relabel_rate must be in [0, 1], got {relabel_rate}")
+        self.classifier = classifier
+        self.noise_rate = float(noise_rate)
+        self.relabel_rate = float(relabel_rate)
+        self.relabel = relabel
+        self.online = online
+        self.optimizer = torch.optim.Adam(classifier.parameters(), lr=online_lr)
+
+    def select(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray) -> Selection:
+        """Rank pairs ``(m, obs_dim)``, ``(m,)``, ``(m,)`` by loss; choose ``B_c`` and ``B_n``."""
+        with torch.no_grad():
+            logits = self.classifier(torch.as_tensor(states), torch.as_tensor(actions))
+            losses = cross_entropy_per_sample(logits, torch.as_tensor(labels)).numpy()
+        predicted = np.where(logits.argmax(dim=1).numpy() == 1, 1, -1)
+        order = np.argsort(losses, kind="stable")
+        n_clean, n_flip = selection_sizes(len(labels), self.noise_rate, self.relabel_rate)
+        if not self.relabel:
+            n_flip = 0
+        clean = order[:n_clean]
+        flipped = order[::-1][:n_flip]
+        new_labels = np.concatenate([labels[clean], -labels[flipped]])
+        return Selection(clean, flipped, new_labels, predicted, losses)
+
+    def train_online(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray) -> float:
+        """One Adam step of cross entropy on a filtered batch; returns the loss (0 if off)."""
+        if not self.online or len(labels) == 0:
+            return 0.0
+        logits = self.classifier(torch.as_tensor(states), torch.as_tensor(actions))
+        loss = cross_entropy_per_sample(logits, torch.as_tensor(labels)).mean()
+        self.optimizer.zero_grad()
+        loss.backward()
+        self.optimizer.step()
+        return loss.item()
+
+    def state_dict(self) -> dict:
+        """Classifier weights and optimiser state."""
+        return {"classifier": self.classifier.state_dict(), "optimizer": self.optimizer.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore what :meth:`state_dict` returned."""
+        self.classifier.load_state_dict(state["classifier"])
+        self.optimizer.load_state_dict(state["optimizer"])
+
+
+def selection_metrics(selection: Selection, stored: np.ndarray, truth: np.ndarray) -> dict:
+    """Truth-based quality of one selection (for metrics only; see ``candere.metrics``).
+
+    ``stored`` and ``truth`` are the batch's stored and true labels, shape ``(m,)``.
+    """
+    wrong = stored != truth
+    filtered_truth = truth[selection.index]
+    n_flipped, n_wrong = len(selection.flipped), int(wrong.sum())
+    return {
+        "filter/pure_ratio": float(np.mean(selection.labels == filtered_truth))
+        if len(filtered_truth) else float("nan"),
+        "filter/raw_pure_ratio": float(np.mean(~wrong)),
+        "filter/kept_share": len(selection.index) / len(stored),
+        "filter/flip_precision": float(wrong[selection.flipped].mean()) if n_flipped else float("nan"),
+        "filter/flip_recall": float(wrong[selection.flipped].sum() / n_wrong) if n_wrong else float("nan"),
+        "filter/classifier_accuracy": float(np.mean(selection.predicted == truth)),
+        "filter/positive_share": float(np.mean(selection.labels > 0)) if len(selection.labels) else float("nan"),
+    }

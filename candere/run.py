@@ -1,0 +1,345 @@
+"""One run: domain, teacher, feedback channel, buffer, noise filter and learner, wired.
+
+:class:`Run` advances by a given number of environment steps and returns a flat dict of
+the metrics of :mod:`candere.metrics`. Its whole state saves and restores, so a restored
+run continues exactly as one that never stopped (``state_dict`` / ``load_state_dict``,
+``save`` / ``restore``). No Ray here: the Tune trainable is a thin adapter over this class.
+
+Per environment step (Algorithm 1): the agent samples an action from its policy; the
+feedback channel may label the (state, action) pair; a labelled event enters the buffer with
+its eligibility window; once the buffer holds ``min_buffer`` events, one minibatch is
+sampled, filtered (CANDERE) and used for one learner update and, with online training, one
+classifier update. After the budget is spent, updates go on from the buffer.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from candere.algorithms import get_algorithm
+from candere.buffer import FeedbackBuffer
+from candere.classifier import FeedbackClassifier, pretrain_classifier
+from candere.config import RunConfig
+from candere.datasets import build_pretraining_dataset
+from candere.domains import get_domain
+from candere.feedback import FeedbackChannel
+from candere.filter import NoiseFilter, selection_metrics
+from candere.learners import CoachLearner
+from candere.noise import (
+    AsymmetricNoise,
+    NoiseModel,
+    StateDependentNoise,
+    SymmetricNoise,
+    margin_uncertainty,
+)
+
+NAN = float("nan")
+_STREAMS = ("env", "policy", "channel", "sample", "pretrain", "eval", "torch", "noise")
+"""Independent random streams spawned from the run's seed, one per consumer."""
+STATE_DEPENDENT_REFERENCE_STATES = 500
+"""States drawn to calibrate state-dependent noise to its mean rate."""
+
+
+def _generators(seed: int) -> dict[str, np.random.Generator]:
+    children = np.random.SeedSequence(seed).spawn(len(_STREAMS))
+    return {name: np.random.default_rng(child) for name, child in zip(_STREAMS, children)}
+
+
+def build_noise_model(config: RunConfig, domain, teacher, rng: np.random.Generator) -> NoiseModel:
+    """The feedback noise model the config names."""
+    if config.noise_model == "symmetric":
+        return SymmetricNoise(config.noise)
+    if config.noise_model == "asymmetric":
+        return AsymmetricNoise(config.noise, config.noise_negative)
+    states = domain.sample_pretrain_states(STATE_DEPENDENT_REFERENCE_STATES, rng, teacher)
+    reference = margin_uncertainty(teacher.action_probabilities(states))
+    return StateDependentNoise(config.noise, reference)
+
+
+def build_learner(config: RunConfig, domain):
+    """The learner of the config's algorithm (COACH actor or TAMER H-model)."""
+    spec = get_algorithm(config.algorithm)
+    if spec.learner == "coach":
+        return CoachLearner(
+            domain.obs_dim, domain.n_actions, config.actor_hidden, config.actor_lr,
+            config.window, config.trace_decay,
+        )
+    from candere.learners.tamer import TamerLearner
+
+    return TamerLearner(
+        domain.obs_dim, domain.n_actions, config.actor_hidden, config.actor_lr,
+        config.window, config.trace_decay, config.tamer_epsilon,
+    )
+
+
+class _WindowStats:
+    """Sums of the per-update and per-episode metrics since the last report."""
+
+    def __init__(self):
+        self.sums: dict[str, float] = {}
+        self.counts: dict[str, int] = {}
+        self.started = time.perf_counter()
+        self.steps = 0
+
+    def add(self, values: dict[str, float]) -> None:
+        for key, value in values.items():
+            if value == value:  # skip NaN
+                self.sums[key] = self.sums.get(key, 0.0) + value
+                self.counts[key] = self.counts.get(key, 0) + 1
+
+    def mean(self, key: str) -> float:
+        return self.sums[key] / self.counts[key] if self.counts.get(key) else NAN
+
+
+class Run:
+    """A learning run that advances step by step and reports metrics.
+
+    Args:
+        config: the run's settings (defaults resolved here).
+        teacher: the scripted teacher; default: the committed expert of the domain.
+    """
+
+    def __init__(self, config: RunConfig, teacher=None):
+        from candere.teachers import Teacher
+
+        self.config = config = config.resolved()
+        self.spec = get_algorithm(config.algorithm)
+        self.domain = domain = get_domain(config.domain)
+        self.teacher = teacher if teacher is not None else Teacher.load(config.domain)
+        self.rngs = rngs = _generators(config.seed)
+
+        torch_seed = int(rngs["torch"].integers(2**63 - 1))
+        with torch.random.fork_rng():
+            torch.manual_seed(torch_seed)
+            self.learner = build_learner(config, domain)
+            classifier = FeedbackClassifier(domain.obs_dim, domain.n_actions, config.classifier_hidden)
+
+        noise = build_noise_model(config, domain, self.teacher, rngs["noise"])
+        clean_first = config.pretrain_size * domain.n_actions if self.spec.clean_start else 0
+        self.channel = FeedbackChannel(
+            self.teacher, noise, rngs["channel"], config.frequency, config.budget, clean_first
+        )
+        self.buffer = FeedbackBuffer(config.buffer_capacity, config.window, domain.obs_dim)
+
+        self.noise_filter: NoiseFilter | None = None
+        self.pretrain_losses: list[float] = []
+        if self.spec.noise_filter or self.spec.preload:
+            dataset = build_pretraining_dataset(
+                domain, self.teacher, config.pretrain_size, rngs["pretrain"], config.pretrain_noise
+            )
+            if self.spec.preload:
+                self.buffer.add_pairs(dataset.states, dataset.actions, dataset.labels, dataset.true_labels)
+            if self.spec.noise_filter:
+                self.pretrain_losses = pretrain_classifier(
+                    classifier, dataset.states, dataset.actions, dataset.labels, rngs["pretrain"],
+                    epochs=config.classifier_pretrain_epochs, lr=config.classifier_pretrain_lr,
+                    batch_size=config.classifier_pretrain_batch, loss=config.pretrain_loss,
+                    focal_gamma=config.focal_gamma,
+                )
+                assumed = config.assumed_noise if config.assumed_noise is not None else noise.mean_rate
+                self.noise_filter = NoiseFilter(
+                    classifier, assumed, config.relabel_rate, relabel=self.spec.relabel,
+                    online=self.spec.online, online_lr=config.classifier_online_lr,
+                )
+
+        self.eval_seeds = [int(s) for s in rngs["eval"].integers(2**31 - 1, size=config.eval_episodes)]
+        self.env = domain.make_env()
+        self.steps = 0
+        self.episodes = 0
+        self.updates = 0
+        self.labels_wrong = 0
+        self.labels_positive = 0
+        self.last_eval = {"eval/return_mean": NAN, "eval/return_std": NAN, "eval/success_rate": NAN}
+        self._stats = _WindowStats()
+        self._start_episode()
+
+    # --- environment loop ------------------------------------------------------------------
+
+    def _start_episode(self) -> None:
+        self.episode_seed = int(self.rngs["env"].integers(2**31 - 1))
+        self.obs, _ = self.env.reset(seed=self.episode_seed)
+        self.episode_actions: list[int] = []
+        self.episode_return = 0.0
+        self.window: deque = deque(maxlen=self.config.window)
+
+    def _env_step(self) -> None:
+        obs = self.obs
+        action, log_prob = self.learner.act(obs, self.rngs["policy"])
+        self.window.append((obs, action, log_prob))
+        feedback = self.channel.step(obs, action)
+        if feedback is not None:
+            states, actions, log_probs = zip(*self.window)
+            self.buffer.add(np.stack(states), np.array(actions), np.array(log_probs, dtype=np.float32),
+                            feedback.noisy_label, feedback.true_label)
+            self.labels_wrong += feedback.noisy_label != feedback.true_label
+            self.labels_positive += feedback.noisy_label > 0
+        self.obs, reward, terminated, truncated, _ = self.env.step(action)
+        self.episode_actions.append(action)
+        self.episode_return += float(reward)
+        self.steps += 1
+        if terminated or truncated:
+            self.episodes += 1
+            self._stats.add({"train/episode_return_mean": self.episode_return})
+            self._start_episode()
+        if len(self.buffer) >= self.config.min_buffer:
+            self._update()
+
+    def _update(self) -> None:
+        index = self.buffer.sample_indices(self.config.batch_size, self.rngs["sample"])
+        batch = self.buffer.batch(index)
+        truth = self.buffer.truth(index)  # metrics only: never passed to filter or learner
+        if self.noise_filter is not None:
+            selection = self.noise_filter.select(batch.queried_states, batch.queried_actions, batch.labels)
+            batch = batch.subset(selection.index).with_labels(selection.labels)
+            metrics = selection_metrics(selection, self.buffer.batch(index).labels, truth)
+            result = self.learner.update(batch)
+            self.noise_filter.train_online(batch.queried_states, batch.queried_actions, batch.labels)
+        else:
+            pure = float(np.mean(batch.labels == truth))
+            metrics = {"filter/pure_ratio": pure, "filter/raw_pure_ratio": pure, "filter/kept_share": 1.0,
+                       "filter/positive_share": float(np.mean(batch.labels > 0))}
+            result = self.learner.update(batch)
+        self.updates += 1
+        metrics["learner/loss"] = result["loss"]
+        metrics["learner/entropy"] = result.get("entropy", NAN)
+        self._stats.add(metrics)
+
+    # --- evaluation ------------------------------------------------------------------------
+
+    def evaluate(self) -> dict[str, float]:
+        """Greedy frozen policy on fresh environments, one per evaluation seed, in lockstep."""
+        envs = [self.domain.make_env() for _ in self.eval_seeds]
+        obs = np.stack([env.reset(seed=seed)[0] for env, seed in zip(envs, self.eval_seeds)])
+        returns = np.zeros(len(envs))
+        running = np.ones(len(envs), dtype=bool)
+        while running.any():
+            live = np.flatnonzero(running)
+            actions = self.learner.greedy(obs[live])
+            for i, action in zip(live, actions):
+                obs[i], reward, terminated, truncated, _ = envs[i].step(int(action))
+                returns[i] += float(reward)
+                running[i] = not (terminated or truncated)
+        for env in envs:
+            env.close()
+        success = self.domain.success_return
+        self.last_eval = {
+            "eval/return_mean": float(returns.mean()),
+            "eval/return_std": float(returns.std()),
+            "eval/success_rate": float(np.mean(returns >= success)) if success is not None else NAN,
+        }
+        return self.last_eval
+
+    # --- reporting -------------------------------------------------------------------------
+
+    def advance(self, n_steps: int) -> dict[str, float]:
+        """Take ``n_steps`` environment steps; metrics of this window (keys: candere.metrics).
+
+        The greedy policy is evaluated whenever the step count reaches a multiple of
+        ``eval_every``; the ``eval/*`` values are those of the latest evaluation.
+        """
+        if n_steps < 1:
+            raise ValueError(f"n_steps must be >= 1, got {n_steps}")
+        for _ in range(n_steps):
+            self._env_step()
+            if self.steps % self.config.eval_every == 0:
+                self.evaluate()
+        return self._report(n_steps)
+
+    def _report(self, n_steps: int) -> dict[str, float]:
+        stats, self._stats = self._stats, _WindowStats()
+        elapsed = time.perf_counter() - stats.started
+        used = self.channel.used
+        remaining = self.channel.remaining
+        metrics = {
+            "env/steps": self.steps,
+            "env/episodes": self.episodes,
+            "train/episode_return_mean": stats.mean("train/episode_return_mean"),
+            **self.last_eval,
+            "feedback/used": used,
+            "feedback/remaining": -1 if remaining is None else remaining,
+            "feedback/wrong_share": self.labels_wrong / used if used else NAN,
+            "feedback/positive_share": self.labels_positive / used if used else NAN,
+            "buffer/size": len(self.buffer),
+            "learner/updates": self.updates,
+            "learner/loss": stats.mean("learner/loss"),
+            "learner/entropy": stats.mean("learner/entropy"),
+        }
+        for key in ("filter/pure_ratio", "filter/raw_pure_ratio", "filter/kept_share",
+                    "filter/flip_precision", "filter/flip_recall", "filter/classifier_accuracy",
+                    "filter/positive_share"):
+            metrics[key] = stats.mean(key)
+        metrics["time/steps_per_second"] = n_steps / elapsed if elapsed > 0 else NAN
+        return metrics
+
+    # --- state -----------------------------------------------------------------------------
+
+    def state_dict(self) -> dict:
+        """Networks, optimisers, buffer, every generator, counters, and the open episode."""
+        return {
+            "config": self.config.to_dict(),
+            "learner": self.learner.state_dict(),
+            "filter": self.noise_filter.state_dict() if self.noise_filter else None,
+            "buffer": self.buffer.state_dict(),
+            "channel": self.channel.state_dict(),
+            "rngs": {name: rng.bit_generator.state for name, rng in self.rngs.items()},
+            "counters": {"steps": self.steps, "episodes": self.episodes, "updates": self.updates,
+                         "labels_wrong": self.labels_wrong, "labels_positive": self.labels_positive},
+            "last_eval": dict(self.last_eval),
+            "episode": {"seed": self.episode_seed, "actions": list(self.episode_actions),
+                        "return": self.episode_return, "obs": self.obs.copy(),
+                        "window": list(self.window)},
+            "stats": {"sums": dict(self._stats.sums), "counts": dict(self._stats.counts)},
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore what :meth:`state_dict` returned into a run built from the same config.
+
+        The open episode's environment state is rebuilt by resetting with the episode's seed
+        and replaying its actions (the domains are deterministic given the seed).
+        """
+        if state["config"] != self.config.to_dict():
+            raise ValueError("the saved state belongs to a run with a different config")
+        self.learner.load_state_dict(state["learner"])
+        if self.noise_filter is not None:
+            self.noise_filter.load_state_dict(state["filter"])
+        self.buffer.load_state_dict(state["buffer"])
+        self.channel.load_state_dict(state["channel"])
+        for name, rng_state in state["rngs"].items():
+            self.rngs[name].bit_generator.state = rng_state
+        for name, value in state["counters"].items():
+            setattr(self, name, value)
+        self.last_eval = dict(state["last_eval"])
+        episode = state["episode"]
+        self.episode_seed = episode["seed"]
+        obs, _ = self.env.reset(seed=self.episode_seed)
+        for action in episode["actions"]:
+            obs, *_ = self.env.step(action)
+        if not np.array_equal(obs, episode["obs"]):
+            raise RuntimeError("replaying the open episode did not reproduce its observation")
+        self.obs = obs
+        self.episode_actions = list(episode["actions"])
+        self.episode_return = episode["return"]
+        self.window = deque(episode["window"], maxlen=self.config.window)
+        self._stats = _WindowStats()
+        self._stats.sums, self._stats.counts = dict(state["stats"]["sums"]), dict(state["stats"]["counts"])
+
+    def save(self, path: str | Path) -> None:
+        """Write :meth:`state_dict` to ``path`` (torch.save)."""
+        torch.save(self.state_dict(), Path(path))
+
+    def restore(self, path: str | Path) -> None:
+        """Load a file written by :meth:`save` (a file this package wrote: full unpickling)."""
+        self.load_state_dict(torch.load(Path(path), weights_only=False))
+
+
+if __name__ == "__main__":
+    import sys
+
+    from candere.run_cli import main
+
+    sys.exit(main())

@@ -1,0 +1,73 @@
+"""Deep COACH loss: the autograd gradient equals the trace formula computed by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from candere.buffer import FeedbackBatch, FeedbackBuffer
+from candere.learners import CoachLearner
+
+
+def linear_softmax_grad_log_pi(weight, bias, s, a):
+    """d log pi(a|s) / d(W, b) for pi = softmax(W s + b), by hand: (e_a - pi) s^T, e_a - pi."""
+    logits = weight @ s + bias
+    pi = np.exp(logits - logits.max())
+    pi /= pi.sum()
+    e = np.zeros_like(pi)
+    e[a] = 1.0
+    return np.outer(e - pi, s), e - pi, pi[a]
+
+
+def test_coach_gradient_equals_trace_formula_on_three_step_window():
+    torch.manual_seed(0)
+    learner = CoachLearner(obs_dim=3, n_actions=2, hidden=(), lr=1e-3, window=3, trace_decay=0.35)
+    layer = learner.network[0]
+    weight, bias = layer.weight.detach().numpy().astype(np.float64), layer.bias.detach().numpy()
+    rng = np.random.default_rng(0)
+    states = rng.normal(size=(1, 3, 3)).astype(np.float32)
+    actions = np.array([[0, 1, 1]])
+    log_old = np.log(np.array([[0.3, 0.6, 0.45]], dtype=np.float32))
+    label = -1
+    batch = FeedbackBatch(states, actions, log_old, np.ones((1, 3), bool), np.array([label]))
+    loss, _ = learner.loss(batch)
+    loss.backward()
+
+    grad_w, grad_b = np.zeros_like(weight), np.zeros_like(bias, dtype=np.float64)
+    for j in range(3):  # slot j = oldest..newest, k = 2 - j
+        k = 2 - j
+        g_w, g_b, pi_a = linear_softmax_grad_log_pi(weight, bias, states[0, j].astype(np.float64), actions[0, j])
+        ratio = pi_a / np.exp(log_old[0, j])
+        grad_w += -label * 0.35**k * ratio * g_w
+        grad_b += -label * 0.35**k * ratio * g_b
+    np.testing.assert_allclose(layer.weight.grad.numpy(), grad_w, rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(layer.bias.grad.numpy(), grad_b, rtol=1e-4, atol=1e-6)
+
+
+def test_masked_slots_and_preloaded_pairs():
+    """Padding contributes nothing; a preloaded pair (NaN behaviour) has ratio 1."""
+    torch.manual_seed(1)
+    learner = CoachLearner(obs_dim=2, n_actions=3, hidden=(), window=4, trace_decay=0.5)
+    buffer = FeedbackBuffer(capacity=4, window=4, obs_dim=2)
+    buffer.add_pairs(np.array([[0.5, -1.0]], np.float32), np.array([2]), [1], [1])
+    batch = buffer.batch(np.array([0]))
+    assert batch.mask.tolist() == [[False, False, False, True]]
+    loss, _ = learner.loss(batch)
+    loss.backward()
+    layer = learner.network[0]
+    weight, bias = layer.weight.detach().numpy(), layer.bias.detach().numpy()
+    g_w, g_b, _ = linear_softmax_grad_log_pi(weight, bias, np.array([0.5, -1.0]), 2)
+    np.testing.assert_allclose(layer.weight.grad.numpy(), -g_w, rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(layer.bias.grad.numpy(), -g_b, rtol=1e-4, atol=1e-6)
+
+
+def test_positive_feedback_raises_probability_of_the_action():
+    torch.manual_seed(2)
+    learner = CoachLearner(obs_dim=2, n_actions=2, hidden=(16,), lr=1e-2, window=1)
+    s = np.array([[[0.3, 0.7]]], np.float32)
+    before = learner.action_probabilities(s[:, 0])[0, 1]
+    for _ in range(20):
+        p = learner.action_probabilities(s[:, 0])[0, 1]
+        learner.update(FeedbackBatch(s, np.array([[1]]), np.log([[p]]).astype(np.float32),
+                                     np.ones((1, 1), bool), np.array([1])))
+    assert learner.action_probabilities(s[:, 0])[0, 1] > before + 0.2
