@@ -104,7 +104,7 @@ class FeedbackBuffer:
 
     def add_pairs(self, states: np.ndarray, actions: np.ndarray, labels, true_labels) -> None:
         """Store labelled pairs as one-step, on-policy events (preloading)."""
-        for s, a, f, t in zip(states, actions, labels, true_labels):
+        for s, a, f, t in zip(states, actions, labels, true_labels, strict=True):
             self.add(s[None], np.array([a]), np.array([np.nan]), int(f), int(t))
 
     def sample_indices(self, batch_size: int, rng: np.random.Generator) -> np.ndarray:

@@ -140,5 +140,6 @@ def selection_metrics(selection: Selection, stored: np.ndarray, truth: np.ndarra
         "filter/flip_precision": float(wrong[selection.flipped].mean()) if n_flipped else float("nan"),
         "filter/flip_recall": float(wrong[selection.flipped].sum() / n_wrong) if n_wrong else float("nan"),
         "filter/classifier_accuracy": float(np.mean(selection.predicted == truth)),
-        "filter/positive_share": float(np.mean(selection.labels > 0)) if len(selection.labels) else float("nan"),
+        "filter/positive_share": float(np.mean(selection.labels > 0))
+        if len(selection.labels) else float("nan"),
     }

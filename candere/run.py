@@ -29,7 +29,7 @@ from candere.datasets import build_pretraining_dataset
 from candere.domains import get_domain
 from candere.feedback import FeedbackChannel
 from candere.filter import NoiseFilter, selection_metrics
-from candere.learners import CoachLearner
+from candere.learners import CoachLearner, TamerLearner
 from candere.noise import (
     AsymmetricNoise,
     NoiseModel,
@@ -47,7 +47,7 @@ STATE_DEPENDENT_REFERENCE_STATES = 500
 
 def _generators(seed: int) -> dict[str, np.random.Generator]:
     children = np.random.SeedSequence(seed).spawn(len(_STREAMS))
-    return {name: np.random.default_rng(child) for name, child in zip(_STREAMS, children)}
+    return {name: np.random.default_rng(child) for name, child in zip(_STREAMS, children, strict=True)}
 
 
 def build_noise_model(config: RunConfig, domain, teacher, rng: np.random.Generator) -> NoiseModel:
@@ -69,8 +69,6 @@ def build_learner(config: RunConfig, domain):
             domain.obs_dim, domain.n_actions, config.actor_hidden, config.actor_lr,
             config.window, config.trace_decay,
         )
-    from candere.learners.tamer import TamerLearner
-
     return TamerLearner(
         domain.obs_dim, domain.n_actions, config.actor_hidden, config.actor_lr,
         config.window, config.trace_decay, config.tamer_epsilon,
@@ -173,7 +171,7 @@ class Run:
         self.window.append((obs, action, log_prob))
         feedback = self.channel.step(obs, action)
         if feedback is not None:
-            states, actions, log_probs = zip(*self.window)
+            states, actions, log_probs = zip(*self.window, strict=True)
             self.buffer.add(np.stack(states), np.array(actions), np.array(log_probs, dtype=np.float32),
                             feedback.noisy_label, feedback.true_label)
             self.labels_wrong += feedback.noisy_label != feedback.true_label
@@ -214,13 +212,13 @@ class Run:
     def evaluate(self) -> dict[str, float]:
         """Greedy frozen policy on fresh environments, one per evaluation seed, in lockstep."""
         envs = [self.domain.make_env() for _ in self.eval_seeds]
-        obs = np.stack([env.reset(seed=seed)[0] for env, seed in zip(envs, self.eval_seeds)])
+        obs = np.stack([env.reset(seed=seed)[0] for env, seed in zip(envs, self.eval_seeds, strict=True)])
         returns = np.zeros(len(envs))
         running = np.ones(len(envs), dtype=bool)
         while running.any():
             live = np.flatnonzero(running)
             actions = self.learner.greedy(obs[live])
-            for i, action in zip(live, actions):
+            for i, action in zip(live, actions, strict=True):
                 obs[i], reward, terminated, truncated, _ = envs[i].step(int(action))
                 returns[i] += float(reward)
                 running[i] = not (terminated or truncated)

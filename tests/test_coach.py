@@ -36,7 +36,8 @@ def test_coach_gradient_equals_trace_formula_on_three_step_window():
     grad_w, grad_b = np.zeros_like(weight), np.zeros_like(bias, dtype=np.float64)
     for j in range(3):  # slot j = oldest..newest, k = 2 - j
         k = 2 - j
-        g_w, g_b, pi_a = linear_softmax_grad_log_pi(weight, bias, states[0, j].astype(np.float64), actions[0, j])
+        s = states[0, j].astype(np.float64)
+        g_w, g_b, pi_a = linear_softmax_grad_log_pi(weight, bias, s, actions[0, j])
         ratio = pi_a / np.exp(log_old[0, j])
         grad_w += -label * 0.35**k * ratio * g_w
         grad_b += -label * 0.35**k * ratio * g_b

@@ -8,7 +8,6 @@ import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-
 GRID_CODE_SCALE = 0.1
 """MiniGrid's cell codes are integers up to 10; scaled to [0, 1] before the convolutions."""
 

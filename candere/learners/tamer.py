@@ -1,0 +1,99 @@
+"""Deep TAMER (Warnell et al. 2018): regress a model H(s, a) of the teacher's feedback.
+
+H is an MLP giving one value per action (the appendix's "Q function" rows: 2 x 1024,
+ReLU). The agent acts greedily on H, with epsilon-greedy exploration during training and
+purely greedy at evaluation. Credit: a feedback event with label ``f`` is spread over the
+steps of its eligibility window with the same trace weights as Deep COACH, ``lambda^k``
+for the step ``k`` steps before the queried one (``k = 0`` newest, weight 1), so that
+TAMER and COACH see the same credit assignment (Warnell et al. spread credit with a
+delay distribution over recent steps; the exponential window is the discrete stand-in,
+see docs/reading.md). The loss of a minibatch is
+
+    L = (1 / m) * sum_events sum_k lambda^k * (H(s_k, a_k) - f)^2 .
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from candere.buffer import FeedbackBatch
+from candere.classifier import mlp
+
+
+class TamerLearner:
+    """H-model trained by weighted squared error on feedback events, acting epsilon-greedily.
+
+    Args:
+        obs_dim, n_actions: sizes of the observation vector and the action set.
+        hidden: hidden widths of H (paper: 2 x 1024, ReLU).
+        lr: Adam learning rate.
+        window, trace_decay: credit window and its decay (as Deep COACH).
+        epsilon: probability of a uniformly random action during training.
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        n_actions: int,
+        hidden: tuple[int, ...] = (1024, 1024),
+        lr: float = 5e-5,
+        window: int = 10,
+        trace_decay: float = 0.35,
+        epsilon: float = 0.1,
+    ):
+        self.n_actions = n_actions
+        self.epsilon = float(epsilon)
+        self.network = mlp((obs_dim, *hidden, n_actions))
+        self.optimizer = torch.optim.Adam(self.network.parameters(), lr=lr)
+        self.trace_weights = torch.tensor(
+            trace_decay ** np.arange(window - 1, -1, -1), dtype=torch.float32
+        )
+
+    @torch.no_grad()
+    def values(self, obs: np.ndarray) -> np.ndarray:
+        """H(s, .) for observations ``(n, obs_dim)``: shape ``(n, n_actions)``."""
+        return self.network(torch.as_tensor(obs)).numpy()
+
+    def act(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[int, float]:
+        """Epsilon-greedy action for one observation; returns it and its log-probability."""
+        greedy = int(self.values(obs[None])[0].argmax())
+        explore = self.epsilon / self.n_actions
+        if rng.random() < self.epsilon:
+            action = int(rng.integers(self.n_actions))
+        else:
+            action = greedy
+        prob = (1.0 - self.epsilon + explore) if action == greedy else explore
+        return action, float(np.log(prob))
+
+    @torch.no_grad()
+    def greedy(self, obs: np.ndarray) -> np.ndarray:
+        """argmax_a H(s, a) for each observation ``(n, obs_dim)``: shape ``(n,)``."""
+        return self.network(torch.as_tensor(obs)).argmax(dim=-1).numpy()
+
+    def loss(self, batch: FeedbackBatch) -> torch.Tensor:
+        """The credit-weighted squared error of a batch (a scalar tensor)."""
+        mask = torch.as_tensor(batch.mask)
+        states = torch.as_tensor(batch.states)[mask]
+        actions = torch.as_tensor(batch.actions)[mask]
+        labels = torch.as_tensor(batch.labels, dtype=torch.float32)[:, None].expand_as(mask)[mask]
+        weights = self.trace_weights[None, :].expand_as(mask)[mask]
+        predicted = self.network(states).gather(1, actions[:, None]).squeeze(1)
+        return (weights * (predicted - labels) ** 2).sum() / len(batch.labels)
+
+    def update(self, batch: FeedbackBatch) -> dict[str, float]:
+        """One Adam step on ``batch``; returns ``{"loss"}``."""
+        loss = self.loss(batch)
+        self.optimizer.zero_grad()
+        loss.backward()
+        self.optimizer.step()
+        return {"loss": loss.item()}
+
+    def state_dict(self) -> dict:
+        """Network weights and optimiser state."""
+        return {"network": self.network.state_dict(), "optimizer": self.optimizer.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore what :meth:`state_dict` returned."""
+        self.network.load_state_dict(state["network"])
+        self.optimizer.load_state_dict(state["optimizer"])
