@@ -1,0 +1,86 @@
+"""Time per environment step of deep_coach and candere_coach beside the FLOP floor.
+
+    python bench/bench_coach_step.py [--hidden 1024,1024] [--steps 40]
+
+One torch thread. Each run first fills its buffer until updates start, then times
+``--steps`` environment steps, each with one minibatch update. The floor is the FLOPs of one
+update divided by this machine's single-thread matrix-multiply rate, measured in the same
+run on the update's own layer shapes. Prints per-step times and the ratios against the
+targets (CANDERE-COACH <= 1.15x Deep COACH; both <= 1.3x the floor).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import torch
+
+from candere.config import RunConfig
+from candere.run import Run
+
+
+def layer_shapes(obs_dim: int, hidden: tuple[int, ...], n_out: int) -> list[tuple[int, int]]:
+    sizes = (obs_dim, *hidden, n_out)
+    return list(zip(sizes[:-1], sizes[1:], strict=True))
+
+
+def update_flops(rows: int, shapes: list[tuple[int, int]]) -> float:
+    """Forward 2*i*o*R per layer; backward 4*i*o*R (weights and inputs), 2*i*o*R for layer 1."""
+    total = 0.0
+    for index, (n_in, n_out) in enumerate(shapes):
+        total += 2 * n_in * n_out * rows * (2 if index == 0 else 3)
+    return total
+
+
+def matmul_rate(rows: int, shapes: list[tuple[int, int]], repeats: int = 5) -> float:
+    """FLOP/s of forward+backward matmuls of the given shapes on one thread (best of repeats)."""
+    mats = [(torch.randn(rows, i), torch.randn(i, o), torch.randn(rows, o)) for i, o in shapes]
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for x, w, g in mats:
+            _ = x @ w  # forward
+            _ = g @ w.T  # gradient of the input
+            _ = x.T @ g  # gradient of the weight
+        best = min(best, time.perf_counter() - start)
+    return sum(6 * i * o * rows for i, o in shapes) / best
+
+
+def time_steps(algorithm: str, hidden: tuple[int, ...], steps: int) -> tuple[float, Run]:
+    config = RunConfig.from_dict({"algorithm": algorithm, "noise": 0.3, "actor_hidden": hidden,
+                                  "eval_every": 10**9, "steps": 10**6})
+    run = Run(config)
+    while run.updates == 0:
+        run.advance(1)
+    run.advance(5)  # warm-up
+    start = time.perf_counter()
+    run.advance(steps)
+    return (time.perf_counter() - start) / steps, run
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--hidden", default="1024,1024")
+    parser.add_argument("--steps", type=int, default=40)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    hidden = tuple(int(h) for h in args.hidden.split(","))
+    config = RunConfig().resolved()
+    rows = config.batch_size * config.window
+    shapes = layer_shapes(4, hidden, 2)
+    flops = update_flops(rows, shapes)
+    rate = matmul_rate(rows, shapes)
+    floor = flops / rate
+    coach, _ = time_steps("deep_coach", hidden, args.steps)
+    candere, _ = time_steps("candere_coach", hidden, args.steps)
+    print(f"actor {hidden}, batch {config.batch_size} events x window {config.window} = {rows} rows")
+    print(f"update FLOPs (actor fwd+bwd): {flops / 1e9:.2f} GFLOP; matmul rate {rate / 1e9:.1f} GFLOP/s "
+          f"-> floor {floor * 1e3:.1f} ms/step")
+    print(f"deep_coach     {coach * 1e3:.1f} ms/step  ({coach / floor:.2f}x floor; target <= 1.3)")
+    print(f"candere_coach  {candere * 1e3:.1f} ms/step  ({candere / floor:.2f}x floor; target <= 1.3)")
+    print(f"candere_coach / deep_coach = {candere / coach:.3f} (target <= 1.15)")
+
+
+if __name__ == "__main__":
+    main()

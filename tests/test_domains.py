@@ -1,0 +1,95 @@
+"""Domains: registry, observation contract, pretraining samplers."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from candere.domains import (
+    CARTPOLE_STATE_HIGH,
+    CARTPOLE_STATE_LOW,
+    Domain,
+    domain_names,
+    get_domain,
+    register_domain,
+    uniform_box_sampler,
+)
+
+
+@pytest.mark.parametrize(("name", "obs_dim", "n_actions"),
+                         [("cartpole", 4, 2), ("lunarlander", 8, 4), ("doorkey", 75, 7)])
+def test_observation_is_fixed_shape_float_vector(name, obs_dim, n_actions):
+    domain = get_domain(name)
+    env = domain.make_env()
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (obs_dim,) and obs.dtype == np.float32
+    assert env.action_space.n == n_actions == domain.n_actions
+    obs, *_ = env.step(0)
+    assert obs.shape == (obs_dim,) and obs.dtype == np.float32
+    env.close()
+
+
+def test_cartpole_runs_to_1000_steps():
+    env = get_domain("cartpole").make_env()
+    assert env.spec.max_episode_steps == 1000
+    assert get_domain("cartpole").max_return == 1000
+
+
+def test_lunarlander_success_return_and_version():
+    domain = get_domain("lunarlander")
+    assert domain.success_return == 200 and domain.env_id == "LunarLander-v3"
+
+
+def test_doorkey_is_fully_observable():
+    env = get_domain("doorkey").make_env()
+    obs, _ = env.reset(seed=3)
+    grid = obs.reshape(5, 5, 3)
+    agent_cells = np.argwhere(grid[:, :, 0] == 10)  # MiniGrid object index 10 = agent
+    assert len(agent_cells) == 1  # the agent is on the map: a full, not egocentric, view
+    assert np.any(grid[:, :, 0] == 5) and np.any(grid[:, :, 0] == 4)  # key and door visible
+
+
+def test_cartpole_sampler_stays_in_clipped_box(rng):
+    states = get_domain("cartpole").sample_pretrain_states(5000, rng)
+    assert states.shape == (5000, 4) and states.dtype == np.float32
+    assert np.all(states >= np.array(CARTPOLE_STATE_LOW, np.float32))
+    assert np.all(states <= np.array(CARTPOLE_STATE_HIGH, np.float32))
+    # Uniform: each coordinate's mean is near the box centre (0), its spread near the box.
+    assert np.all(np.abs(states.mean(axis=0)) < 0.05 * np.array(CARTPOLE_STATE_HIGH))
+    assert np.all(states.max(axis=0) > 0.99 * np.array(CARTPOLE_STATE_HIGH))
+
+
+def test_mixed_policy_sampler_needs_a_teacher(rng):
+    with pytest.raises(ValueError, match="pass a teacher"):
+        get_domain("lunarlander").sample_pretrain_states(5, rng)
+
+
+def test_mixed_policy_sampler_returns_visited_states(rng, threshold_teacher):
+    states = get_domain("lunarlander").sample_pretrain_states(20, rng, threshold_teacher)
+    assert states.shape == (20, 8) and len(np.unique(states, axis=0)) == 20
+
+
+def test_unknown_domain_lists_known_ones():
+    with pytest.raises(ValueError, match="unknown domain 'atari'; known domains: cartpole, doorkey, lunarlander"):
+        get_domain("atari")
+
+
+def test_user_registers_a_domain_with_one_function():
+    name = "test_mountaincar"
+
+    @register_domain(name)
+    def _mountaincar() -> Domain:
+        return Domain(name=name, env_id="MountainCar-v0", make_env=lambda: gym.make("MountainCar-v0"),
+                      obs_dim=2, n_actions=3, state_sampler=uniform_box_sampler,
+                      extra={"state_low": (-1.2, -0.07), "state_high": (0.6, 0.07)})
+
+    assert name in domain_names()
+    assert get_domain(name).sample_pretrain_states(3, np.random.default_rng(0)).shape == (3, 2)
+    with pytest.raises(ValueError, match="already registered"):
+        register_domain(name)(_mountaincar)
+
+
+def test_bad_sample_size(rng):
+    with pytest.raises(ValueError, match="number of pretraining states must be >= 1, got 0"):
+        get_domain("cartpole").sample_pretrain_states(0, rng)
