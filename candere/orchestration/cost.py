@@ -1,0 +1,48 @@
+"""A cost model of one trial, to print estimated CPU-hours per grid and preset.
+
+The update dominates a step once the buffer holds a minibatch (env steps cost 13-200 us),
+so the model is a measured table of milliseconds per environment step of a CANDERE-COACH
+run (actor and classifier updates; the baselines are cheaper), per domain and actor width
+with the presets' batch sizes, on one torch thread of this 2-core machine (torch 2.13 CPU).
+Measured with ``bench/bench_tune.py --cost`` (see docs/orchestration.md).
+"""
+
+from __future__ import annotations
+
+import math
+
+MS_PER_STEP: dict[str, dict[int, float]] = {
+    # domain: {actor width: ms per env step}; widths 16 / 64 / 256 / 1024 with batch
+    # 8 / 64 / 256 / 256 (the smoke / local / - / paper presets).
+    "cartpole": {16: 2.7, 64: 3.4, 256: 15.4, 1024: 139.0},
+    "doorkey": {16: 2.5, 64: 8.3, 256: 22.8, 1024: 197.0},
+    "lunarlander": {16: 1.8, 64: 4.1, 256: 19.4, 1024: 162.0},
+}
+SETUP_SECONDS = 0.5
+"""Building a run with a cached teacher (pretraining included)."""
+TEACHER_LOAD_SECONDS = {"cartpole": 0.5, "doorkey": 1.2, "lunarlander": 7.5}
+"""Loading a PPO expert, once per worker process and domain (reused across trials)."""
+ITERATION_OVERHEAD_SECONDS = 0.03
+"""Tune's cost per iteration: result processing and a small checkpoint."""
+
+
+def ms_per_step(domain: str, width: int) -> float:
+    """Milliseconds per env step for ``domain`` and actor ``width`` (nearest measured width)."""
+    table = MS_PER_STEP.get(domain, MS_PER_STEP["cartpole"])
+    nearest = min(table, key=lambda w: abs(math.log2(w) - math.log2(max(1, width))))
+    return table[nearest]
+
+
+def trial_seconds(config: dict) -> float:
+    """Estimated CPU-seconds of one trial config (flat Tune config)."""
+    width = int(max(config.get("actor_hidden", [1024])))
+    steps = int(config.get("steps", 30_000))
+    per_iteration = int(config.get("report_every", config.get("eval_every", 1000)))
+    iterations = math.ceil(steps / per_iteration)
+    return (SETUP_SECONDS + steps * ms_per_step(config["domain"], width) / 1000.0
+            + iterations * ITERATION_OVERHEAD_SECONDS)
+
+
+def grid_cpu_hours(trials: list[dict], cpus_per_trial: int = 1) -> float:
+    """Estimated CPU-hours of a list of trial configs."""
+    return sum(trial_seconds(t) for t in trials) * cpus_per_trial / 3600.0

@@ -1,0 +1,146 @@
+"""Run (or resume) one Tune experiment of explicit trial configs and summarise the outcome.
+
+A new experiment is a :class:`ray.tune.Tuner` over :class:`TrialListSearcher`; an existing
+experiment folder (``Tuner.can_restore``) is restored instead, with unfinished and errored
+trials resumed from their last checkpoints, so rerunning the same command finishes a grid
+without repeating a trial. Trials that fail are retried from their last checkpoint
+(``FailureConfig(max_failures)``); one that keeps failing ends as errored while the others
+finish, and :class:`Outcome` lists it.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+from ray import tune
+
+from candere.orchestration.progress import ProgressLine
+from candere.orchestration.results import DedupJsonLoggerCallback
+from candere.orchestration.searcher import TrialListSearcher
+from candere.orchestration.storage import (
+    join,
+    known_trial_ids,
+    move_orphans,
+    normalise_storage,
+    trial_folder_name,
+)
+from candere.trainable import CandereTrainable
+
+
+@dataclass
+class ExperimentSpec:
+    """Everything one experiment needs."""
+
+    name: str
+    """Folder name under the storage root (``<grid alias>-<preset>``)."""
+    trials: list[dict]
+    storage: str
+    checkpoint_every: int = 1
+    keep_checkpoints: int | None = 2
+    max_concurrent: int | None = None
+    cpus_per_trial: int = 1
+    max_failures: int = 2
+    reuse_actors: bool = True
+    trainable: type = CandereTrainable
+    progress_interval: float = 30.0
+
+    @property
+    def path(self) -> str:
+        """The experiment folder (local path or URI)."""
+        return join(self.storage, self.name)
+
+
+@dataclass
+class TrialError:
+    """A trial that ended with an error."""
+
+    trial_id: str
+    config: dict
+    message: str
+    path: str
+
+
+@dataclass
+class Outcome:
+    """How an experiment ended."""
+
+    path: str
+    resumed: bool
+    finished: int
+    errors: list[TrialError] = field(default_factory=list)
+    orphans: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        """Every trial finished."""
+        return not self.errors
+
+
+def trial_dirname(trial) -> str:
+    """Trial folder names that say what the trial is (Tune's ``trial_dirname_creator``)."""
+    return trial_folder_name(trial.trial_id, trial.config)
+
+
+def _tuner(spec: ExperimentSpec) -> tuple[tune.Tuner, bool, list[str]]:
+    trainable = tune.with_resources(spec.trainable, {"cpu": spec.cpus_per_trial})
+    if tune.Tuner.can_restore(spec.path):
+        known = known_trial_ids(spec.storage, spec.name) or set()
+        orphans = move_orphans(spec.storage, spec.name, known)
+        tuner = tune.Tuner.restore(spec.path, trainable, resume_unfinished=True,
+                                   resume_errored=True)
+        return tuner, True, orphans
+    total_steps = sum(int(t.get("steps", 0)) for t in spec.trials)
+    tuner = tune.Tuner(
+        trainable,
+        param_space={},
+        tune_config=tune.TuneConfig(
+            search_alg=TrialListSearcher(spec.trials),
+            num_samples=len(spec.trials),
+            max_concurrent_trials=spec.max_concurrent,
+            reuse_actors=spec.reuse_actors,
+            trial_dirname_creator=trial_dirname,
+        ),
+        run_config=tune.RunConfig(
+            name=spec.name,
+            storage_path=normalise_storage(spec.storage),
+            verbose=0,
+            callbacks=[DedupJsonLoggerCallback(),
+                       ProgressLine(spec.name, len(spec.trials), total_steps,
+                                    spec.progress_interval)],
+            failure_config=tune.FailureConfig(max_failures=spec.max_failures),
+            checkpoint_config=tune.CheckpointConfig(
+                num_to_keep=spec.keep_checkpoints,
+                checkpoint_frequency=spec.checkpoint_every,
+                checkpoint_at_end=True,
+            ),
+        ),
+    )
+    return tuner, False, []
+
+
+def _last_line(text: str) -> str:
+    lines = [line for line in str(text).strip().splitlines() if line.strip()]
+    return lines[-1] if lines else str(text)
+
+
+def run_experiment(spec: ExperimentSpec) -> Outcome:
+    """Run or resume ``spec``'s experiment to the end; errors are collected, not raised."""
+    # Only our result.json writer: no progress.csv / TensorBoard files (which would repeat
+    # rows after a resume); analysis reads result.json.
+    os.environ["TUNE_DISABLE_AUTO_CALLBACK_LOGGERS"] = "1"
+    os.environ["RAY_AIR_NEW_OUTPUT"] = "0"  # legacy output path: silent at verbose=0
+    tuner, resumed, orphans = _tuner(spec)
+    results = tuner.fit()
+    errors, finished = [], 0
+    for result in results:
+        if result.error is not None:
+            config = result.config or {}
+            errors.append(TrialError(
+                trial_id=str((result.metrics or {}).get("trial_id", "?")), config=config,
+                message=_last_line(result.error), path=str(result.path),
+            ))
+        else:
+            finished += 1
+    return Outcome(path=spec.path, resumed=resumed, finished=finished, errors=errors,
+                   orphans=orphans)

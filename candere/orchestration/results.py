@@ -1,0 +1,80 @@
+"""Tune's ``result.json`` writer, made safe for resumes: no training iteration twice.
+
+After a driver is killed and the experiment is restored, Tune restarts each unfinished
+trial from the last checkpoint the experiment state knows about and re-reports the
+iterations after it, some of which may already be in ``result.json``. Runs continue
+bit-for-bit from a checkpoint, so the re-reported rows equal the stored ones (up to wall
+clock fields); this logger keeps the stored row and drops the repeat. When a trial starts
+(or restarts), its file is also cleaned: lines that are not valid JSON (a write cut short
+by a kill) and repeated iterations are removed.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+from ray.tune.logger import JsonLoggerCallback
+from ray.tune.result import EXPR_RESULT_FILE, TRAINING_ITERATION
+
+logger = logging.getLogger(__name__)
+
+
+def clean_result_lines(text: str) -> tuple[list[str], set[int]]:
+    """Valid JSON lines of ``text``, the first one of each training iteration, and those
+    iterations. Lines without an iteration are kept as they are."""
+    kept, seen = [], set()
+    for line in text.splitlines():
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        iteration = row.get(TRAINING_ITERATION) if isinstance(row, dict) else None
+        if iteration is not None:
+            if iteration in seen:
+                continue
+            seen.add(iteration)
+        kept.append(line)
+    return kept, seen
+
+
+class DedupJsonLoggerCallback(JsonLoggerCallback):
+    """:class:`ray.tune.logger.JsonLoggerCallback` that writes each iteration of a trial once."""
+
+    def __init__(self):
+        super().__init__()
+        self._written: dict = {}
+
+    def log_trial_start(self, trial) -> None:
+        """Open (and restore) the trial's file as Tune does, then clean it."""
+        super().log_trial_start(trial)
+        self._trial_files[trial].close()
+        path = Path(trial.local_path, EXPR_RESULT_FILE)
+        lines, iterations = clean_result_lines(path.read_text() if path.exists() else "")
+        path.write_text("".join(line + "\n" for line in lines))
+        self._written[trial] = iterations
+        self._trial_files[trial] = path.open("at")
+
+    def log_trial_result(self, iteration: int, trial, result: dict) -> None:
+        """Append ``result`` unless its training iteration is already in the file."""
+        if trial not in self._trial_files:
+            self.log_trial_start(trial)
+        number = result.get(TRAINING_ITERATION)
+        written = self._written.setdefault(trial, set())
+        if number is not None and number in written:
+            logger.debug("trial %s: iteration %s already stored, not repeated", trial, number)
+            return
+        if number is not None:
+            written.add(number)
+        super().log_trial_result(iteration, trial, result)
+
+    def __getstate__(self) -> dict:
+        """Open files and per-trial bookkeeping are not pickled (Tune pickles callbacks)."""
+        state = self.__dict__.copy()
+        state["_trial_files"] = {}
+        state["_trial_configs"] = {}
+        state["_written"] = {}
+        return state

@@ -1,0 +1,176 @@
+"""``python -m candere.tune``: run a figure's grid (or all of them) with Ray Tune.
+
+::
+
+    python -m candere.tune list                          # grids, trial counts, CPU-hours
+    python -m candere.tune fig:exp1 --preset smoke       # one figure, minutes
+    python -m candere.tune paper_figures --preset local  # everything, on this machine
+    python -m candere.tune paper_figures --preset paper --address auto --storage s3://bucket/candere
+
+Results go to ``<storage>/<grid alias>-<preset>/`` (default storage ``./results``). Running
+the same command again resumes that experiment: unfinished and errored trials continue
+from their last checkpoints and no trial or result row is repeated. Exit codes: 0 every
+trial finished; 1 some trial kept failing (its error is printed); 2 bad input (unknown
+grid or preset, a setting out of range, an unreachable ``--address``, a storage location
+that cannot be written), reported before any trial starts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+
+from candere.orchestration.cluster import ClusterError, connect
+from candere.orchestration.cost import grid_cpu_hours
+from candere.orchestration.storage import StorageError, check_writable, experiment_name
+from candere.trainable import split_config
+
+EXIT_OK, EXIT_TRIALS_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class InputError(ValueError):
+    """Bad command-line input; the message is printed and the exit code is 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line."""
+    from tune_configs.presets import presets
+
+    parser = argparse.ArgumentParser(prog="python -m candere.tune", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("name", help="a grid (`list` prints them): a figure label such as "
+                        "fig:exp1 or fig_exp1, tab:summary, or paper_figures")
+    parser.add_argument("--preset", default="local", choices=list(presets()),
+                        help="run size (default: local)")
+    parser.add_argument("--storage", default="./results",
+                        help="results root: a folder or s3:// / gs:// URI (default ./results)")
+    parser.add_argument("--address", default=None,
+                        help="Ray cluster: `auto` or host:port; default: a local Ray on this machine")
+    parser.add_argument("--max-concurrent", type=int, default=None,
+                        help="at most this many trials at once (default: as many as CPUs allow)")
+    parser.add_argument("--cpus-per-trial", type=int, default=1,
+                        help="CPUs (and torch threads) per trial (default 1)")
+    parser.add_argument("--max-failures", type=int, default=2,
+                        help="retries of a failing trial from its last checkpoint (default 2)")
+    parser.add_argument("--no-reuse-actors", action="store_true",
+                        help="start a fresh worker process for every trial")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="print the trials (one JSON config per line) and exit")
+    parser.add_argument("--ray-temp-dir", default=None,
+                        help="temp/session folder of the local Ray (default Ray's own)")
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="show Ray's warnings and the trials' output")
+    return parser
+
+
+def resolve_trials(name: str, preset_name: str) -> tuple[object, object, list[dict]]:
+    """The grid, the preset and the validated trial configs; :class:`InputError` if bad."""
+    from tune_configs.grids import get_grid
+    from tune_configs.presets import get_preset
+
+    try:
+        grid = get_grid(name)
+        preset = get_preset(preset_name)
+    except ValueError as error:
+        raise InputError(str(error)) from None
+    trials = grid.trials(preset)
+    for number, config in enumerate(trials):
+        try:
+            split_config(config)
+        except (ValueError, TypeError) as error:
+            condition = {k: config.get(k) for k in ("domain", "algorithm", "noise", "seed")}
+            raise InputError(f"grid {grid.name}, preset {preset.name}, trial {number} "
+                             f"{condition}: {error}") from None
+    return grid, preset, trials
+
+
+def list_grids(out=sys.stdout) -> None:
+    """Print every grid with its trial count and estimated CPU-hours per preset."""
+    from tune_configs.grids import grids
+    from tune_configs.presets import presets
+
+    names = list(presets())
+    header = f"{'grid':28} {'conds':>5} " + " ".join(f"{n + ' trials':>13} {'CPU-h':>8}"
+                                                     for n in names)
+    print(header, file=out)
+    for grid in grids().values():
+        cells = []
+        for preset in presets().values():
+            trials = grid.trials(preset)
+            cells.append(f"{len(trials):>13} {grid_cpu_hours(trials):>8.2f}")
+        print(f"{grid.name:28} {len(grid.conditions):>5} " + " ".join(cells), file=out)
+    print("CPU-hours: measured cost model (candere/orchestration/cost.py), one thread per "
+          "trial; wall time on N cores is about CPU-hours / N.", file=out)
+
+
+def _print_outcome(outcome, out=sys.stderr) -> None:
+    state = "resumed" if outcome.resumed else "ran"
+    print(f"{state} {outcome.path}: {outcome.finished} trials finished, "
+          f"{len(outcome.errors)} errored", file=out)
+    if outcome.orphans:
+        print(f"moved {len(outcome.orphans)} trial folders unknown to the experiment state "
+              f"into .orphans/", file=out)
+    for error in outcome.errors:
+        condition = {k: error.config.get(k) for k in ("domain", "algorithm", "noise", "budget",
+                                                        "pretrain_size", "seed")}
+        print(f"trial {error.trial_id} {json.dumps(condition)} failed: {error.message}\n"
+              f"  full traceback in {error.path}/error.txt", file=out)
+    if outcome.errors:
+        print("rerun the same command to retry the errored trials", file=out)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Validate, connect, run; returns the exit code."""
+    from candere.orchestration.experiment import ExperimentSpec, run_experiment
+
+    grid, preset, trials = resolve_trials(args.name, args.preset)
+    if args.dry_run:
+        for config in trials:
+            print(json.dumps(config))
+        print(f"{len(trials)} trials, about {grid_cpu_hours(trials, args.cpus_per_trial):.2f} "
+              f"CPU-hours", file=sys.stderr)
+        return EXIT_OK
+    for option in ("max_concurrent", "cpus_per_trial"):
+        value = getattr(args, option)
+        if value is not None and value < 1:
+            raise InputError(f"--{option.replace('_', '-')} must be >= 1, got {value}")
+    if args.max_failures < 0:
+        raise InputError(f"--max-failures must be >= 0, got {args.max_failures}")
+    name = experiment_name(grid.alias, preset.name)
+    try:
+        check_writable(args.storage, name)
+        where = connect(args.address, temp_dir=args.ray_temp_dir, quiet=not args.verbose)
+    except (StorageError, ClusterError) as error:
+        raise InputError(str(error)) from None
+    if not args.verbose:
+        logging.getLogger("ray").setLevel(logging.ERROR)
+    print(f"{name}: {len(trials)} trials on {where}", file=sys.stderr)
+    spec = ExperimentSpec(
+        name=name, trials=trials, storage=args.storage,
+        checkpoint_every=preset.checkpoint_every, keep_checkpoints=preset.keep_checkpoints,
+        max_concurrent=args.max_concurrent, cpus_per_trial=args.cpus_per_trial,
+        max_failures=args.max_failures, reuse_actors=not args.no_reuse_actors,
+    )
+    outcome = run_experiment(spec)
+    _print_outcome(outcome)
+    return EXIT_OK if outcome.ok else EXIT_TRIALS_FAILED
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit code (0 ok, 1 trials failed, 2 bad input)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["list"]:
+        list_grids()
+        return EXIT_OK
+    args = build_parser().parse_args(argv)
+    try:
+        return run(args)
+    except InputError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

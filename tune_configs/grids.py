@@ -1,0 +1,81 @@
+"""Named grids: one per figure or table of the paper, and ``paper_figures``, their union.
+
+A :class:`Grid` is a list of conditions (from :data:`tune_configs.figures.FIGURES`, so what
+is run is what ``analysis`` draws); :meth:`Grid.trials` crosses them with a preset's seeds
+and run settings into flat Tune configs, each distinct trial once. Names are the paper's
+LaTeX labels (``fig:exp1``, ``tab:summary``); the filesystem-friendly alias with ``_`` for
+``:`` (``fig_exp1``) names the same grid and is used for experiment folders.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+from dataclasses import dataclass
+
+from tune_configs.figures import FIGURES, paper_figures_conditions
+from tune_configs.presets import Preset
+
+PAPER_FIGURES = "paper_figures"
+"""The name of the union grid."""
+
+
+def alias(name: str) -> str:
+    """The filesystem-friendly form of a grid name (``fig:exp1`` -> ``fig_exp1``)."""
+    return name.replace(":", "_")
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A named list of conditions to run over a preset's seeds."""
+
+    name: str
+    description: str
+    conditions: tuple[dict, ...]
+
+    @property
+    def alias(self) -> str:
+        """Filesystem-friendly name, used for the experiment folder."""
+        return alias(self.name)
+
+    def domains(self) -> tuple[str, ...]:
+        """The domains of the grid's conditions, sorted."""
+        return tuple(sorted({c["domain"] for c in self.conditions}))
+
+    def trials(self, preset: Preset) -> list[dict]:
+        """Flat Tune configs, condition by condition and seed by seed, each distinct one once."""
+        seen, out = set(), []
+        for condition in self.conditions:
+            for seed in preset.seeds:
+                config = preset.trial_config(condition, seed)
+                key = json.dumps(config, sort_keys=True)
+                if key not in seen:
+                    seen.add(key)
+                    out.append(config)
+        return out
+
+
+@functools.cache
+def grids() -> dict[str, Grid]:
+    """Every grid by its name: each figure label of ``FIGURES`` and ``paper_figures``."""
+    out = {
+        label: Grid(label, figure.caption, tuple(figure.conditions()))
+        for label, figure in FIGURES.items()
+    }
+    out[PAPER_FIGURES] = Grid(
+        PAPER_FIGURES, "the union of every figure and table, each distinct trial once",
+        tuple(paper_figures_conditions()),
+    )
+    return out
+
+
+def get_grid(name: str) -> Grid:
+    """The grid called ``name`` or by its alias (``fig_exp1``); unknown names list the known."""
+    known = grids()
+    by_alias = {alias(n): n for n in known}
+    if name in known:
+        return known[name]
+    if name in by_alias:
+        return known[by_alias[name]]
+    raise ValueError(f"unknown grid {name!r}; known grids: {', '.join(known)} "
+                     f"(or with '_' for ':', e.g. fig_exp1)")
