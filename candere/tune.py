@@ -86,8 +86,9 @@ def resolve_trials(name: str, preset_name: str) -> tuple[object, object, list[di
     return grid, preset, trials
 
 
-def list_grids(out=sys.stdout) -> None:
+def list_grids(out=None) -> None:
     """Print every grid with its trial count and estimated CPU-hours per preset."""
+    out = out or sys.stdout
     from tune_configs.grids import grids
     from tune_configs.presets import presets
 
@@ -105,7 +106,8 @@ def list_grids(out=sys.stdout) -> None:
           "trial; wall time on N cores is about CPU-hours / N.", file=out)
 
 
-def _print_outcome(outcome, out=sys.stderr) -> None:
+def _print_outcome(outcome, out=None) -> None:
+    out = out or sys.stderr
     state = "resumed" if outcome.resumed else "ran"
     print(f"{state} {outcome.path}: {outcome.finished} trials finished, "
           f"{len(outcome.errors)} errored", file=out)
@@ -121,7 +123,7 @@ def _print_outcome(outcome, out=sys.stderr) -> None:
         print("rerun the same command to retry the errored trials", file=out)
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, trainable: type | None = None) -> int:
     """Validate, connect, run; returns the exit code."""
     from candere.orchestration.experiment import ExperimentSpec, run_experiment
 
@@ -153,20 +155,26 @@ def run(args: argparse.Namespace) -> int:
         max_concurrent=args.max_concurrent, cpus_per_trial=args.cpus_per_trial,
         max_failures=args.max_failures, reuse_actors=not args.no_reuse_actors,
     )
+    if trainable is not None:
+        spec.trainable = trainable
     outcome = run_experiment(spec)
     _print_outcome(outcome)
     return EXIT_OK if outcome.ok else EXIT_TRIALS_FAILED
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point; returns the exit code (0 ok, 1 trials failed, 2 bad input)."""
+def main(argv: list[str] | None = None, *, trainable: type | None = None) -> int:
+    """Entry point; returns the exit code (0 ok, 1 trials failed, 2 bad input).
+
+    ``trainable`` replaces :class:`candere.trainable.CandereTrainable` (tests use it to inject
+    failures); the command line always uses the default.
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["list"]:
         list_grids()
         return EXIT_OK
     args = build_parser().parse_args(argv)
     try:
-        return run(args)
+        return run(args, trainable)
     except InputError as error:
         print(f"error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT

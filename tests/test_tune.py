@@ -1,0 +1,203 @@
+"""Grids, presets, the trainable without Ray, the result writer's dedup, the searcher, and the
+command line's answers to bad input (exit code 2 before any trial starts)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import yaml
+
+from candere import tune as cli
+from candere.orchestration.cost import grid_cpu_hours, ms_per_step
+from candere.orchestration.results import clean_result_lines
+from candere.orchestration.searcher import TrialListSearcher
+from candere.orchestration.storage import trial_folder_name, trial_id_of_folder
+from candere.trainable import CandereTrainable, split_config
+from tune_configs.figures import CONDITION_KEYS, FIGURES, paper_figures_conditions
+from tune_configs.grids import PAPER_FIGURES, Grid, get_grid, grids
+from tune_configs.presets import get_preset, presets
+
+
+def test_every_figure_and_table_has_a_grid_under_its_label_and_alias():
+    for label in FIGURES:
+        grid = get_grid(label)
+        assert get_grid(label.replace(":", "_")) is grid
+        assert list(grid.conditions) == FIGURES[label].conditions()
+    assert "tab:summary" in grids() and PAPER_FIGURES in grids()
+
+
+def test_paper_figures_holds_every_distinct_trial_once():
+    preset = get_preset("local")
+    union = get_grid(PAPER_FIGURES).trials(preset)
+    keys = [json.dumps(t, sort_keys=True) for t in union]
+    assert len(keys) == len(set(keys)) == len(paper_figures_conditions()) * len(preset.seeds)
+    every_figure = {json.dumps(t, sort_keys=True) for g in grids().values() for t in g.trials(preset)}
+    assert every_figure == set(keys)
+
+
+def test_trial_configs_carry_condition_and_seed_verbatim():
+    condition = FIGURES["fig:exp1"].conditions()[0]
+    trials = get_grid("fig:exp1").trials(get_preset("paper"))
+    assert [t["seed"] for t in trials[:10]] == list(range(10))
+    assert {k: trials[0][k] for k in CONDITION_KEYS} == condition
+    assert trials[0]["budget"] is None  # unlimited stays None, not "default"
+
+
+def test_presets_are_overrides_of_the_paper_definition():
+    paper, local, smoke = (get_preset(n) for n in ("paper", "local", "smoke"))
+    assert paper.seeds == tuple(range(10)) and len(smoke.seeds) == 1
+    assert paper.run_settings("cartpole")["actor_hidden"] == [1024, 1024]
+    assert {d: paper.run_settings(d)["steps"] for d in ("cartpole", "doorkey", "lunarlander")} == {
+        "cartpole": 30_000, "doorkey": 50_000, "lunarlander": 100_000}
+    assert local.run_settings("cartpole")["actor_hidden"] == [64, 64]
+    # what local does not override is the paper's
+    assert local.run["eval_every"] == paper.run["eval_every"]
+    assert local.run["eval_episodes"] == paper.run["eval_episodes"]
+    assert smoke.run_settings("lunarlander")["steps"] == 300
+    with pytest.raises(ValueError, match="unknown preset 'huge'; known presets: smoke, local, paper"):
+        get_preset("huge")
+
+
+@pytest.mark.parametrize("preset", ["smoke", "local", "paper"])
+def test_every_trial_of_every_grid_is_a_valid_run_config(preset):
+    for trial in get_grid(PAPER_FIGURES).trials(get_preset(preset)):
+        run_config, orchestration = split_config(trial)
+        assert run_config.seed == trial["seed"]
+        assert orchestration["report_every"] == run_config.eval_every
+
+
+def test_split_config_rejects_unknown_keys_and_bad_report_every():
+    trial = get_grid("fig:exp1").trials(get_preset("smoke"))[0]
+    with pytest.raises(ValueError, match="unknown run setting"):
+        split_config({**trial, "nosie": 0.1})
+    with pytest.raises(ValueError, match="report_every must be an integer >= 1"):
+        split_config({**trial, "report_every": 0})
+
+
+def test_trainable_steps_to_done_and_restores_and_resets_exactly(tmp_path):
+    trials = get_grid("fig:ablation_ot_n30").trials(get_preset("smoke"))
+    config = trials[1]
+    first = CandereTrainable(config=config)
+    results = [first.step() for _ in range(3)]
+    assert [r["env/steps"] for r in results] == [100, 200, 300]
+    assert [r["done"] for r in results] == [False, False, True]
+
+    straight = CandereTrainable(config=config)
+    straight.step()
+    straight.save_checkpoint(str(tmp_path))
+    expected = straight.step()
+    resumed = CandereTrainable(config=config)
+    resumed.load_checkpoint(str(tmp_path))
+    again = resumed.step()
+    drop = {"time/steps_per_second"}
+    assert {k: v for k, v in again.items() if k not in drop} == pytest.approx(
+        {k: v for k, v in expected.items() if k not in drop}, nan_ok=True)
+
+    reused = CandereTrainable(config=trials[0])
+    reused.step()
+    assert reused.reset_config(config)
+    assert reused.step()["learner/loss"] == results[0]["learner/loss"]
+
+
+def test_result_lines_are_cleaned_of_repeats_and_truncated_writes():
+    rows = [json.dumps({"training_iteration": i, "x": i}) for i in (1, 2, 2, 3)]
+    text = "\n".join(rows) + '\n{"training_iteration": 4, "x'
+    lines, seen = clean_result_lines(text)
+    assert [json.loads(line)["training_iteration"] for line in lines] == [1, 2, 3]
+    assert seen == {1, 2, 3}
+
+
+def test_searcher_hands_out_each_trial_once_across_save_and_restore(tmp_path):
+    searcher = TrialListSearcher([{"seed": 0}, {"seed": 1}, {"seed": 2}])
+    assert searcher.suggest("a") == {"seed": 0}
+    searcher.save(str(tmp_path / "s.pkl"))
+    restored = TrialListSearcher([])
+    restored.restore(str(tmp_path / "s.pkl"))
+    assert [restored.suggest("b"), restored.suggest("c"), restored.suggest("d")] == [
+        {"seed": 1}, {"seed": 2}, TrialListSearcher.FINISHED]
+
+
+def test_trial_folder_names_start_with_the_trial_id():
+    name = trial_folder_name("ab12cd34", {"domain": "cartpole", "algorithm": "deep_coach",
+                                          "noise": 0.3, "budget": None, "seed": 2})
+    assert trial_id_of_folder(name) == "ab12cd34" and "budgetinf" in name and name.endswith("seed2")
+
+
+def test_cost_model_grows_with_width_and_covers_presets():
+    assert ms_per_step("cartpole", 64) < ms_per_step("cartpole", 256) < ms_per_step("cartpole", 1024)
+    smoke = grid_cpu_hours(get_grid(PAPER_FIGURES).trials(get_preset("smoke")))
+    paper = grid_cpu_hours(get_grid(PAPER_FIGURES).trials(get_preset("paper")))
+    assert 0 < smoke < 0.5 < 1000 < paper
+
+
+def test_list_prints_every_grid_with_counts_and_cost(capsys):
+    assert cli.main(["list"]) == 0
+    out = capsys.readouterr().out
+    for name in grids():
+        assert name in out
+    assert "CPU-h" in out and "smoke trials" in out and "paper trials" in out
+
+
+def test_dry_run_prints_one_config_per_trial(capsys):
+    assert cli.main(["fig_exp1", "--preset", "smoke", "--dry-run"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 10 and json.loads(lines[0])["domain"] == "cartpole"
+
+
+# --- bad input: a clear message and exit code 2, before any trial starts -------------------
+
+
+def test_unknown_grid_exits_2(capsys, tmp_path):
+    assert cli.main(["fig:nope", "--storage", str(tmp_path)]) == 2
+    assert "unknown grid 'fig:nope'; known grids: fig:exp1" in capsys.readouterr().err
+
+
+def test_unknown_preset_exits_2(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["fig:exp1", "--preset", "huge"])
+    assert exit_info.value.code == 2
+    assert "invalid choice: 'huge'" in capsys.readouterr().err
+
+
+def test_grid_value_out_of_range_exits_2(monkeypatch, capsys, tmp_path):
+    bad = Grid("fig:bad", "noise out of range",
+               ({**FIGURES["fig:exp1"].conditions()[0], "noise": 0.7},))
+    monkeypatch.setattr("tune_configs.grids.get_grid", lambda name: bad)
+    assert cli.main(["fig:bad", "--preset", "smoke", "--storage", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "grid fig:bad, preset smoke, trial 0" in err and "noise must be in [0, 0.5), got 0.7" in err
+    assert not any(tmp_path.iterdir())  # nothing was created
+
+
+def test_unreachable_address_exits_2(capsys, tmp_path):
+    assert cli.main(["fig:exp1", "--preset", "smoke", "--storage", str(tmp_path),
+                     "--address", "127.0.0.1:1"]) == 2
+    assert "Ray cluster at '127.0.0.1:1' is not reachable" in capsys.readouterr().err
+
+
+def test_unwritable_storage_exits_2(capsys, tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    assert cli.main(["fig:exp1", "--preset", "smoke", "--storage", str(blocker / "results")]) == 2
+    assert "cannot write to storage" in capsys.readouterr().err
+
+
+def test_bad_option_values_exit_2(capsys, tmp_path):
+    assert cli.main(["fig:exp1", "--preset", "smoke", "--storage", str(tmp_path),
+                     "--max-concurrent", "0"]) == 2
+    assert "--max-concurrent must be >= 1, got 0" in capsys.readouterr().err
+
+
+def test_cluster_yaml_installs_the_package_and_keeps_the_dashboard_local():
+    from pathlib import Path
+
+    config = yaml.safe_load((Path(__file__).resolve().parents[1] / "cluster.yaml").read_text())
+    assert config["provider"]["type"] == "aws"
+    assert any("pip install -e" in c and "candere[cluster]" in c for c in config["setup_commands"])
+    assert not any("pip install torch=" in c for c in config["setup_commands"])
+    head = " ".join(config["head_start_ray_commands"])
+    assert "--dashboard-host=127.0.0.1" in head and "0.0.0.0" not in head
+    assert config["head_node_type"] in config["available_node_types"]
+    text = (Path(__file__).resolve().parents[1] / "cluster.yaml").read_text()
+    assert "#   type: local" in text
