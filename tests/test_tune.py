@@ -16,7 +16,7 @@ from candere.orchestration.storage import trial_folder_name, trial_id_of_folder
 from candere.trainable import CandereTrainable, split_config
 from tune_configs.figures import CONDITION_KEYS, FIGURES, paper_figures_conditions
 from tune_configs.grids import PAPER_FIGURES, Grid, get_grid, grids
-from tune_configs.presets import get_preset, presets
+from tune_configs.presets import get_preset
 
 
 def test_every_figure_and_table_has_a_grid_under_its_label_and_alias():
