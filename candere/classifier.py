@@ -112,7 +112,7 @@ def pretrain_classifier(
     actions_t = torch.as_tensor(actions, dtype=torch.long)
     labels_t = torch.as_tensor(labels, dtype=torch.long)
     alpha = class_balance_alpha(labels) if loss == "focal" else None
-    optimizer = torch.optim.Adam(classifier.parameters(), lr=lr)
+    optimizer = torch.optim.Adam(classifier.parameters(), lr=lr, foreach=True)
     n = len(labels_t)
     history = []
     for _ in range(epochs):

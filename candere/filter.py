@@ -86,7 +86,7 @@ class NoiseFilter:
         self.relabel_rate = float(relabel_rate)
         self.relabel = relabel
         self.online = online
-        self.optimizer = torch.optim.Adam(classifier.parameters(), lr=online_lr)
+        self.optimizer = torch.optim.Adam(classifier.parameters(), lr=online_lr, foreach=True)
 
     def select(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray) -> Selection:
         """Rank pairs ``(m, obs_dim)``, ``(m,)``, ``(m,)`` by loss; choose ``B_c`` and ``B_n``."""

@@ -46,7 +46,7 @@ class CoachLearner:
     ):
         self.n_actions = n_actions
         self.network = mlp((obs_dim, *hidden, n_actions))
-        self.optimizer = torch.optim.Adam(self.network.parameters(), lr=lr)
+        self.optimizer = torch.optim.Adam(self.network.parameters(), lr=lr, foreach=True)
         # Window slots run oldest -> newest, so slot j has k = W - 1 - j.
         self.trace_weights = torch.tensor(
             trace_decay ** np.arange(window - 1, -1, -1), dtype=torch.float32

@@ -45,7 +45,7 @@ class TamerLearner:
         self.n_actions = n_actions
         self.epsilon = float(epsilon)
         self.network = mlp((obs_dim, *hidden, n_actions))
-        self.optimizer = torch.optim.Adam(self.network.parameters(), lr=lr)
+        self.optimizer = torch.optim.Adam(self.network.parameters(), lr=lr, foreach=True)
         self.trace_weights = torch.tensor(
             trace_decay ** np.arange(window - 1, -1, -1), dtype=torch.float32
         )

@@ -35,6 +35,10 @@ class PPOSettings:
     net_arch: tuple[int, ...] = (64, 64)
     cnn: bool = False
     """Use :class:`candere.teachers.networks.GridCNN` as features extractor (DoorKey)."""
+    select_every: int | None = None
+    """If set, evaluate the deterministic policy every this many steps and keep the best."""
+    select_episodes: int = 50
+    """Episodes per selection evaluation (seeds disjoint from the manifest's evaluation)."""
     extra: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
@@ -76,8 +80,12 @@ PPO_SETTINGS: dict[str, PPOSettings] = {
         total_timesteps=1_000_000, n_envs=16, n_steps=1024, batch_size=64, gae_lambda=0.98,
         gamma=0.999, n_epochs=4, learning_rate=3e-4, ent_coef=0.01,
     ),
+    # DoorKey deviates from RL Zoo's 1e5 steps: with the fully observable grid and the CNN,
+    # 1e5 steps gave a deterministic return of 0.20 and 3e5 steps 0.91-0.92 (seed 0) and
+    # 0.57 (seed 1), under the 0.93 bar; see docs/teachers.md.
     "doorkey": PPOSettings(
-        total_timesteps=100_000, n_envs=8, n_steps=128, batch_size=64, gae_lambda=0.95,
-        gamma=0.99, n_epochs=10, learning_rate=2.5e-4, clip_range=0.2, cnn=True,
+        total_timesteps=500_000, n_envs=8, n_steps=128, batch_size=64, gae_lambda=0.95,
+        gamma=0.99, n_epochs=10, learning_rate=2.5e-4, clip_range=0.2, ent_coef=0.01, cnn=True,
+        select_every=25_000,
     ),
 }

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import copy
 import json
 import platform
 from pathlib import Path
 
 import numpy as np
 import torch
+from stable_baselines3.common.callbacks import BaseCallback
 
 from candere.domains import get_domain
 from candere.teachers.expert import MANIFEST_PATH, Teacher, expert_path, read_manifest, sha256_of
@@ -30,9 +32,45 @@ def train_expert(domain_name: str, seed: int = 0, total_timesteps: int | None = 
         "MlpPolicy", env, seed=seed, device="cpu", verbose=0,
         **settings.ppo_kwargs(grid_shape=domain.extra.get("grid_shape")),
     )
-    model.learn(total_timesteps=total_timesteps or settings.total_timesteps)
+    callback = None
+    if settings.select_every:
+        callback = BestDeterministicPolicy(domain_name, settings.select_every, settings.select_episodes)
+    model.learn(total_timesteps=total_timesteps or settings.total_timesteps, callback=callback)
     env.close()
+    model.selection_scores = []
+    if callback is not None and callback.best_parameters is not None:
+        model.policy.load_state_dict(callback.best_parameters)
+        model.selection_scores = callback.scores
     return model
+
+
+SELECTION_SEED = 50_000
+"""Selection episodes use env seeds from here on, disjoint from the final evaluation's 10000+."""
+
+
+class BestDeterministicPolicy(BaseCallback):
+    """SB3 callback: every ``every`` steps, score the deterministic policy over ``episodes``
+    episodes and remember the best weights (model selection, as RL Zoo's EvalCallback)."""
+
+    def __init__(self, domain_name: str, every: int, episodes: int):
+        super().__init__()
+        self.domain_name, self.every, self.episodes = domain_name, every, episodes
+        self.best_score = -np.inf
+        self.best_parameters = None
+        self.scores: list[tuple[int, float]] = []
+        self._next = every
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self._next:
+            self._next += self.every
+            teacher = Teacher(self.domain_name, self.model)
+            score = float(evaluate_teacher(teacher, self.episodes, seed=SELECTION_SEED).mean())
+            self.model.policy.set_training_mode(True)
+            self.scores.append((int(self.num_timesteps), score))
+            if score > self.best_score:
+                self.best_score = score
+                self.best_parameters = copy.deepcopy(self.model.policy.state_dict())
+        return True
 
 
 def evaluate_teacher(teacher: Teacher, episodes: int, seed: int = 10_000) -> np.ndarray:
@@ -89,6 +127,8 @@ def save_expert(
         "seed": seed,
         "total_timesteps": int(model.num_timesteps),
         "hyperparameters": PPO_SETTINGS[domain_name].as_dict(),
+        "selection": [{"step": step, "mean_return": score}
+                      for step, score in getattr(model, "selection_scores", [])],
         "versions": library_versions(),
         "evaluation": {
             "episodes": eval_episodes,
