@@ -1,0 +1,162 @@
+"""Benchmark of the Tune orchestration (prints its figures; not a test).
+
+    python bench/bench_tune.py            # all three measurements, about 4 minutes on 2 cores
+    python bench/bench_tune.py --cost     # also re-measure the cost model's ms per step
+
+1. wall time of the smoke grid ``fig:exp1`` (10 trials) with and without actor reuse;
+2. Tune's overhead per iteration against the same run in a plain loop, at the local preset's
+   step size (1000 env steps of a CartPole CANDERE-COACH run, 2x64 actor, batch 64), with a
+   checkpoint every iteration as the local preset does;
+3. throughput (env steps per second) of 4 such trials with 1 and with 2 concurrent trials.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import tempfile
+import time
+
+import ray
+import torch
+from ray import tune
+
+from candere.config import RunConfig
+from candere.orchestration.cluster import connect
+from candere.orchestration.experiment import ExperimentSpec, run_experiment
+from candere.run import Run
+from candere.trainable import cached_teacher, split_config
+from tune_configs.grids import get_grid
+from tune_configs.presets import get_preset
+
+
+class ResultClock(tune.Callback):
+    """Driver-side arrival time of every result, per trial."""
+
+    def __init__(self):
+        self.times: dict[str, list[float]] = {}
+        self.step_seconds: dict[str, list[float]] = {}
+
+    def on_trial_result(self, iteration, trials, trial, result, **info) -> None:
+        self.times.setdefault(trial.trial_id, []).append(time.perf_counter())
+        self.step_seconds.setdefault(trial.trial_id, []).append(result["time_this_iter_s"])
+
+
+def local_trial(steps: int, seed: int = 0) -> dict:
+    """A local-preset CartPole CANDERE-COACH trial config with ``steps`` steps."""
+    condition = get_grid("fig:all_plot").conditions[0]
+    config = get_preset("local").trial_config(condition, seed)
+    config["steps"] = steps
+    return config
+
+
+def _run(trials: list[dict], storage: str, name: str, **options) -> float:
+    spec = ExperimentSpec(name=name, trials=trials, storage=storage, **options)
+    start = time.perf_counter()
+    outcome = run_experiment(spec)
+    assert outcome.ok, outcome.errors
+    return time.perf_counter() - start
+
+
+def bench_actor_reuse(storage: str) -> None:
+    """Smoke grid wall time with and without actor reuse."""
+    trials = get_grid("fig:exp1").trials(get_preset("smoke"))
+    for reuse in (True, False):
+        wall = _run(trials, storage, f"reuse-{reuse}", reuse_actors=reuse, keep_checkpoints=None)
+        print(f"smoke fig:exp1 ({len(trials)} trials): reuse_actors={reuse}: {wall:.1f} s wall")
+
+
+def bench_overhead(storage: str, iterations: int = 8) -> None:
+    """Seconds per iteration in Tune (driver clock between results) against a plain loop."""
+    config = local_trial(iterations * 1000)
+    run_config, orchestration = split_config(config)
+    torch.set_num_threads(1)
+    run = Run(run_config, teacher=cached_teacher(run_config.domain))
+    plain = []
+    for _ in range(iterations):
+        start = time.perf_counter()
+        run.advance(orchestration["report_every"])
+        plain.append(time.perf_counter() - start)
+    clock = ResultClock()
+    spec = ExperimentSpec(name="overhead", trials=[config], storage=storage, keep_checkpoints=4)
+    from candere.orchestration import experiment
+
+    original = experiment._tuner
+
+    def with_clock(spec):
+        tuner, resumed, orphans = original(spec)
+        tuner._local_tuner._run_config.callbacks.append(clock)
+        return tuner, resumed, orphans
+
+    experiment._tuner = with_clock
+    try:
+        run_experiment(spec)
+    finally:
+        experiment._tuner = original
+    arrivals = next(iter(clock.times.values()))
+    steps = next(iter(clock.step_seconds.values()))[1:]
+    tuned = [b - a for a, b in zip(arrivals[:-1], arrivals[1:], strict=True)]
+    # the first iteration fills the buffer (cheap steps); compare iterations 2.. on both sides
+    plain_mean, tuned_mean = statistics.mean(plain[1:]), statistics.mean(tuned)
+    step_mean = statistics.mean(steps)
+    print(f"per iteration of 1000 steps (local preset, CartPole CANDERE-COACH, checkpoint "
+          f"each): plain loop {plain_mean:.3f} s; in Tune: step() {step_mean:.3f} s, between "
+          f"results {tuned_mean:.3f} s")
+    print(f"  Tune's own cost per iteration (result, checkpoint, scheduling): "
+          f"{tuned_mean - step_mean:.3f} s = {100 * (tuned_mean - step_mean) / step_mean:.1f}%;"
+          f" whole iteration against the plain loop: {100 * (tuned_mean - plain_mean) / plain_mean:+.1f}%")
+
+
+def bench_concurrency(storage: str, n_trials: int = 4, steps: int = 4000) -> None:
+    """Env steps per second with 1 and 2 concurrent trials."""
+    trials = [local_trial(steps, seed) for seed in range(n_trials)]
+    rates = {}
+    for concurrent in (1, 2):
+        wall = _run(trials, storage, f"concurrency-{concurrent}", max_concurrent=concurrent,
+                    keep_checkpoints=2)
+        rates[concurrent] = n_trials * steps / wall
+        print(f"{n_trials} local-preset trials x {steps} steps, max_concurrent={concurrent}: "
+              f"{wall:.1f} s wall, {rates[concurrent]:.0f} env steps/s")
+    print(f"speed-up with 2 concurrent trials: {rates[2] / rates[1]:.2f}x")
+
+
+def bench_cost() -> None:
+    """Milliseconds per env step once updates run, per domain and actor width (one thread)."""
+    torch.set_num_threads(1)
+    for domain in ("cartpole", "doorkey", "lunarlander"):
+        for hidden, batch in (((16, 16), 8), ((64, 64), 64), ((256, 256), 256), ((1024, 1024), 256)):
+            config = RunConfig.from_dict({"domain": domain, "algorithm": "candere_coach",
+                                          "noise": 0.3, "steps": 10**6, "eval_every": 10**6,
+                                          "actor_hidden": hidden, "batch_size": batch})
+            run = Run(config, teacher=cached_teacher(domain))
+            run.advance(batch * config.frequency + 5)
+            n = 300 if hidden[0] == 1024 else 1000
+            start = time.perf_counter()
+            run.advance(n)
+            print(f"cost {domain:12} {hidden[0]:>5} wide, batch {batch:>3}: "
+                  f"{1000 * (time.perf_counter() - start) / n:.1f} ms per env step")
+
+
+def main() -> None:
+    """Run the benchmarks and print their figures."""
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--cost", action="store_true", help="also re-measure the cost model")
+    args = parser.parse_args()
+    print("load average at start: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    if args.cost:
+        bench_cost()
+    with tempfile.TemporaryDirectory(prefix="bt", dir="/tmp") as base:
+        connect(None, temp_dir=f"{base}/ray")
+        try:
+            bench_actor_reuse(f"{base}/results")
+            bench_overhead(f"{base}/results")
+            bench_concurrency(f"{base}/results")
+        finally:
+            ray.shutdown()
+    print("load average at end: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+
+
+if __name__ == "__main__":
+    main()
