@@ -192,9 +192,10 @@ class Run:
         batch = self.buffer.batch(index)
         truth = self.buffer.truth(index)  # metrics only: never passed to filter or learner
         if self.noise_filter is not None:
-            selection = self.noise_filter.select(batch.queried_states, batch.queried_actions, batch.labels)
+            stored = batch.labels
+            selection = self.noise_filter.select(batch.queried_states, batch.queried_actions, stored)
             batch = batch.subset(selection.index).with_labels(selection.labels)
-            metrics = selection_metrics(selection, self.buffer.batch(index).labels, truth)
+            metrics = selection_metrics(selection, stored, truth)
             result = self.learner.update(batch)
             self.noise_filter.train_online(batch.queried_states, batch.queried_actions, batch.labels)
         else:

@@ -71,7 +71,8 @@ def test_mixed_policy_sampler_returns_visited_states(rng, threshold_teacher):
 
 
 def test_unknown_domain_lists_known_ones():
-    with pytest.raises(ValueError, match="unknown domain 'atari'; known domains: cartpole, doorkey, lunarlander"):
+    expected = "unknown domain 'atari'; known domains: cartpole, doorkey, lunarlander"
+    with pytest.raises(ValueError, match=expected):
         get_domain("atari")
 
 

@@ -31,26 +31,31 @@ def assert_same_parameters(a: Run, b: Run) -> None:
         assert torch.equal(x, y)
 
 
+def assert_restore_continues_exactly(config: RunConfig, tmp_path, first: int = 150, then: int = 250) -> None:
+    """Run ``first + then`` steps straight, and ``first`` / save / restore / ``then``: same result."""
+    straight = Run(config)
+    straight.advance(first)
+    expected = straight.advance(then)
+    interrupted = Run(config)
+    interrupted.advance(first)
+    interrupted.save(tmp_path / "state.pt")
+    resumed = Run(config)
+    resumed.restore(tmp_path / "state.pt")
+    got = resumed.advance(then)
+    assert_same_parameters(straight, resumed)
+    for metrics in (expected, got):
+        metrics.pop("time/steps_per_second")
+    assert json.dumps(expected, sort_keys=True) == json.dumps(got, sort_keys=True)
+    assert straight.steps == resumed.steps == first + then
+
+
 @pytest.mark.parametrize(
     ("domain", "algorithm"),
     [("cartpole", "candere_coach"), ("cartpole", "deep_coach_preload"), ("lunarlander", "candere_coach")],
 )
 def test_save_restore_continue_equals_uninterrupted(tmp_path, domain, algorithm):
     config = RunConfig.from_dict({**SMALL, "domain": domain, "algorithm": algorithm, "seed": 3})
-    straight = Run(config)
-    first = [straight.advance(150), straight.advance(250)]
-    interrupted = Run(config)
-    interrupted.advance(150)
-    interrupted.save(tmp_path / "state.pt")
-    resumed = Run(config)
-    resumed.restore(tmp_path / "state.pt")
-    second = resumed.advance(250)
-    assert_same_parameters(straight, resumed)
-    drop = "time/steps_per_second"
-    a = {k: v for k, v in first[1].items() if k != drop}
-    b = {k: v for k, v in second.items() if k != drop}
-    assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
-    assert straight.steps == resumed.steps == 400
+    assert_restore_continues_exactly(config, tmp_path)
 
 
 def test_same_seed_same_curve_other_seed_other_curve():

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 import torch
@@ -14,7 +12,7 @@ from candere.filter import NoiseFilter
 from candere.learners import TamerLearner
 from candere.run import Run
 from tests.test_learning import steps_to_reach
-from tests.test_run import SMALL, assert_same_parameters
+from tests.test_run import SMALL, assert_restore_continues_exactly
 
 
 def test_h_regression_fits_hand_made_dataset():
@@ -71,18 +69,7 @@ def test_the_filter_is_the_shared_one(algorithm):
 
 def test_candere_tamer_save_restore_continue(tmp_path):
     config = RunConfig.from_dict({**SMALL, "algorithm": "candere_tamer", "seed": 4})
-    straight = Run(config)
-    straight.advance(150)
-    expected = straight.advance(250)
-    resumed = Run(config)
-    resumed.advance(150)
-    resumed.save(tmp_path / "s.pt")
-    again = Run(config)
-    again.restore(tmp_path / "s.pt")
-    got = again.advance(250)
-    assert_same_parameters(straight, again)
-    expected.pop("time/steps_per_second"), got.pop("time/steps_per_second")
-    assert json.dumps(expected, sort_keys=True) == json.dumps(got, sort_keys=True)
+    assert_restore_continues_exactly(config, tmp_path)
 
 
 def test_deep_tamer_preload_puts_pairs_in_buffer():

@@ -52,7 +52,8 @@ def test_tampered_expert_is_refused(tmp_path):
 
 
 def test_missing_expert_file(tmp_path):
-    with pytest.raises(FileNotFoundError, match="no expert file at .*python -m candere.teachers train"):
+    expected = "no expert file at .*python -m candere.teachers train"
+    with pytest.raises(FileNotFoundError, match=expected):
         Teacher.load("cartpole", tmp_path / "none.zip")
 
 

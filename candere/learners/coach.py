@@ -19,10 +19,10 @@ import torch
 import torch.nn.functional as F
 
 from candere.buffer import FeedbackBatch
-from candere.classifier import mlp
+from candere.learners.base import WindowLearner
 
 
-class CoachLearner:
+class CoachLearner(WindowLearner):
     """Softmax policy ``pi_theta`` (an MLP) trained on feedback events with Adam.
 
     Args:
@@ -33,8 +33,6 @@ class CoachLearner:
         trace_decay: ``lambda`` (paper: 0.35).
     """
 
-    uses_trace = True
-
     def __init__(
         self,
         obs_dim: int,
@@ -44,13 +42,7 @@ class CoachLearner:
         window: int = 10,
         trace_decay: float = 0.35,
     ):
-        self.n_actions = n_actions
-        self.network = mlp((obs_dim, *hidden, n_actions))
-        self.optimizer = torch.optim.Adam(self.network.parameters(), lr=lr, foreach=True)
-        # Window slots run oldest -> newest, so slot j has k = W - 1 - j.
-        self.trace_weights = torch.tensor(
-            trace_decay ** np.arange(window - 1, -1, -1), dtype=torch.float32
-        )
+        super().__init__(obs_dim, n_actions, hidden, lr, window, trace_decay)
 
     @torch.no_grad()
     def action_probabilities(self, obs: np.ndarray) -> np.ndarray:
@@ -63,40 +55,19 @@ class CoachLearner:
         action = int(rng.choice(self.n_actions, p=probs / probs.sum()))
         return action, float(np.log(max(probs[action], 1e-30)))
 
-    @torch.no_grad()
-    def greedy(self, obs: np.ndarray) -> np.ndarray:
-        """Most likely action for each observation ``(n, obs_dim)``: shape ``(n,)``."""
-        return self.network(torch.as_tensor(obs)).argmax(dim=-1).numpy()
-
     def loss(self, batch: FeedbackBatch) -> tuple[torch.Tensor, torch.Tensor]:
         """The COACH loss of a batch (a scalar tensor) and the mean policy entropy (nats)."""
-        mask = torch.as_tensor(batch.mask)
-        states = torch.as_tensor(batch.states)[mask]
-        actions = torch.as_tensor(batch.actions)[mask]
-        log_old = torch.as_tensor(batch.log_behaviour)[mask]
-        labels = torch.as_tensor(batch.labels, dtype=torch.float32)[:, None].expand_as(mask)[mask]
-        weights = self.trace_weights[None, :].expand_as(mask)[mask]
-        log_probs_all = F.log_softmax(self.network(states), dim=-1)
-        log_probs = log_probs_all.gather(1, actions[:, None]).squeeze(1)
-        log_old = torch.where(torch.isnan(log_old), log_probs.detach(), log_old)
+        rows = self.window_rows(batch)
+        log_probs_all = F.log_softmax(self.network(rows.states), dim=-1)
+        log_probs = log_probs_all.gather(1, rows.actions[:, None]).squeeze(1)
+        log_old = torch.where(torch.isnan(rows.log_behaviour), log_probs.detach(), rows.log_behaviour)
         ratios = torch.exp(log_probs - log_old)
-        loss = -(labels * weights * ratios).sum() / len(batch.labels)
+        loss = -(rows.labels * rows.weights * ratios).sum() / len(batch.labels)
         entropy = -(log_probs_all.exp() * log_probs_all).sum(dim=1).mean()
         return loss, entropy.detach()
 
     def update(self, batch: FeedbackBatch) -> dict[str, float]:
         """One Adam step on ``batch``; returns ``{"loss", "entropy"}``."""
         loss, entropy = self.loss(batch)
-        self.optimizer.zero_grad()
-        loss.backward()
-        self.optimizer.step()
+        self.step_optimizer(loss)
         return {"loss": loss.item(), "entropy": entropy.item()}
-
-    def state_dict(self) -> dict:
-        """Network weights and optimiser state."""
-        return {"network": self.network.state_dict(), "optimizer": self.optimizer.state_dict()}
-
-    def load_state_dict(self, state: dict) -> None:
-        """Restore what :meth:`state_dict` returned."""
-        self.network.load_state_dict(state["network"])
-        self.optimizer.load_state_dict(state["optimizer"])

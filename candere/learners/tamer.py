@@ -18,10 +18,10 @@ import numpy as np
 import torch
 
 from candere.buffer import FeedbackBatch
-from candere.classifier import mlp
+from candere.learners.base import WindowLearner
 
 
-class TamerLearner:
+class TamerLearner(WindowLearner):
     """H-model trained by weighted squared error on feedback events, acting epsilon-greedily.
 
     Args:
@@ -42,13 +42,8 @@ class TamerLearner:
         trace_decay: float = 0.35,
         epsilon: float = 0.1,
     ):
-        self.n_actions = n_actions
+        super().__init__(obs_dim, n_actions, hidden, lr, window, trace_decay)
         self.epsilon = float(epsilon)
-        self.network = mlp((obs_dim, *hidden, n_actions))
-        self.optimizer = torch.optim.Adam(self.network.parameters(), lr=lr, foreach=True)
-        self.trace_weights = torch.tensor(
-            trace_decay ** np.arange(window - 1, -1, -1), dtype=torch.float32
-        )
 
     @torch.no_grad()
     def values(self, obs: np.ndarray) -> np.ndarray:
@@ -66,34 +61,14 @@ class TamerLearner:
         prob = (1.0 - self.epsilon + explore) if action == greedy else explore
         return action, float(np.log(prob))
 
-    @torch.no_grad()
-    def greedy(self, obs: np.ndarray) -> np.ndarray:
-        """argmax_a H(s, a) for each observation ``(n, obs_dim)``: shape ``(n,)``."""
-        return self.network(torch.as_tensor(obs)).argmax(dim=-1).numpy()
-
     def loss(self, batch: FeedbackBatch) -> torch.Tensor:
         """The credit-weighted squared error of a batch (a scalar tensor)."""
-        mask = torch.as_tensor(batch.mask)
-        states = torch.as_tensor(batch.states)[mask]
-        actions = torch.as_tensor(batch.actions)[mask]
-        labels = torch.as_tensor(batch.labels, dtype=torch.float32)[:, None].expand_as(mask)[mask]
-        weights = self.trace_weights[None, :].expand_as(mask)[mask]
-        predicted = self.network(states).gather(1, actions[:, None]).squeeze(1)
-        return (weights * (predicted - labels) ** 2).sum() / len(batch.labels)
+        rows = self.window_rows(batch)
+        predicted = self.network(rows.states).gather(1, rows.actions[:, None]).squeeze(1)
+        return (rows.weights * (predicted - rows.labels) ** 2).sum() / len(batch.labels)
 
     def update(self, batch: FeedbackBatch) -> dict[str, float]:
         """One Adam step on ``batch``; returns ``{"loss"}``."""
         loss = self.loss(batch)
-        self.optimizer.zero_grad()
-        loss.backward()
-        self.optimizer.step()
+        self.step_optimizer(loss)
         return {"loss": loss.item()}
-
-    def state_dict(self) -> dict:
-        """Network weights and optimiser state."""
-        return {"network": self.network.state_dict(), "optimizer": self.optimizer.state_dict()}
-
-    def load_state_dict(self, state: dict) -> None:
-        """Restore what :meth:`state_dict` returned."""
-        self.network.load_state_dict(state["network"])
-        self.optimizer.load_state_dict(state["optimizer"])
