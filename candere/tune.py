@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 
 from candere.orchestration.cluster import ClusterError, connect
@@ -141,6 +142,10 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
     if args.max_failures < 0:
         raise InputError(f"--max-failures must be >= 0, got {args.max_failures}")
     name = experiment_name(grid.alias, preset.name)
+    if "://" not in args.storage and not os.path.isabs(args.storage) and (
+            "runtime_resources" in os.getcwd()):
+        print(f"warning: --storage {args.storage} is relative to a Ray job's temporary working "
+              f"directory; pass an absolute path or a URI to keep the results", file=sys.stderr)
     try:
         check_writable(args.storage, name)
         where = connect(args.address, temp_dir=args.ray_temp_dir, quiet=not args.verbose)

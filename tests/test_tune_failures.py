@@ -92,6 +92,8 @@ def test_retry_from_checkpoint_and_a_trial_that_keeps_failing(tmp_path, ray_temp
                     trainable=FaultyTrainable)
     err = capsys.readouterr().err
     assert code == 1
+    # a custom searcher gets one pending trial by default, which ran trials one at a time
+    assert int(os.environ["TUNE_MAX_PENDING_TRIALS_PG"]) >= 16
     assert "2 trials finished, 1 errored" in err
     assert "deep_coach" in err and "injected permanent failure" in err
     assert (tmp_path / "flaky-failed-once").exists()

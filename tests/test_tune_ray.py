@@ -163,3 +163,20 @@ def test_two_node_cluster_runs_a_smoke_grid_from_ray_job_submit():
     finally:
         kill_sessions(sids)
         shutil.rmtree(base, ignore_errors=True)
+
+
+@pytest.mark.slow
+def test_every_grid_runs_end_to_end_at_the_smoke_preset():
+    """``paper_figures`` (the union of every grid) at ``smoke``: every trial ends at 300 steps."""
+    base = tempfile.mkdtemp(prefix="rp", dir="/tmp")
+    command = [sys.executable, "-m", "candere.tune", "paper_figures", "--preset", "smoke",
+               "--storage", f"{base}/results", "--ray-temp-dir", f"{base}/ray"]
+    process = subprocess.Popen(command, cwd=ROOT, start_new_session=True, text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        output, _ = process.communicate(timeout=1800)
+        assert process.returncode == 0, output[-3000:]
+        _check_experiment(Path(base, "results", "paper_figures-smoke"), "paper_figures")
+    finally:
+        kill_sessions([process.pid])
+        shutil.rmtree(base, ignore_errors=True)

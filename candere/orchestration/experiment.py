@@ -124,12 +124,21 @@ def _last_line(text: str) -> str:
     return lines[-1] if lines else str(text)
 
 
+def _cluster_cpus() -> int:
+    import ray
+
+    return int(ray.cluster_resources().get("CPU", 1)) if ray.is_initialized() else 1
+
+
 def run_experiment(spec: ExperimentSpec) -> Outcome:
     """Run or resume ``spec``'s experiment to the end; errors are collected, not raised."""
     # Only our result.json writer: no progress.csv / TensorBoard files (which would repeat
     # rows after a resume); analysis reads result.json.
     os.environ["TUNE_DISABLE_AUTO_CALLBACK_LOGGERS"] = "1"
     os.environ["RAY_AIR_NEW_OUTPUT"] = "0"  # legacy output path: silent at verbose=0
+    # With a searcher other than Tune's grid generator, Tune keeps at most ONE trial pending
+    # by default, which starves a cluster; allow as many pending trials as there are CPUs.
+    os.environ.setdefault("TUNE_MAX_PENDING_TRIALS_PG", str(max(16, _cluster_cpus())))
     tuner, resumed, orphans = _tuner(spec)
     results = tuner.fit()
     errors, finished = [], 0
