@@ -17,6 +17,6 @@ fi
 stamp="$venv/.candere-installed"
 want=$(sha256sum pyproject.toml | cut -d' ' -f1)
 if [[ ! -f "$stamp" || "$(cat "$stamp")" != "$want" ]]; then
-  "$py" -m pip install -q -e ".[test]"
+  "$py" -m pip install -q -e ".[test,cluster]"
   echo "$want" > "$stamp"
 fi
