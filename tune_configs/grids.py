@@ -13,11 +13,17 @@ import functools
 import json
 from dataclasses import dataclass
 
-from tune_configs.figures import FIGURES, paper_figures_conditions
+from tune_configs.figures import FIGURES, paper_figures_conditions, unique_conditions
 from tune_configs.presets import Preset
 
 PAPER_FIGURES = "paper_figures"
 """The name of the union grid."""
+CARTPOLE_FIGURES = "cartpole_figures"
+"""The CartPole reproduction: the CartPole conditions of :data:`CARTPOLE_FIGURE_LABELS`."""
+CARTPOLE_FIGURE_LABELS = (
+    "fig:exp1", "fig:all_plot", "fig:abaltion_ot_n30_pr", "fig:reward_CP_CANOR_N30",
+    "fig:pure_ratio_CP_CANOR_N30", "fig:CANDERE_noisy_dataset", "fig:candere_tamaer", "tab:summary",
+)
 
 
 def alias(name: str) -> str:
@@ -57,7 +63,8 @@ class Grid:
 
 @functools.cache
 def grids() -> dict[str, Grid]:
-    """Every grid by its name: each figure label of ``FIGURES`` and ``paper_figures``."""
+    """Every grid by its name: each figure label of ``FIGURES``, ``paper_figures`` and
+    ``cartpole_figures``."""
     out = {
         label: Grid(label, figure.caption, tuple(figure.conditions()))
         for label, figure in FIGURES.items()
@@ -65,6 +72,14 @@ def grids() -> dict[str, Grid]:
     out[PAPER_FIGURES] = Grid(
         PAPER_FIGURES, "the union of every figure and table, each distinct trial once",
         tuple(paper_figures_conditions()),
+    )
+    out[CARTPOLE_FIGURES] = Grid(
+        CARTPOLE_FIGURES, "the CartPole panels of the figures the reproduction publishes "
+        f"({', '.join(CARTPOLE_FIGURE_LABELS)}), each distinct trial once",
+        tuple(unique_conditions(
+            c for label in CARTPOLE_FIGURE_LABELS for c in FIGURES[label].conditions()
+            if c["domain"] == "cartpole"
+        )),
     )
     return out
 
