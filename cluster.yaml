@@ -73,7 +73,7 @@ file_mounts:
 setup_commands:
   # Python venv; torch is installed first so the cluster chooses its own build (an image's
   # torch is kept), and the package's range accepts it.
-  - python3 -m venv ~/venv || (sudo apt-get update && sudo apt-get install -y python3-venv && python3 -m venv ~/venv)
+  - python3 -m venv --system-site-packages ~/venv || (sudo apt-get update && sudo apt-get install -y python3-venv && python3 -m venv --system-site-packages ~/venv)
   - ~/venv/bin/pip install --upgrade pip
   - ~/venv/bin/python -c "import torch" 2>/dev/null || ~/venv/bin/pip install torch
   - ~/venv/bin/pip install -e "/home/ubuntu/candere[cluster]"
