@@ -5,8 +5,10 @@ An event is the teacher's label on the (state, action) of one query step, stored
 each with the behaviour policy's log-probability of its action at the time it was taken.
 Windows are right-aligned: a window cut short by the episode start is padded on the left
 and masked. Preloaded pairs (Deep COACH (Preload)) are events of window length 1 whose
-behaviour log-probability is NaN, meaning "no behaviour policy": the learner treats them
-on-policy (importance ratio 1).
+behaviour log-probability is that of the uniform policy, log(1/|A|): they were never acted
+on, and the randomly initialised policy is close to uniform. (An importance ratio fixed at
+1 instead made every replay of a -1 pair push log pi(a|s) down with an undiminished
+gradient; Deep COACH (Preload) then collapsed: docs/reading.md.)
 
 The ground-truth label is stored apart and only :meth:`FeedbackBuffer.truth` returns it,
 for metrics; :meth:`FeedbackBuffer.batch` (what learners and the filter see) never does.
@@ -29,7 +31,7 @@ class FeedbackBatch:
     actions: np.ndarray
     """``(m, window)`` int64."""
     log_behaviour: np.ndarray
-    """``(m, window)`` float32: log pi_old(a|s) when the action was taken; NaN = on-policy."""
+    """``(m, window)`` float32: log pi_old(a|s) when the action was taken."""
     mask: np.ndarray
     """``(m, window)`` bool: which window slots hold a real step."""
     labels: np.ndarray
@@ -102,10 +104,12 @@ class FeedbackBuffer:
         self._next = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
-    def add_pairs(self, states: np.ndarray, actions: np.ndarray, labels, true_labels) -> None:
-        """Store labelled pairs as one-step, on-policy events (preloading)."""
+    def add_pairs(self, states: np.ndarray, actions: np.ndarray, labels, true_labels,
+                  n_actions: int) -> None:
+        """Store labelled pairs as one-step events (preloading) with behaviour prob 1/n_actions."""
+        log_behaviour = float(np.log(1.0 / n_actions))
         for s, a, f, t in zip(states, actions, labels, true_labels, strict=True):
-            self.add(s[None], np.array([a]), np.array([np.nan]), int(f), int(t))
+            self.add(s[None], np.array([a]), np.array([log_behaviour]), int(f), int(t))
 
     def sample_indices(self, batch_size: int, rng: np.random.Generator) -> np.ndarray:
         """``batch_size`` distinct event indices (all events if fewer are stored)."""

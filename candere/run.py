@@ -131,7 +131,8 @@ class Run:
                 domain, self.teacher, config.pretrain_size, rngs["pretrain"], config.pretrain_noise
             )
             if self.spec.preload:
-                self.buffer.add_pairs(dataset.states, dataset.actions, dataset.labels, dataset.true_labels)
+                self.buffer.add_pairs(dataset.states, dataset.actions, dataset.labels,
+                                      dataset.true_labels, domain.n_actions)
             if self.spec.noise_filter:
                 self.pretrain_losses = pretrain_classifier(
                     classifier, dataset.states, dataset.actions, dataset.labels, rngs["pretrain"],

@@ -46,20 +46,38 @@ def test_coach_gradient_equals_trace_formula_on_three_step_window():
 
 
 def test_masked_slots_and_preloaded_pairs():
-    """Padding contributes nothing; a preloaded pair (NaN behaviour) has ratio 1."""
+    """Padding contributes nothing; a preloaded pair's behaviour probability is 1/|A|."""
     torch.manual_seed(1)
     learner = CoachLearner(obs_dim=2, n_actions=3, hidden=(), window=4, trace_decay=0.5)
     buffer = FeedbackBuffer(capacity=4, window=4, obs_dim=2)
-    buffer.add_pairs(np.array([[0.5, -1.0]], np.float32), np.array([2]), [1], [1])
+    buffer.add_pairs(np.array([[0.5, -1.0]], np.float32), np.array([2]), [1], [1], n_actions=3)
     batch = buffer.batch(np.array([0]))
     assert batch.mask.tolist() == [[False, False, False, True]]
     loss, _ = learner.loss(batch)
     loss.backward()
     layer = learner.network[0]
     weight, bias = layer.weight.detach().numpy(), layer.bias.detach().numpy()
-    g_w, g_b, _ = linear_softmax_grad_log_pi(weight, bias, np.array([0.5, -1.0]), 2)
-    np.testing.assert_allclose(layer.weight.grad.numpy(), -g_w, rtol=1e-4, atol=1e-6)
-    np.testing.assert_allclose(layer.bias.grad.numpy(), -g_b, rtol=1e-4, atol=1e-6)
+    g_w, g_b, pi_a = linear_softmax_grad_log_pi(weight, bias, np.array([0.5, -1.0]), 2)
+    ratio = pi_a / (1 / 3)
+    np.testing.assert_allclose(layer.weight.grad.numpy(), -ratio * g_w, rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(layer.bias.grad.numpy(), -ratio * g_b, rtol=1e-4, atol=1e-6)
+
+
+def test_negative_feedback_gradient_vanishes_as_the_action_becomes_unlikely():
+    """-f * pi / pi_old: a -1 label stops pushing once pi(a|s) is small (self-limiting)."""
+    learner = CoachLearner(obs_dim=1, n_actions=2, hidden=(), window=1)
+    layer = learner.network[0]
+    norms = []
+    for logit_gap in (0.0, 4.0, 8.0):  # pi(a=1|s) = sigmoid(-gap)
+        with torch.no_grad():
+            layer.weight.zero_()
+            layer.bias.copy_(torch.tensor([logit_gap, 0.0]))
+        learner.optimizer.zero_grad()
+        batch = FeedbackBatch(np.ones((1, 1, 1), np.float32), np.array([[1]]),
+                              np.log([[0.5]]).astype(np.float32), np.ones((1, 1), bool), np.array([-1]))
+        learner.loss(batch)[0].backward()
+        norms.append(layer.bias.grad.norm().item())
+    assert norms[0] > norms[1] > norms[2] and norms[2] < 0.01 * norms[0]
 
 
 def test_positive_feedback_raises_probability_of_the_action():

@@ -63,6 +63,7 @@ def test_unknown_domain_teacher():
 
 
 def test_evaluate_cli_prints_mean_on_last_line():
-    out = subprocess.run([sys.executable, "-m", "candere.teachers", "evaluate", "cartpole", "--episodes", "2"],
+    command = [sys.executable, "-m", "candere.teachers", "evaluate", "cartpole", "--episodes", "2"]
+    out = subprocess.run(command,
                          capture_output=True, text=True, check=True, timeout=120).stdout
     assert float(out.strip().splitlines()[-1]) >= 990

@@ -19,7 +19,7 @@ class WindowRows(NamedTuple):
     actions: torch.Tensor
     """``(R,)`` int64."""
     log_behaviour: torch.Tensor
-    """``(R,)``: log pi_old(a|s) at acting time; NaN for preloaded pairs."""
+    """``(R,)``: log pi_old(a|s) at acting time (log 1/|A| for preloaded pairs)."""
     labels: torch.Tensor
     """``(R,)`` float: the label of the event each row belongs to."""
     weights: torch.Tensor

@@ -9,7 +9,8 @@ event with label ``f`` and window steps ``k = 0..W-1`` counted back from the que
 whose gradient is ``-f * sum_k lambda^k * ratio_k * grad log pi(a_k | s_k)``, with
 ``ratio_k`` the importance ratio against the behaviour probability stored when ``a_k`` was
 taken (the trace of Arumugam et al.). A minibatch loss is the mean over its events.
-Preloaded pairs (no behaviour policy) enter with ratio 1.
+Preloaded pairs, never acted on, carry the uniform policy's probability 1/|A| as their
+behaviour probability (see ``candere.buffer``).
 """
 
 from __future__ import annotations
@@ -60,8 +61,7 @@ class CoachLearner(WindowLearner):
         rows = self.window_rows(batch)
         log_probs_all = F.log_softmax(self.network(rows.states), dim=-1)
         log_probs = log_probs_all.gather(1, rows.actions[:, None]).squeeze(1)
-        log_old = torch.where(torch.isnan(rows.log_behaviour), log_probs.detach(), rows.log_behaviour)
-        ratios = torch.exp(log_probs - log_old)
+        ratios = torch.exp(log_probs - rows.log_behaviour)
         loss = -(rows.labels * rows.weights * ratios).sum() / len(batch.labels)
         entropy = -(log_probs_all.exp() * log_probs_all).sum(dim=1).mean()
         return loss, entropy.detach()
