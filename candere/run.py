@@ -30,6 +30,7 @@ from candere.domains import get_domain
 from candere.feedback import FeedbackChannel
 from candere.filter import NoiseFilter, selection_metrics
 from candere.learners import CoachLearner, TamerLearner
+from candere.metrics import FILTER_METRICS
 from candere.noise import (
     AsymmetricNoise,
     NoiseModel,
@@ -82,7 +83,6 @@ class _WindowStats:
         self.sums: dict[str, float] = {}
         self.counts: dict[str, int] = {}
         self.started = time.perf_counter()
-        self.steps = 0
 
     def add(self, values: dict[str, float]) -> None:
         for key, value in values.items():
@@ -269,9 +269,7 @@ class Run:
             "learner/loss": stats.mean("learner/loss"),
             "learner/entropy": stats.mean("learner/entropy"),
         }
-        for key in ("filter/pure_ratio", "filter/raw_pure_ratio", "filter/kept_share",
-                    "filter/flip_precision", "filter/flip_recall", "filter/classifier_accuracy",
-                    "filter/positive_share"):
+        for key in FILTER_METRICS:
             metrics[key] = stats.mean(key)
         metrics["time/steps_per_second"] = n_steps / elapsed if elapsed > 0 else NAN
         return metrics
