@@ -57,6 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="retries of a failing trial from its last checkpoint (default 2)")
     parser.add_argument("--no-reuse-actors", action="store_true",
                         help="start a fresh worker process for every trial")
+    parser.add_argument("--only", action="append", default=[], metavar="KEY=VALUE[,VALUE]",
+                        help="run only the grid's trials whose condition KEY is one of the "
+                        "values (repeatable; e.g. --only algorithm=deep_coach_preload). The "
+                        "subset is its own experiment, stored beside the whole grid's")
     parser.add_argument("--dry-run", action="store_true",
                         help="print the trials (one JSON config per line) and exit")
     parser.add_argument("--ray-temp-dir", default=None,
@@ -85,6 +89,52 @@ def resolve_trials(name: str, preset_name: str) -> tuple[object, object, list[di
             raise InputError(f"grid {grid.name}, preset {preset.name}, trial {number} "
                              f"{condition}: {error}") from None
     return grid, preset, trials
+
+
+def parse_only(filters: list[str]) -> dict[str, list[str]]:
+    """``["algorithm=a,b", "noise=0.3"]`` -> ``{"algorithm": ["a", "b"], "noise": ["0.3"]}``;
+    :class:`InputError` for a malformed filter or a key that is not a condition key."""
+    from tune_configs.figures import CONDITION_KEYS
+
+    parsed: dict[str, list[str]] = {}
+    for text in filters:
+        key, sep, values = text.partition("=")
+        if not sep or not key or not values:
+            raise InputError(f"--only {text!r}: expected KEY=VALUE[,VALUE...]")
+        if key not in CONDITION_KEYS:
+            raise InputError(f"--only {text!r}: unknown key {key!r}; allowed: "
+                             f"{', '.join(CONDITION_KEYS)}")
+        parsed.setdefault(key, []).extend(v.strip() for v in values.split(","))
+    return parsed
+
+
+def _matches(value: object, wanted: list[str]) -> bool:
+    if value is None:
+        return any(w in ("none", "None", "inf") for w in wanted)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        for w in wanted:
+            try:
+                if abs(float(w) - float(value)) < 1e-9:
+                    return True
+            except ValueError:
+                continue
+        return False
+    return str(value) in wanted
+
+
+def select_trials(trials: list[dict], only: dict[str, list[str]]) -> list[dict]:
+    """The trials whose every filtered condition key matches one of its values (numbers
+    compare as numbers; ``none`` / ``inf`` match an unlimited budget)."""
+    return [config for config in trials
+            if all(_matches(config.get(key), wanted) for key, wanted in only.items())]
+
+
+def subset_suffix(only: dict[str, list[str]]) -> str:
+    """Folder-name suffix of a subset: ``-only-algorithm=deep_coach_preload``; '' for all."""
+    if not only:
+        return ""
+    parts = [f"{key}={'+'.join(values)}" for key, values in sorted(only.items())]
+    return "-only-" + "-".join(parts)
 
 
 def list_grids(out=None) -> None:
@@ -129,6 +179,12 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
     from candere.orchestration.experiment import ExperimentSpec, run_experiment
 
     grid, preset, trials = resolve_trials(args.name, args.preset)
+    only = parse_only(args.only)
+    if only:
+        trials = select_trials(trials, only)
+        if not trials:
+            raise InputError(f"--only {' '.join(args.only)} leaves none of the "
+                             f"{grid.name} trials")
     if args.dry_run:
         for config in trials:
             print(json.dumps(config))
@@ -141,7 +197,7 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
             raise InputError(f"--{option.replace('_', '-')} must be >= 1, got {value}")
     if args.max_failures < 0:
         raise InputError(f"--max-failures must be >= 0, got {args.max_failures}")
-    name = experiment_name(grid.alias, preset.name)
+    name = experiment_name(grid.alias, preset.name) + subset_suffix(only)
     if "://" not in args.storage and not os.path.isabs(args.storage) and (
             "runtime_resources" in os.getcwd()):
         print(f"warning: --storage {args.storage} is relative to a Ray job's temporary working "
