@@ -12,7 +12,7 @@ import dataclasses
 from dataclasses import dataclass, fields
 
 from candere.algorithms import get_algorithm
-from candere.domains import domain_names
+from candere.domains import check_sampler, domain_names, get_domain
 from candere.feedback import check_budget
 from candere.noise import NOISE_KINDS
 
@@ -55,6 +55,9 @@ class RunConfig:
     """States in the pretraining dataset (each labelled for every action); 0 = none."""
     pretrain_noise: float = 0.0
     """Label-noise rate of the pretraining dataset (paper's noisy-pretraining study)."""
+    pretrain_sampler: str = "appendix"
+    """Pretraining-state distribution: ``appendix`` (the paper's, per domain) or a name of
+    ``candere.domains.STATE_SAMPLERS`` (``mixed_policy``, ``uniform_box``)."""
     seed: int = 0
     """Seed of every random draw of the run."""
     steps: int = 30_000
@@ -122,6 +125,7 @@ class RunConfig:
         if self.domain not in domain_names():
             raise ValueError(f"unknown domain {self.domain!r}; known domains: {', '.join(domain_names())}")
         get_algorithm(self.algorithm)
+        check_sampler(get_domain(self.domain), self.pretrain_sampler)
         if self.noise_model not in NOISE_KINDS:
             raise ValueError(f"unknown noise_model {self.noise_model!r}; known: {', '.join(NOISE_KINDS)}")
         for name in ("noise", "pretrain_noise", "noise_negative", "assumed_noise"):

@@ -46,16 +46,18 @@ def build_pretraining_dataset(
     n_states: int,
     rng: np.random.Generator,
     label_noise: float = 0.0,
+    sampler: str = "appendix",
 ) -> LabelledPairs:
     """``n_states * domain.n_actions`` shuffled pairs labelled by ``teacher``.
 
-    States come from ``domain.sample_pretrain_states``; labels are +1 for the expert's action
-    and -1 otherwise, then flipped with probability ``label_noise`` (symmetric, from ``rng``).
+    States come from ``domain.sample_pretrain_states`` (``sampler``: a sampler name there);
+    labels are +1 for the expert's action and -1 otherwise, then flipped with probability
+    ``label_noise`` (symmetric, from ``rng``).
     """
     noise = SymmetricNoise(label_noise)  # validates the rate before any work
     if n_states < 1:
         raise ValueError(f"pretrain_size must be >= 1 state, got {n_states}")
-    states = domain.sample_pretrain_states(n_states, rng, teacher)
+    states = domain.sample_pretrain_states(n_states, rng, teacher, sampler)
     expert = np.asarray(teacher.act(states)).reshape(n_states)
     n_actions = domain.n_actions
     pair_states = np.repeat(states, n_actions, axis=0)

@@ -25,6 +25,10 @@ if TYPE_CHECKING:
     from candere.teachers import Teacher
 
 
+APPENDIX_SAMPLER = "appendix"
+"""Sampler name meaning the domain's own pretraining-state distribution (the appendix's)."""
+
+
 class StateSampler(Protocol):
     """Draws ``n`` pretraining states, shape ``(n, obs_dim)`` float32, from one generator."""
 
@@ -59,15 +63,20 @@ class Domain:
     """Domain-specific constants (e.g. the CartPole sampling box)."""
 
     def sample_pretrain_states(
-        self, n: int, rng: np.random.Generator, teacher: Teacher | None = None
+        self, n: int, rng: np.random.Generator, teacher: Teacher | None = None,
+        sampler: str = APPENDIX_SAMPLER,
     ) -> np.ndarray:
         """``n`` states from the pretraining distribution, shape ``(n, obs_dim)`` float32.
 
-        Samplers that roll out the expert (DoorKey, LunarLander) need ``teacher``.
+        ``sampler``: ``"appendix"`` (the domain's own, :attr:`state_sampler`) or a name of
+        :data:`STATE_SAMPLERS` (``"uniform_box"`` needs a box in :attr:`extra`). Samplers
+        that roll out the expert (DoorKey, LunarLander, ``"mixed_policy"``) need ``teacher``.
         """
         if n < 1:
             raise ValueError(f"number of pretraining states must be >= 1, got {n}")
-        states = self.state_sampler(self, n, rng, teacher)
+        check_sampler(self, sampler)
+        draw = self.state_sampler if sampler == APPENDIX_SAMPLER else STATE_SAMPLERS[sampler]
+        states = draw(self, n, rng, teacher)
         return np.asarray(states, dtype=np.float32).reshape(n, self.obs_dim)
 
 
@@ -147,6 +156,24 @@ def mixed_policy_sampler(
     env.close()
     chosen = rng.choice(len(pool), size=n, replace=False)
     return np.stack([pool[i] for i in chosen])
+
+
+STATE_SAMPLERS: dict[str, StateSampler] = {
+    "uniform_box": uniform_box_sampler,
+    "mixed_policy": mixed_policy_sampler,
+}
+"""Pretraining-state samplers selectable by name (``RunConfig.pretrain_sampler``), besides
+``"appendix"``; e.g. ``mixed_policy`` on CartPole is the diagnostic of docs/reproduction.md."""
+
+
+def check_sampler(domain: Domain, sampler: str) -> None:
+    """``ValueError`` naming the allowed samplers if ``sampler`` cannot draw ``domain``'s states."""
+    allowed = [APPENDIX_SAMPLER, *STATE_SAMPLERS]
+    if sampler not in allowed:
+        raise ValueError(f"unknown pretrain_sampler {sampler!r}; allowed: {', '.join(allowed)}")
+    if sampler == "uniform_box" and "state_low" not in domain.extra:
+        raise ValueError(f"pretrain_sampler 'uniform_box' needs a state box; {domain.name} has "
+                         f"none (allowed here: {APPENDIX_SAMPLER}, mixed_policy)")
 
 
 # --- the paper's three domains --------------------------------------------------------------

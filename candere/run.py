@@ -128,7 +128,8 @@ class Run:
         self.pretrain_losses: list[float] = []
         if self.spec.noise_filter or self.spec.preload:
             dataset = build_pretraining_dataset(
-                domain, self.teacher, config.pretrain_size, rngs["pretrain"], config.pretrain_noise
+                domain, self.teacher, config.pretrain_size, rngs["pretrain"], config.pretrain_noise,
+                config.pretrain_sampler,
             )
             if self.spec.preload:
                 self.buffer.add_pairs(dataset.states, dataset.actions, dataset.labels,

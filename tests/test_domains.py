@@ -94,3 +94,21 @@ def test_user_registers_a_domain_with_one_function():
 def test_bad_sample_size(rng):
     with pytest.raises(ValueError, match="number of pretraining states must be >= 1, got 0"):
         get_domain("cartpole").sample_pretrain_states(0, rng)
+
+
+def test_named_sampler_replaces_the_appendix_one(rng, threshold_teacher):
+    # CartPole's appendix box spans +-2.4 in velocity; a random-ish rollout starts near 0 and
+    # ends when |angle| > 0.2095, so its states lie well inside the box in angle.
+    states = get_domain("cartpole").sample_pretrain_states(200, rng, threshold_teacher,
+                                                           sampler="mixed_policy")
+    assert states.shape == (200, 4)
+    assert np.all(np.abs(states[:, 2]) <= 0.2095 + 0.05)
+    assert len(np.unique(states, axis=0)) == 200
+
+
+def test_unknown_or_unfit_sampler_is_refused(rng):
+    with pytest.raises(ValueError, match="unknown pretrain_sampler 'grid'; allowed: appendix, "
+                                         "uniform_box, mixed_policy"):
+        get_domain("cartpole").sample_pretrain_states(3, rng, sampler="grid")
+    with pytest.raises(ValueError, match="'uniform_box' needs a state box; lunarlander has none"):
+        get_domain("lunarlander").sample_pretrain_states(3, rng, sampler="uniform_box")

@@ -133,6 +133,8 @@ def test_deep_coach_clean_start_counts_labelled_pairs():
         ({"algorithm": "coach"}, "unknown algorithm 'coach'; known algorithms: deep_coach"),
         ({"lr": 0.1}, "unknown run setting.s. lr; known settings:"),
         ({"algorithm": "candere_coach", "pretrain_size": 0}, "needs a pretraining dataset"),
+        ({"pretrain_sampler": "grid"}, "unknown pretrain_sampler 'grid'; allowed: appendix"),
+        ({"domain": "doorkey", "pretrain_sampler": "uniform_box"}, "doorkey has none"),
     ],
 )
 def test_bad_config_is_refused_before_any_work(values, message):

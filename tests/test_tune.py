@@ -201,3 +201,34 @@ def test_cluster_yaml_installs_the_package_and_keeps_the_dashboard_local():
     assert config["head_node_type"] in config["available_node_types"]
     text = (Path(__file__).resolve().parents[1] / "cluster.yaml").read_text()
     assert "#   type: local" in text
+
+
+# --- subsets of a grid (--only) -------------------------------------------------------------
+
+
+def test_only_selects_the_matching_trials_of_a_grid(capsys):
+    full = get_grid("cartpole_figures").trials(get_preset("local"))
+    assert cli.main(["cartpole_figures", "--only", "algorithm=deep_coach_preload",
+                     "--only", "noise=0.3,0.4", "--dry-run"]) == 0
+    chosen = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
+    expected = [c for c in full if c["algorithm"] == "deep_coach_preload" and c["noise"] in (0.3, 0.4)]
+    assert chosen == expected and 0 < len(chosen) < len(full)
+
+
+def test_only_matches_numbers_and_unlimited_budget():
+    trials = [{"noise": 0.3, "budget": None}, {"noise": 0.30000000001, "budget": 1000},
+              {"noise": 0.4, "budget": 1000}]
+    assert cli.select_trials(trials, cli.parse_only(["noise=.3"])) == trials[:2]
+    assert cli.select_trials(trials, cli.parse_only(["budget=inf"])) == trials[:1]
+    assert cli.subset_suffix(cli.parse_only(["noise=0.3,0.4", "algorithm=x"])) == (
+        "-only-algorithm=x-noise=0.3+0.4")
+
+
+@pytest.mark.parametrize(("value", "message"), [
+    ("noise0.3", "expected KEY=VALUE"),
+    ("colour=red", "unknown key 'colour'; allowed: domain, algorithm"),
+    ("noise=0.9", "leaves none of the cartpole_figures trials"),
+])
+def test_bad_only_exits_2(capsys, value, message):
+    assert cli.main(["cartpole_figures", "--only", value, "--dry-run"]) == 2
+    assert message in capsys.readouterr().err
