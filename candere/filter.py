@@ -124,6 +124,18 @@ class NoiseFilter:
         self.optimizer.load_state_dict(state["optimizer"])
 
 
+def class_pure_ratios(labels: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    """Pure ratio within each true class: of the pairs whose truth is +1 (the expert's action)
+    the share labelled +1, and of those whose truth is -1 the share labelled -1; NaN for a class
+    absent from ``truth``. A filter biased to one label can have a high pure ratio overall and
+    a low one in a class. For metrics only."""
+    out = {}
+    for key, value in (("filter/pure_ratio_true_positive", 1), ("filter/pure_ratio_true_negative", -1)):
+        members = truth == value
+        out[key] = float(np.mean(labels[members] == value)) if members.any() else float("nan")
+    return out
+
+
 def selection_metrics(selection: Selection, stored: np.ndarray, truth: np.ndarray) -> dict:
     """Truth-based quality of one selection (for metrics only; see ``candere.metrics``).
 
@@ -135,6 +147,7 @@ def selection_metrics(selection: Selection, stored: np.ndarray, truth: np.ndarra
     return {
         "filter/pure_ratio": float(np.mean(selection.labels == filtered_truth))
         if len(filtered_truth) else float("nan"),
+        **class_pure_ratios(selection.labels, filtered_truth),
         "filter/raw_pure_ratio": float(np.mean(~wrong)),
         "filter/kept_share": len(selection.index) / len(stored),
         "filter/flip_precision": float(wrong[selection.flipped].mean()) if n_flipped else float("nan"),

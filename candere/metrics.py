@@ -45,6 +45,10 @@ METRICS: dict[str, str] = {
     "filter/pure_ratio": "share of the filtered batch (B_c plus relabelled B_n) whose label "
     "equals the truth, averaged over this window's updates; for algorithms without a filter "
     "the share of the sampled batch whose label equals the truth",
+    "filter/pure_ratio_true_positive": "pure ratio among the filtered pairs whose true label is "
+    "+1 (the expert's action): the share of them labelled +1; NaN if none",
+    "filter/pure_ratio_true_negative": "pure ratio among the filtered pairs whose true label is "
+    "-1: the share of them labelled -1; NaN if none",
     "filter/raw_pure_ratio": "share of the sampled minibatch whose stored label equals the "
     "truth, before filtering",
     "filter/kept_share": "(|B_c| + |B_n|) / |B|: share of the sampled batch used for training",
@@ -62,6 +66,8 @@ METRICS: dict[str, str] = {
 TRUTH_BASED = (
     "feedback/wrong_share",
     "filter/pure_ratio",
+    "filter/pure_ratio_true_positive",
+    "filter/pure_ratio_true_negative",
     "filter/raw_pure_ratio",
     "filter/flip_precision",
     "filter/flip_recall",

@@ -28,7 +28,7 @@ from candere.config import RunConfig
 from candere.datasets import build_pretraining_dataset
 from candere.domains import get_domain
 from candere.feedback import FeedbackChannel
-from candere.filter import NoiseFilter, selection_metrics
+from candere.filter import NoiseFilter, class_pure_ratios, selection_metrics
 from candere.learners import CoachLearner, TamerLearner
 from candere.metrics import FILTER_METRICS
 from candere.noise import (
@@ -203,7 +203,8 @@ class Run:
         else:
             pure = float(np.mean(batch.labels == truth))
             metrics = {"filter/pure_ratio": pure, "filter/raw_pure_ratio": pure, "filter/kept_share": 1.0,
-                       "filter/positive_share": float(np.mean(batch.labels > 0))}
+                       "filter/positive_share": float(np.mean(batch.labels > 0)),
+                       **class_pure_ratios(batch.labels, truth)}
             result = self.learner.update(batch)
         self.updates += 1
         metrics["learner/loss"] = result["loss"]

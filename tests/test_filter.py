@@ -56,6 +56,10 @@ def test_clean_and_flipped_sets_on_hand_computed_batch():
     assert metrics["filter/flip_precision"] == 1.0
     assert metrics["filter/flip_recall"] == pytest.approx(2 / 3)
     assert metrics["filter/kept_share"] == pytest.approx(0.9)
+    # Truth of the chosen pairs [0,1,2,3,9,8,4,7,6]: +1 at 0,1,2,3,9,4 (labelled +1 except 9),
+    # -1 at 8,7,6 (all labelled -1).
+    assert metrics["filter/pure_ratio_true_positive"] == pytest.approx(5 / 6)
+    assert metrics["filter/pure_ratio_true_negative"] == 1.0
 
 
 def test_without_relabelling_nothing_is_flipped():
