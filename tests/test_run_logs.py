@@ -1,0 +1,44 @@
+"""Summaries of ``python -m candere.run`` JSON-line logs, checked against hand arithmetic."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from analysis.run_logs import main, summarise
+
+
+def _write(path, returns, pure=None):
+    lines = []
+    for i, value in enumerate(returns):
+        row = {"env/steps": 1000 * (i + 1), "eval/return_mean": value}
+        if pure is not None:
+            row["filter/pure_ratio"] = pure[i]
+        lines.append(json.dumps(row))
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_groups_seeds_and_computes_final_area_and_phases(tmp_path):
+    # Ten reports: final = last 10% = the last report; phases = first / last 3 reports.
+    _write(tmp_path / "cond_a_s0.jsonl", [10.0] * 9 + [100.0], pure=[0.5] * 3 + [0.7] * 4 + [0.9] * 3)
+    _write(tmp_path / "cond_a_s1.jsonl", [20.0] * 9 + [300.0], pure=[0.7] * 10)
+    _write(tmp_path / "cond_b_s0.jsonl", [1.0] * 10)
+    table = summarise(sorted(tmp_path.glob("*.jsonl")))
+    a = table.set_index("condition").loc["cond_a"]
+    assert a["seeds"] == 2 and a["final_per_seed"] == "100 / 300"
+    assert a["final_mean"] == pytest.approx(200.0)
+    assert a["area_mean"] == pytest.approx(((90 + 100) / 10 + (180 + 300) / 10) / 2)
+    assert a["pure_ratio_early"] == pytest.approx((0.5 + 0.7) / 2)
+    assert a["pure_ratio_late"] == pytest.approx((0.9 + 0.7) / 2)
+    assert np.isnan(table.set_index("condition").loc["cond_b", "pure_ratio_early"])
+
+
+def test_badly_named_or_empty_logs_exit_2(tmp_path, capsys):
+    (tmp_path / "noseed.jsonl").write_text('{"env/steps": 1, "eval/return_mean": 1}\n')
+    assert main([str(tmp_path / "noseed.jsonl")]) == 2
+    assert "expected a name <condition>_s<seed>.jsonl" in capsys.readouterr().err
+    (tmp_path / "x_s0.jsonl").write_text("")
+    assert main([str(tmp_path / "x_s0.jsonl")]) == 2
+    assert "no report lines" in capsys.readouterr().err
