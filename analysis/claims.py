@@ -2,7 +2,8 @@
 
 A :class:`Claim` has the paper's words (``text``), where they are made (``source``: a figure
 label or section) and a ``check`` function from :class:`ClaimData` to a :class:`ClaimResult`
-whose ``status`` is ``"supported"``, ``"contradicted"`` or ``"missing"`` (too few seeds) and
+whose ``status`` is ``"supported"``, ``"contradicted"``, ``"inconclusive"`` (a test that is
+significant in neither direction: the seeds cannot tell) or ``"missing"`` (too few seeds) and
 whose ``evidence`` gives the numbers. Conditions are taken from
 :data:`tune_configs.figures.FIGURES` (:func:`condition`), never retyped.
 
@@ -28,6 +29,15 @@ from analysis.summary import welch_greater
 from tune_configs.figures import ALGORITHM_LABELS, FIGURES, PURE_RATIO, RETURN
 
 MIN_SEEDS = 2
+STATUSES = ("supported", "contradicted", "inconclusive", "missing")
+"""Check outcomes. A one-sided test that is significant in the claim's direction supports it,
+significant in the other direction contradicts it, and otherwise is inconclusive: with three
+seeds a real but small effect and no effect look the same, and calling that "contradicted"
+would overstate what was measured."""
+
+
+def _decide(supports: bool, contradicts: bool) -> str:
+    return "supported" if supports else "contradicted" if contradicts else "inconclusive"
 UNLEARN_MIN_DROP = {"cartpole": 100.0, "doorkey": 0.1, "lunarlander": 50.0}
 """Smallest drop (return units) from the best window to the final window called unlearning."""
 
@@ -43,7 +53,7 @@ class ClaimData:
 
 @dataclass(frozen=True)
 class ClaimResult:
-    """Outcome of one check: ``status`` in supported / contradicted / missing."""
+    """Outcome of one check: ``status`` in :data:`STATUSES`."""
 
     status: str
     evidence: str
@@ -140,13 +150,16 @@ def outperforms(better: dict, worse: Sequence[dict], kind: str = "final",
         missing = _missing((describe(better), ours), *others)
         if missing:
             return missing
-        parts, ok = [], True
+        parts, ok, reversed_ = [], True, False
         for name, theirs in others:
             _, p = welch_greater(ours, theirs)
+            _, p_reverse = welch_greater(theirs, ours)
             ok &= bool(p < data.alpha)
-            parts.append(f"vs {name} {_fmt(theirs)}: p={p:.3g}")
+            reversed_ |= bool(p_reverse < data.alpha)
+            parts.append(f"vs {name} {_fmt(theirs)}: p={p:.3g}"
+                         + (f" (reverse p={p_reverse:.3g})" if p_reverse < data.alpha else ""))
         evidence = f"{kind} {describe(better)} {_fmt(ours)}; " + "; ".join(parts)
-        return ClaimResult("supported" if ok else "contradicted", evidence)
+        return ClaimResult(_decide(ok, reversed_), evidence)
 
     return check
 
@@ -197,12 +210,12 @@ def trend(cond: dict, direction: str, metric: str = PURE_RATIO
         if missing or early.size != late.size:
             return missing or ClaimResult("missing", "early/late windows differ in seeds")
         change = late - early
-        alternative = "less" if direction == "down" else "greater"
+        alternative, opposite = ("less", "greater") if direction == "down" else ("greater", "less")
         with _warnings.catch_warnings():
             _warnings.simplefilter("ignore")
             p = float(stats.ttest_1samp(change, 0.0, alternative=alternative).pvalue)
-        ok = bool(p < data.alpha)
-        return ClaimResult("supported" if ok else "contradicted",
+            p_reverse = float(stats.ttest_1samp(change, 0.0, alternative=opposite).pvalue)
+        return ClaimResult(_decide(p < data.alpha, p_reverse < data.alpha),
                            f"{metric} {describe(cond)}: early {_fmt(early)}, late {_fmt(late)}; "
                            f"change {change.mean():+.3g}, one-sided p={p:.3g} ({direction})")
 
@@ -224,8 +237,11 @@ def unlearns(cond: dict) -> Callable[[ClaimData], ClaimResult]:
             _warnings.simplefilter("ignore")
             p = float(stats.ttest_1samp(drop, 0.0, alternative="greater").pvalue)
         needed = UNLEARN_MIN_DROP.get(cond["domain"], 0.0)
-        ok = bool(p < data.alpha) and drop.mean() >= needed
-        return ClaimResult("supported" if ok else "contradicted",
+        # Too small a mean drop is a measured answer (no unlearning of the size that counts);
+        # a large enough but not significant one is not.
+        status = ("contradicted" if drop.mean() < needed else
+                  "supported" if p < data.alpha else "inconclusive")
+        return ClaimResult(status,
                            f"{describe(cond)}: best window {_fmt(best)}, final {_fmt(final)}; "
                            f"drop {drop.mean():.3g} (needs >= {needed:g}), p={p:.3g}")
 
@@ -247,8 +263,8 @@ def decreases_with_noise(conds: Sequence[dict], kind: str = "final"
             return ClaimResult("missing", "fewer than 3 noise levels with results: "
                                + "; ".join(parts))
         result = stats.spearmanr(noise, scores, alternative="less")
-        ok = bool(result.pvalue < data.alpha)
-        return ClaimResult("supported" if ok else "contradicted",
+        p_reverse = stats.spearmanr(noise, scores, alternative="greater").pvalue
+        return ClaimResult(_decide(result.pvalue < data.alpha, p_reverse < data.alpha),
                            f"{kind} score by noise: " + "; ".join(parts)
                            + f"; Spearman rho={result.statistic:.2f}, p={result.pvalue:.3g}")
 
@@ -256,13 +272,15 @@ def decreases_with_noise(conds: Sequence[dict], kind: str = "final"
 
 
 def all_of(*checks: Callable[[ClaimData], ClaimResult]) -> Callable[[ClaimData], ClaimResult]:
-    """Check: every sub-check supported (missing if any is missing, else contradicted)."""
+    """Check: every sub-check supported; else missing if any is missing, contradicted if any
+    is contradicted, inconclusive otherwise."""
 
     def check(data: ClaimData) -> ClaimResult:
         results = [c(data) for c in checks]
         statuses = {r.status for r in results}
         status = ("missing" if "missing" in statuses else
-                  "supported" if statuses == {"supported"} else "contradicted")
+                  "supported" if statuses == {"supported"} else
+                  "contradicted" if "contradicted" in statuses else "inconclusive")
         return ClaimResult(status, " | ".join(f"[{r.status}] {r.evidence}" for r in results))
 
     return check

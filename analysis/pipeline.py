@@ -81,6 +81,8 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
 
 
 def claims_overview(claims: pd.DataFrame) -> str:
-    """One line: how many claims are supported / contradicted / missing."""
+    """One line: how many claims have each status of :data:`analysis.claims.STATUSES`."""
+    from analysis.claims import STATUSES
+
     counts = claims["status"].value_counts().to_dict()
-    return ", ".join(f"{counts.get(k, 0)} {k}" for k in ("supported", "contradicted", "missing"))
+    return ", ".join(f"{counts.get(k, 0)} {k}" for k in STATUSES)

@@ -14,7 +14,7 @@ from analysis.load import select_condition
 from tune_configs.figures import ALGORITHM_LABELS, FIGURES
 
 STATUS_MARK = {"supported": "✅ supported", "contradicted": "❌ contradicted",
-               "missing": "⬜ missing"}
+               "inconclusive": "🟡 inconclusive", "missing": "⬜ missing"}
 
 
 @dataclass(frozen=True)
@@ -74,9 +74,11 @@ def render_report(inputs: ReportInputs) -> str:
         "## Claims of the paper",
         "",
         f"Supported: {counts.get('supported', 0)}, contradicted: "
-        f"{counts.get('contradicted', 0)}, missing: {counts.get('missing', 0)}. "
+        f"{counts.get('contradicted', 0)}, inconclusive: {counts.get('inconclusive', 0)}, "
+        f"missing: {counts.get('missing', 0)}. "
         "Rules: `docs/analysis.md` (final = mean over the last 10% of each seed's steps; "
-        "one-sided Welch t-tests at p < 0.05).",
+        "one-sided Welch t-tests at p < 0.05; inconclusive = significant in neither "
+        "direction).",
         "",
         "| status | claim | where | evidence |",
         "|---|---|---|---|",

@@ -218,8 +218,11 @@ def test_claims_are_decided_from_data(tmp_path: Path) -> None:
     assert check(data).status == "supported"
     check = outperforms(conds["deep_coach"], [conds["candere_coach"]])
     assert check(data).status == "contradicted"
+    # A condition against itself: significant in neither direction.
+    check = outperforms(conds["deep_coach"], [conds["deep_coach"]])
+    assert check(data).status == "inconclusive"
     table = check_claims(paper_claims(), data)
-    assert set(table["status"]) <= {"supported", "contradicted", "missing"}
+    assert set(table["status"]) <= {"supported", "contradicted", "inconclusive", "missing"}
     assert (table.set_index("id").loc["cp30_candere", "status"]) == "missing"
 
 
