@@ -156,8 +156,7 @@ def outperforms(better: dict, worse: Sequence[dict], kind: str = "final",
             _, p_reverse = welch_greater(theirs, ours)
             ok &= bool(p < data.alpha)
             reversed_ |= bool(p_reverse < data.alpha)
-            parts.append(f"vs {name} {_fmt(theirs)}: p={p:.3g}"
-                         + (f" (reverse p={p_reverse:.3g})" if p_reverse < data.alpha else ""))
+            parts.append(f"vs {name} {_fmt(theirs)}: p={p:.3g}, reverse p={p_reverse:.3g}")
         evidence = f"{kind} {describe(better)} {_fmt(ours)}; " + "; ".join(parts)
         return ClaimResult(_decide(ok, reversed_), evidence)
 
@@ -217,7 +216,8 @@ def trend(cond: dict, direction: str, metric: str = PURE_RATIO
             p_reverse = float(stats.ttest_1samp(change, 0.0, alternative=opposite).pvalue)
         return ClaimResult(_decide(p < data.alpha, p_reverse < data.alpha),
                            f"{metric} {describe(cond)}: early {_fmt(early)}, late {_fmt(late)}; "
-                           f"change {change.mean():+.3g}, one-sided p={p:.3g} ({direction})")
+                           f"change {change.mean():+.3g}, one-sided p={p:.3g} ({direction}), "
+                           f"reverse p={p_reverse:.3g}")
 
     return check
 
