@@ -262,8 +262,10 @@ def decreases_with_noise(conds: Sequence[dict], kind: str = "final"
         if len({n for n in noise}) < 3 or len(scores) < 2 * MIN_SEEDS:
             return ClaimResult("missing", "fewer than 3 noise levels with results: "
                                + "; ".join(parts))
-        result = stats.spearmanr(noise, scores, alternative="less")
-        p_reverse = stats.spearmanr(noise, scores, alternative="greater").pvalue
+        with _warnings.catch_warnings():  # constant scores: rho undefined, p NaN
+            _warnings.simplefilter("ignore")
+            result = stats.spearmanr(noise, scores, alternative="less")
+            p_reverse = stats.spearmanr(noise, scores, alternative="greater").pvalue
         return ClaimResult(_decide(result.pvalue < data.alpha, p_reverse < data.alpha),
                            f"{kind} score by noise: " + "; ".join(parts)
                            + f"; Spearman rho={result.statistic:.2f}, p={result.pvalue:.3g}")
