@@ -61,6 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="run only the grid's trials whose condition KEY is one of the "
                         "values (repeatable; e.g. --only algorithm=deep_coach_preload). The "
                         "subset is its own experiment, stored beside the whole grid's")
+    parser.add_argument("--seeds", default=None, metavar="A-B|A,B,...",
+                        help="run these seeds instead of the preset's (e.g. 3-9 to add seeds to "
+                        "a grid run at the local preset's 0-2); its own experiment, like --only")
     parser.add_argument("--dry-run", action="store_true",
                         help="print the trials (one JSON config per line) and exit")
     parser.add_argument("--ray-temp-dir", default=None,
@@ -70,8 +73,33 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def resolve_trials(name: str, preset_name: str) -> tuple[object, object, list[dict]]:
-    """The grid, the preset and the validated trial configs; :class:`InputError` if bad."""
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """``"3-9"`` -> ``(3, ..., 9)``; ``"0,4,7"`` -> ``(0, 4, 7)``; :class:`InputError` if bad."""
+    try:
+        if "-" in text:
+            first, last = (int(part) for part in text.split("-", 1))
+            seeds = tuple(range(first, last + 1))
+        else:
+            seeds = tuple(int(part) for part in text.split(","))
+    except ValueError:
+        raise InputError(f"--seeds {text!r}: expected A-B or A,B,... of integers >= 0") from None
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise InputError(f"--seeds {text!r}: expected distinct integers >= 0, in increasing "
+                         "order for a range")
+    return seeds
+
+
+def seeds_suffix(text: str | None) -> str:
+    """Folder-name suffix of a ``--seeds`` choice: ``-seeds3-9``; '' for the preset's."""
+    return f"-seeds{text}" if text else ""
+
+
+def resolve_trials(name: str, preset_name: str, seeds: tuple[int, ...] | None = None
+                   ) -> tuple[object, object, list[dict]]:
+    """The grid, the preset (with ``seeds`` instead of its own, if given) and the validated
+    trial configs; :class:`InputError` if bad."""
+    import dataclasses
+
     from tune_configs.grids import get_grid
     from tune_configs.presets import get_preset
 
@@ -80,6 +108,8 @@ def resolve_trials(name: str, preset_name: str) -> tuple[object, object, list[di
         preset = get_preset(preset_name)
     except ValueError as error:
         raise InputError(str(error)) from None
+    if seeds is not None:
+        preset = dataclasses.replace(preset, seeds=seeds)
     trials = grid.trials(preset)
     for number, config in enumerate(trials):
         try:
@@ -178,7 +208,8 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
     """Validate, connect, run; returns the exit code."""
     from candere.orchestration.experiment import ExperimentSpec, run_experiment
 
-    grid, preset, trials = resolve_trials(args.name, args.preset)
+    seeds = parse_seeds(args.seeds) if args.seeds else None
+    grid, preset, trials = resolve_trials(args.name, args.preset, seeds)
     only = parse_only(args.only)
     if only:
         trials = select_trials(trials, only)
@@ -197,7 +228,7 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
             raise InputError(f"--{option.replace('_', '-')} must be >= 1, got {value}")
     if args.max_failures < 0:
         raise InputError(f"--max-failures must be >= 0, got {args.max_failures}")
-    name = experiment_name(grid.alias, preset.name) + subset_suffix(only)
+    name = experiment_name(grid.alias, preset.name) + seeds_suffix(args.seeds) + subset_suffix(only)
     if "://" not in args.storage and not os.path.isabs(args.storage) and (
             "runtime_resources" in os.getcwd()):
         print(f"warning: --storage {args.storage} is relative to a Ray job's temporary working "

@@ -232,3 +232,17 @@ def test_only_matches_numbers_and_unlimited_budget():
 def test_bad_only_exits_2(capsys, value, message):
     assert cli.main(["cartpole_figures", "--only", value, "--dry-run"]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_seeds_replace_the_presets_and_name_their_own_experiment(capsys):
+    assert cli.main(["fig:exp1", "--preset", "local", "--seeds", "3-5", "--dry-run"]) == 0
+    seeds = [json.loads(line)["seed"] for line in capsys.readouterr().out.strip().splitlines()]
+    assert sorted(set(seeds)) == [3, 4, 5] and len(seeds) == 10 * 3
+    assert cli.parse_seeds("0,4,7") == (0, 4, 7)
+    assert cli.seeds_suffix("3-5") == "-seeds3-5" and cli.seeds_suffix(None) == ""
+
+
+@pytest.mark.parametrize("value", ["x", "5-3", "1,1", "-2"])
+def test_bad_seeds_exit_2(capsys, value):
+    assert cli.main(["fig:exp1", "--seeds", value, "--dry-run"]) == 2
+    assert f"--seeds {value!r}" in capsys.readouterr().err
