@@ -49,7 +49,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"report: {out['report']}")
     print(f"figures: {len(out['figures'])}; claims: {claims_overview(out['claims'])}; "
           f"summary cells agreeing with the paper: {int(out['summary']['agrees'].sum())}"
-          f"/{len(out['summary'])}")
+          f"/{int((out['summary']['ours'] != 'missing').sum())} compared")
     return 0
 
 

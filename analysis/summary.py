@@ -177,13 +177,16 @@ def summary_markdown(table: pd.DataFrame) -> str:
         cells = [_row_label(domain, noise)]
         for variant in SUMMARY_VARIANTS:
             row = group[group["variant"] == variant].iloc[0]
-            mark = "✅ agrees" if row["agrees"] else "❌ differs"
+            mark = ("⬜ not compared" if row["ours"] == "missing" else
+                    "✅ agrees" if row["agrees"] else "❌ differs")
             note = f" ({row['note']})" if row["note"] else ""
             cells += [f"{row['ours']}{note} {mark}", row["paper"]]
         lines.append("| " + " | ".join(cells) + " |")
     agree = int(table["agrees"].sum())
+    compared = int((table["ours"] != "missing").sum())
     lines.append("")
-    lines.append(f"{agree} of {len(table)} cells agree with the paper.")
+    lines.append(f"{agree} of {compared} compared cells agree with the paper "
+                 f"({len(table) - compared} of {len(table)} not compared: no data).")
     return "\n".join(lines) + "\n"
 
 
