@@ -10,7 +10,8 @@
 Results go to ``<storage>/<grid alias>-<preset>/`` (default storage ``./results``). Running
 the same command again resumes that experiment: unfinished and errored trials continue
 from their last checkpoints and no trial or result row is repeated. Exit codes: 0 every
-trial finished; 1 some trial kept failing (its error is printed); 2 bad input (unknown
+trial finished; 1 some trial kept failing (its error is printed) or the run was stopped
+(Ctrl-C) before every trial finished (rerun to resume); 2 bad input (unknown
 grid or preset, a setting out of range, an unreachable ``--address``, a storage location
 that cannot be written), reported before any trial starts.
 """
@@ -200,7 +201,10 @@ def _print_outcome(outcome, out=None) -> None:
                                                         "pretrain_size", "seed")}
         print(f"trial {error.trial_id} {json.dumps(condition)} failed: {error.message}\n"
               f"  full traceback in {error.path}/error.txt", file=out)
-    if outcome.errors:
+    if outcome.unfinished:
+        print(f"{outcome.unfinished} of {outcome.total} trials did not finish (the experiment "
+              "was stopped); rerun the same command to resume them", file=out)
+    elif outcome.errors:
         print("rerun the same command to retry the errored trials", file=out)
 
 

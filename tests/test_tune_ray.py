@@ -180,3 +180,46 @@ def test_every_grid_runs_end_to_end_at_the_smoke_preset():
     finally:
         kill_sessions([process.pid])
         shutil.rmtree(base, ignore_errors=True)
+
+
+def test_ctrl_c_reports_unfinished_trials_and_the_same_command_resumes_them():
+    # Tune ends fit() without an error on SIGINT; the trials it stopped or never started must
+    # be reported as unfinished (exit 1), not as finished, and the rerun must run them.
+    # Smoke trials end before a signal can land; two local-preset trials (15k steps, about a
+    # minute each) give the driver time to be interrupted mid-trial.
+    base = tempfile.mkdtemp(prefix="ri", dir="/tmp")
+    storage = f"{base}/results"
+    name = "fig_exp1-local-seeds0-1-only-budget=inf-noise=0"
+    command = [sys.executable, "-m", "candere.tune", "fig:exp1", "--preset", "local",
+               "--seeds", "0-1", "--only", "noise=0", "--only", "budget=inf",
+               "--storage", storage, "--ray-temp-dir", f"{base}/ray"]
+    experiment = Path(storage, name)
+    sids = []
+    try:
+        first = subprocess.Popen(command, cwd=ROOT, start_new_session=True,
+                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        sids.append(first.pid)
+        deadline = time.monotonic() + 180
+        while len(glob.glob(f"{experiment}/*/result.json")) < 1:
+            assert first.poll() is None, "the driver ended before it could be interrupted"
+            assert time.monotonic() < deadline, "no results after 180 s"
+            time.sleep(0.2)
+        os.kill(first.pid, signal.SIGINT)
+        output, _ = first.communicate(timeout=120)
+        assert first.returncode == 1, output
+        assert "2 of 2 trials did not finish (the experiment was stopped)" in output, output
+        kill_sessions([first.pid])
+
+        second = subprocess.Popen(command, cwd=ROOT, start_new_session=True,
+                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        sids.append(second.pid)
+        output, _ = second.communicate(timeout=300)
+        assert second.returncode == 0, output
+        assert "resumed" in output and "2 trials finished, 0 errored" in output
+        for trial in glob.glob(f"{experiment}/*/"):
+            rows = [json.loads(line) for line in Path(trial, "result.json").read_text().splitlines()]
+            assert [r["env/steps"] for r in rows] == list(range(1000, 15001, 1000)), trial
+            assert rows[-1]["done"] is True
+    finally:
+        kill_sessions(sids)
+        shutil.rmtree(base, ignore_errors=True)

@@ -68,13 +68,22 @@ class Outcome:
     path: str
     resumed: bool
     finished: int
+    """Trials whose last result says ``done`` (every planned environment step run)."""
+    total: int
+    """Trials of the experiment."""
     errors: list[TrialError] = field(default_factory=list)
     orphans: list[str] = field(default_factory=list)
 
     @property
+    def unfinished(self) -> int:
+        """Trials neither finished nor errored: the experiment was stopped (Ctrl-C, SIGTERM)
+        before they ran to the end; rerunning the command resumes them."""
+        return self.total - self.finished - len(self.errors)
+
+    @property
     def ok(self) -> bool:
         """Every trial finished."""
-        return not self.errors
+        return not self.errors and self.unfinished == 0
 
 
 def trial_dirname(trial) -> str:
@@ -149,7 +158,9 @@ def run_experiment(spec: ExperimentSpec) -> Outcome:
                 trial_id=str((result.metrics or {}).get("trial_id", "?")), config=config,
                 message=_last_line(result.error), path=str(result.path),
             ))
-        else:
+        elif (result.metrics or {}).get("done") is True:
             finished += 1
-    return Outcome(path=spec.path, resumed=resumed, finished=finished, errors=errors,
-                   orphans=orphans)
+    # Tune ends fit() without an error on Ctrl-C: trials it stopped, never started or never
+    # handed out are in the saved state as unfinished, and must not be counted as finished.
+    return Outcome(path=spec.path, resumed=resumed, finished=finished, total=len(spec.trials),
+                   errors=errors, orphans=orphans)

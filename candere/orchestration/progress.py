@@ -27,9 +27,15 @@ def format_duration(seconds: float | None) -> str:
     return f"{seconds}s"
 
 
+def trial_finished(trial: Trial) -> bool:
+    """Terminated after its last planned step. A trial Tune stopped on Ctrl-C is terminated
+    too, but its last result is not ``done``: it resumes on the next run."""
+    return trial.status == Trial.TERMINATED and (trial.last_result or {}).get("done") is True
+
+
 def trial_steps_done(trial: Trial) -> int:
-    """Environment steps a trial has done (all of them once it terminated)."""
-    if trial.status == Trial.TERMINATED:
+    """Environment steps a trial has done (all of them once it finished)."""
+    if trial_finished(trial):
         return int(trial.config.get("steps", 0))
     return int((trial.last_result or {}).get("env/steps", 0) or 0)
 
@@ -61,11 +67,9 @@ class ProgressLine(tune.Callback):
 
     def line(self, trials: list[Trial]) -> str:
         """The progress line for the current state of ``trials``."""
-        counts = {status: 0 for status in (Trial.TERMINATED, Trial.RUNNING, Trial.ERROR)}
-        for trial in trials:
-            if trial.status in counts:
-                counts[trial.status] += 1
-        done, running, errored = counts[Trial.TERMINATED], counts[Trial.RUNNING], counts[Trial.ERROR]
+        done = sum(trial_finished(t) for t in trials)
+        running = sum(t.status == Trial.RUNNING for t in trials)
+        errored = sum(t.status == Trial.ERROR for t in trials)
         pending = max(0, self.total_trials - done - running - errored)
         steps = sum(trial_steps_done(t) for t in trials)
         if self._start_steps is None:
