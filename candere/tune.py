@@ -208,6 +208,14 @@ def _print_outcome(outcome, out=None) -> None:
         print("rerun the same command to retry the errored trials", file=out)
 
 
+def _can_resume(storage: str, name: str) -> bool:
+    from ray import tune
+
+    from candere.orchestration.storage import join
+
+    return bool(tune.Tuner.can_restore(join(storage, name)))
+
+
 def run(args: argparse.Namespace, trainable: type | None = None) -> int:
     """Validate, connect, run; returns the exit code."""
     from candere.orchestration.experiment import ExperimentSpec, run_experiment
@@ -245,6 +253,11 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
     if not args.verbose:
         logging.getLogger("ray").setLevel(logging.ERROR)
     print(f"{name}: {len(trials)} trials on {where}", file=sys.stderr)
+    if args.max_concurrent is not None and _can_resume(args.storage, name):
+        # Tune restores an experiment with the settings it started with (by design).
+        print(f"warning: {name} is resumed with the settings it was started with; "
+              f"--max-concurrent {args.max_concurrent} applies to new experiments only",
+              file=sys.stderr)
     spec = ExperimentSpec(
         name=name, trials=trials, storage=args.storage,
         checkpoint_every=preset.checkpoint_every, keep_checkpoints=preset.keep_checkpoints,

@@ -246,3 +246,22 @@ def test_seeds_replace_the_presets_and_name_their_own_experiment(capsys):
 def test_bad_seeds_exit_2(capsys, value):
     assert cli.main(["fig:exp1", "--seeds", value, "--dry-run"]) == 2
     assert f"--seeds {value!r}" in capsys.readouterr().err
+
+
+def test_max_concurrent_on_a_resume_warns_that_it_does_not_apply(monkeypatch, capsys, tmp_path):
+    import candere.orchestration.experiment as experiment
+
+    (tmp_path / "fig_exp1-smoke").mkdir()
+    (tmp_path / "fig_exp1-smoke" / "tuner.pkl").write_bytes(b"")  # what can_restore looks for
+    monkeypatch.setattr(cli, "connect", lambda *args, **kwargs: "a stand-in cluster")
+    seen = {}
+
+    def fake_run(spec):
+        seen["spec"] = spec
+        return experiment.Outcome(path=spec.path, resumed=True, finished=10, total=10)
+
+    monkeypatch.setattr(experiment, "run_experiment", fake_run)
+    code = cli.main(["fig:exp1", "--preset", "smoke", "--storage", str(tmp_path),
+                     "--max-concurrent", "1"])
+    assert code == 0 and seen["spec"].max_concurrent == 1
+    assert "--max-concurrent 1 applies to new experiments only" in capsys.readouterr().err
