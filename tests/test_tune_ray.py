@@ -138,7 +138,12 @@ def test_two_node_cluster_runs_a_smoke_grid_from_ray_job_submit():
     sids = []
 
     def ray_start(*args: str) -> None:
-        process = subprocess.Popen([ray_cli, "start", *args, "--disable-usage-stats"], env=env,
+        # Every agent port free-chosen: the defaults (e.g. the dashboard agent's 52365) may be
+        # taken by another Ray on this machine, and then `ray job submit` finds no agent.
+        ports = [f"--dashboard-agent-listen-port={_free_port()}",
+                 f"--dashboard-agent-grpc-port={_free_port()}",
+                 f"--runtime-env-agent-port={_free_port()}", f"--metrics-export-port={_free_port()}"]
+        process = subprocess.Popen([ray_cli, "start", *args, *ports, "--disable-usage-stats"], env=env,
                                    start_new_session=True, stdout=subprocess.PIPE,
                                    stderr=subprocess.STDOUT, text=True)
         sids.append(process.pid)
@@ -150,12 +155,19 @@ def test_two_node_cluster_runs_a_smoke_grid_from_ray_job_submit():
                   "--dashboard-host=127.0.0.1", f"--dashboard-port={dashboard}")
         ray_start(f"--address=127.0.0.1:{gcs}", "--num-cpus=1", f"--temp-dir={base}/worker")
         storage = f"{base}/store"
-        job = subprocess.run(
-            [ray_cli, "job", "submit", f"--address=http://127.0.0.1:{dashboard}",
-             "--working-dir", ".", "--", "python", "-m", "candere.tune", "fig:ablation_ot_n30",
-             "--preset", "smoke", "--address", "auto", "--storage", storage],
-            cwd=ROOT, env=env, capture_output=True, text=True, timeout=600,
-        )
+        submit = [ray_cli, "job", "submit", f"--address=http://127.0.0.1:{dashboard}",
+                  "--working-dir", ".", "--", "python", "-m", "candere.tune", "fig:ablation_ot_n30",
+                  "--preset", "smoke", "--address", "auto", "--storage", storage]
+        # `ray start` returns before the head's job agent is up; on a loaded machine the first
+        # submissions are refused with "No available agent" (nothing runs), so retry those.
+        deadline = time.monotonic() + 120
+        while True:
+            job = subprocess.run(submit, cwd=ROOT, env=env, capture_output=True, text=True,
+                                 timeout=600)
+            refused = "No available agent to submit job" in job.stdout + job.stderr
+            if not refused or time.monotonic() > deadline:
+                break
+            time.sleep(3)
         assert job.returncode == 0, job.stdout[-4000:] + job.stderr[-2000:]
         assert "on the Ray cluster at auto (2 CPUs)" in job.stdout
         assert "3 trials finished, 0 errored" in job.stdout
