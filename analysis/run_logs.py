@@ -3,9 +3,10 @@
 Diagnostic runs outside a Tune grid (a setting no figure varies, such as
 ``--set pretrain_sampler=mixed_policy``) write one JSON line per report with ``--out``. Files
 named ``<condition>_s<seed>.jsonl`` are grouped by ``<condition>``; each group gets one row:
-the final return of every seed (mean ``eval/return_mean`` over the last 10 % of its reports,
-the rule of ``docs/analysis.md``), their mean, the area (mean over all reports), and the mean
-of a few filter metrics over the first and the last 30 % of the reports.
+the final return of every seed (:func:`analysis.aggregate.final_performance`, the rule of
+``docs/analysis.md``: mean ``eval/return_mean`` over the last 10 % of its steps), their mean,
+the area (mean over all reports), and the mean of a few filter metrics over the first and the
+last 30 % of the reports.
 """
 
 from __future__ import annotations
@@ -19,6 +20,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from analysis.aggregate import final_performance
+from analysis.load import ID_COLUMNS, STEP
+
 TRACKED = ("filter/pure_ratio", "filter/classifier_accuracy", "filter/pure_ratio_true_positive",
            "filter/pure_ratio_true_negative")
 """Filter metrics shown early and late (NaN where a run did not record them)."""
@@ -31,38 +35,46 @@ def read_run_log(path: str | Path) -> pd.DataFrame:
     rows = [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
     if not rows:
         raise ValueError(f"{path}: no report lines")
-    return pd.DataFrame(rows).sort_values("env/steps").reset_index(drop=True)
+    return pd.DataFrame(rows).sort_values(STEP).reset_index(drop=True)
+
+
+def _phase_mean(values: np.ndarray) -> float:
+    """Mean of the finite values; NaN if there are none."""
+    finite = values[np.isfinite(values)]
+    return float(finite.mean()) if finite.size else float("nan")
 
 
 def summarise(paths: list[str | Path], last_frac: float = 0.1, phase_frac: float = 0.3) -> pd.DataFrame:
     """One row per condition; see the module docstring for the columns."""
-    groups: dict[str, dict[int, pd.DataFrame]] = {}
+    frames = []
     for path in paths:
         match = _SEED.match(Path(path).stem)
         if match is None:
             raise ValueError(f"{path}: expected a name <condition>_s<seed>.jsonl")
-        groups.setdefault(match["condition"], {})[int(match["seed"])] = read_run_log(path)
+        frame = read_run_log(path)
+        frame["condition"], frame["seed"] = match["condition"], int(match["seed"])
+        frame["trial_id"], frame["step"] = Path(path).stem, frame[STEP].astype("int64")
+        frames.append(frame)
+    runs = pd.concat(frames, ignore_index=True)
+    for key in ID_COLUMNS:  # final_performance keeps the id columns; these logs have none
+        runs[key] = runs.get(key, np.nan)
+    finals = final_performance(runs, last_frac=last_frac).set_index("trial_id")["final"]
     rows = []
-    for condition, runs in sorted(groups.items()):
-        finals, areas = [], []
-        early = {key: [] for key in TRACKED}
-        late = {key: [] for key in TRACKED}
-        for seed in sorted(runs):
-            frame = runs[seed]
-            returns = frame["eval/return_mean"].to_numpy(dtype=float)
-            n_last = max(1, int(np.ceil(last_frac * len(returns))))
-            finals.append(float(np.nanmean(returns[-n_last:])))
-            areas.append(float(np.nanmean(returns)))
+    for condition, group in runs.groupby("condition", sort=True):
+        seeds = sorted(group["seed"].unique())
+        finals_ = [finals[f"{condition}_s{seed}"] for seed in seeds]
+        areas, early, late = [], {key: [] for key in TRACKED}, {key: [] for key in TRACKED}
+        for seed in seeds:
+            frame = group[group["seed"] == seed].sort_values("step")
+            areas.append(float(np.nanmean(frame["eval/return_mean"].to_numpy(dtype=float))))
             n_phase = max(1, int(np.ceil(phase_frac * len(frame))))
             for key in TRACKED:
                 values = frame[key].to_numpy(dtype=float) if key in frame else np.full(len(frame), np.nan)
-                early[key].append(np.nanmean(values[:n_phase]) if np.isfinite(values[:n_phase]).any()
-                                  else np.nan)
-                late[key].append(np.nanmean(values[-n_phase:]) if np.isfinite(values[-n_phase:]).any()
-                                 else np.nan)
-        row = {"condition": condition, "seeds": len(runs),
-               "final_per_seed": " / ".join(f"{v:.0f}" for v in finals),
-               "final_mean": float(np.mean(finals)), "area_mean": float(np.mean(areas))}
+                early[key].append(_phase_mean(values[:n_phase]))
+                late[key].append(_phase_mean(values[-n_phase:]))
+        row = {"condition": condition, "seeds": len(seeds),
+               "final_per_seed": " / ".join(f"{v:.0f}" for v in finals_),
+               "final_mean": float(np.mean(finals_)), "area_mean": float(np.mean(areas))}
         for key in TRACKED:
             short = key.removeprefix("filter/")
             row[f"{short}_early"] = float(np.mean(early[key]))
