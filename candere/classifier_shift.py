@@ -27,7 +27,7 @@ import torch
 
 from candere.classifier import FeedbackClassifier, predicted_labels, pretrain_classifier
 from candere.config import RunConfig
-from candere.datasets import build_pretraining_dataset
+from candere.datasets import build_pretraining_dataset, label_every_action
 from candere.domains import APPENDIX_SAMPLER, Domain, get_domain
 
 Policy = Callable[[np.ndarray, np.random.Generator], int]
@@ -69,10 +69,7 @@ def evaluation_states(domain: Domain, teacher, n: int, rng: np.random.Generator)
 def pair_accuracy(classifier: FeedbackClassifier, teacher, states: np.ndarray, n_actions: int) -> float:
     """Share of (state, action) pairs, every action of every state, whose predicted label is
     the expert's (+1 for its action, -1 for the others)."""
-    expert = np.asarray(teacher.act(states)).reshape(len(states))
-    pair_states = np.repeat(states, n_actions, axis=0)
-    pair_actions = np.tile(np.arange(n_actions), len(states))
-    truth = np.where(pair_actions == np.repeat(expert, n_actions), 1, -1)
+    pair_states, pair_actions, truth = label_every_action(states, teacher, n_actions)
     return float((predicted_labels(classifier, pair_states, pair_actions) == truth).mean())
 
 

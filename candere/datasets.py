@@ -40,6 +40,21 @@ class LabelledPairs:
         return len(self.actions)
 
 
+def label_every_action(states: np.ndarray, teacher, n_actions: int
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every action of every state with the teacher's label (the paper's augmentation).
+
+    ``states`` ``(n, obs_dim)`` -> pair states ``(n * n_actions, obs_dim)``, actions
+    ``(n * n_actions,)`` int64 (0..n_actions-1 for each state in turn) and labels ``(n *
+    n_actions,)`` int64: +1 for the expert's action, -1 for the others.
+    """
+    expert = np.asarray(teacher.act(states)).reshape(len(states))
+    pair_states = np.repeat(states, n_actions, axis=0)
+    pair_actions = np.tile(np.arange(n_actions, dtype=np.int64), len(states))
+    truth = np.where(pair_actions == np.repeat(expert, n_actions), 1, -1).astype(np.int64)
+    return pair_states, pair_actions, truth
+
+
 def build_pretraining_dataset(
     domain: Domain,
     teacher,
@@ -58,11 +73,7 @@ def build_pretraining_dataset(
     if n_states < 1:
         raise ValueError(f"pretrain_size must be >= 1 state, got {n_states}")
     states = domain.sample_pretrain_states(n_states, rng, teacher, sampler)
-    expert = np.asarray(teacher.act(states)).reshape(n_states)
-    n_actions = domain.n_actions
-    pair_states = np.repeat(states, n_actions, axis=0)
-    pair_actions = np.tile(np.arange(n_actions, dtype=np.int64), n_states)
-    truth = np.where(pair_actions == np.repeat(expert, n_actions), 1, -1).astype(np.int64)
+    pair_states, pair_actions, truth = label_every_action(states, teacher, domain.n_actions)
     order = rng.permutation(len(truth))
     pair_states, pair_actions, truth = pair_states[order], pair_actions[order], truth[order]
     labels = noise(truth, rng) if label_noise > 0 else truth.copy()
