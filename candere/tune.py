@@ -90,9 +90,14 @@ def parse_seeds(text: str) -> tuple[int, ...]:
     return seeds
 
 
-def seeds_suffix(text: str | None) -> str:
-    """Folder-name suffix of a ``--seeds`` choice: ``-seeds3-9``; '' for the preset's."""
-    return f"-seeds{text}" if text else ""
+def seeds_suffix(seeds: tuple[int, ...] | None) -> str:
+    """Folder-name suffix of a ``--seeds`` choice, from the seeds themselves (so ``3-5`` and
+    ``3,4,5`` name the same experiment): ``-seeds3-5``, ``-seeds0,4,7``; '' for the preset's."""
+    if not seeds:
+        return ""
+    if seeds == tuple(range(seeds[0], seeds[0] + len(seeds))) and len(seeds) > 1:
+        return f"-seeds{seeds[0]}-{seeds[-1]}"
+    return "-seeds" + ",".join(str(seed) for seed in seeds)
 
 
 def resolve_trials(name: str, preset_name: str, seeds: tuple[int, ...] | None = None
@@ -240,7 +245,7 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
             raise InputError(f"--{option.replace('_', '-')} must be >= 1, got {value}")
     if args.max_failures < 0:
         raise InputError(f"--max-failures must be >= 0, got {args.max_failures}")
-    name = experiment_name(grid.alias, preset.name) + seeds_suffix(args.seeds) + subset_suffix(only)
+    name = experiment_name(grid.alias, preset.name) + seeds_suffix(seeds) + subset_suffix(only)
     if "://" not in args.storage and not os.path.isabs(args.storage) and (
             "runtime_resources" in os.getcwd()):
         print(f"warning: --storage {args.storage} is relative to a Ray job's temporary working "

@@ -239,7 +239,8 @@ def test_seeds_replace_the_presets_and_name_their_own_experiment(capsys):
     seeds = [json.loads(line)["seed"] for line in capsys.readouterr().out.strip().splitlines()]
     assert sorted(set(seeds)) == [3, 4, 5] and len(seeds) == 10 * 3
     assert cli.parse_seeds("0,4,7") == (0, 4, 7)
-    assert cli.seeds_suffix("3-5") == "-seeds3-5" and cli.seeds_suffix(None) == ""
+    assert cli.seeds_suffix((3, 4, 5)) == cli.seeds_suffix(cli.parse_seeds("3,4,5")) == "-seeds3-5"
+    assert cli.seeds_suffix((0, 4, 7)) == "-seeds0,4,7" and cli.seeds_suffix(None) == ""
 
 
 @pytest.mark.parametrize("value", ["x", "5-3", "1,1", "-2"])
