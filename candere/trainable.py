@@ -65,6 +65,12 @@ def trial_threads(trainable: tune.Trainable) -> int:
     return max(1, int(cpus))
 
 
+def reached_last_step(result: dict | None) -> bool:
+    """Whether a trial's (last) result says it ran every planned step (``step`` sets ``done``).
+    Tune's own status cannot tell: a trial it stops on Ctrl-C is TERMINATED as well."""
+    return bool(result) and result.get("done") is True
+
+
 class CandereTrainable(tune.Trainable):
     """One learning run as a Tune trial; each ``step`` is ``report_every`` environment steps."""
 

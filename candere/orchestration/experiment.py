@@ -25,7 +25,7 @@ from candere.orchestration.storage import (
     normalise_storage,
     trial_folder_name,
 )
-from candere.trainable import CandereTrainable
+from candere.trainable import CandereTrainable, reached_last_step
 
 
 @dataclass
@@ -158,7 +158,7 @@ def run_experiment(spec: ExperimentSpec) -> Outcome:
                 trial_id=str((result.metrics or {}).get("trial_id", "?")), config=config,
                 message=_last_line(result.error), path=str(result.path),
             ))
-        elif (result.metrics or {}).get("done") is True:
+        elif reached_last_step(result.metrics):
             finished += 1
     # Tune ends fit() without an error on Ctrl-C: trials it stopped, never started or never
     # handed out are in the saved state as unfinished, and must not be counted as finished.

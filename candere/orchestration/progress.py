@@ -14,6 +14,8 @@ import time
 from ray import tune
 from ray.tune.experiment import Trial
 
+from candere.trainable import reached_last_step
+
 
 def format_duration(seconds: float | None) -> str:
     """``1h02m``, ``3m05s``, ``42s``; ``?`` when unknown."""
@@ -30,7 +32,7 @@ def format_duration(seconds: float | None) -> str:
 def trial_finished(trial: Trial) -> bool:
     """Terminated after its last planned step. A trial Tune stopped on Ctrl-C is terminated
     too, but its last result is not ``done``: it resumes on the next run."""
-    return trial.status == Trial.TERMINATED and (trial.last_result or {}).get("done") is True
+    return trial.status == Trial.TERMINATED and reached_last_step(trial.last_result)
 
 
 def trial_steps_done(trial: Trial) -> int:
