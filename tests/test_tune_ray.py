@@ -84,6 +84,22 @@ def _check_experiment(folder: Path, grid: str) -> None:
     assert set(found) == _grid_trial_keys(grid)  # none lost
 
 
+def _start_and_await_results(command: list[str], experiment: Path, n_results: int,
+                             sids: list[int], quiet: bool = False) -> subprocess.Popen:
+    """Start the driver in its own session (its id goes to ``sids``) and wait until
+    ``n_results`` trial folders hold a result.json; the driver must still be running."""
+    output = ({"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL} if quiet else
+              {"stdout": subprocess.PIPE, "stderr": subprocess.STDOUT, "text": True})
+    driver = subprocess.Popen(command, cwd=ROOT, start_new_session=True, **output)
+    sids.append(driver.pid)
+    deadline = time.monotonic() + 180
+    while len(glob.glob(f"{experiment}/*/result.json")) < n_results:
+        assert driver.poll() is None, "the driver ended before it could be signalled"
+        assert time.monotonic() < deadline, "no results after 180 s"
+        time.sleep(0.2)
+    return driver
+
+
 def test_sigkill_of_the_driver_mid_grid_then_the_same_command_completes_it():
     base = tempfile.mkdtemp(prefix="rk", dir="/tmp")
     storage = f"{base}/results"
@@ -92,14 +108,7 @@ def test_sigkill_of_the_driver_mid_grid_then_the_same_command_completes_it():
     experiment = Path(storage, "fig_exp1-smoke")
     sids = []
     try:
-        first = subprocess.Popen(command, cwd=ROOT, start_new_session=True,
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        sids.append(first.pid)
-        deadline = time.monotonic() + 180
-        while len(glob.glob(f"{experiment}/*/result.json")) < 3:
-            assert first.poll() is None, "the driver ended before it could be killed"
-            assert time.monotonic() < deadline, "no results after 180 s"
-            time.sleep(0.2)
+        first = _start_and_await_results(command, experiment, 3, sids, quiet=True)
         os.kill(first.pid, signal.SIGKILL)
         first.wait()
         kill_sessions([first.pid])  # the embedded Ray the killed driver left
@@ -208,14 +217,7 @@ def test_ctrl_c_reports_unfinished_trials_and_the_same_command_resumes_them():
     experiment = Path(storage, name)
     sids = []
     try:
-        first = subprocess.Popen(command, cwd=ROOT, start_new_session=True,
-                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        sids.append(first.pid)
-        deadline = time.monotonic() + 180
-        while len(glob.glob(f"{experiment}/*/result.json")) < 1:
-            assert first.poll() is None, "the driver ended before it could be interrupted"
-            assert time.monotonic() < deadline, "no results after 180 s"
-            time.sleep(0.2)
+        first = _start_and_await_results(command, experiment, 1, sids)
         os.kill(first.pid, signal.SIGINT)
         output, _ = first.communicate(timeout=120)
         assert first.returncode == 1, output
