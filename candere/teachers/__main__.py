@@ -7,6 +7,7 @@ import sys
 import time
 
 from candere.domains import domain_names
+from candere.teachers.hyperparameters import FEATURE_EXPERTS
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -14,7 +15,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m candere.teachers", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     train = sub.add_parser("train", help="train an expert and commit it into the package")
-    train.add_argument("domain", choices=domain_names())
+    train.add_argument("domain", choices=[*domain_names(), *FEATURE_EXPERTS],
+                       help="a domain, or a feature expert (trained for its CNN features)")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--timesteps", type=int, default=None, help="override the PPO steps")
     train.add_argument("--eval-episodes", type=int, default=100)

@@ -33,9 +33,9 @@ def read_manifest(path: Path = MANIFEST_PATH) -> dict:
     return json.loads(path.read_text())
 
 
-def expert_path(domain: str) -> Path:
-    """Where the committed expert of ``domain`` lives."""
-    return EXPERTS_DIR / f"{domain}.zip"
+def expert_path(name: str) -> Path:
+    """Where the committed expert ``name`` (a domain, or a feature expert) lives."""
+    return EXPERTS_DIR / f"{name}.zip"
 
 
 class Teacher:

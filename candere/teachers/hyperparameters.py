@@ -7,6 +7,7 @@ ReLU) and RL Zoo for the optimisation settings the issue lists; the differences 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import asdict, dataclass, field
 
 from torch import nn
@@ -35,6 +36,8 @@ class PPOSettings:
     net_arch: tuple[int, ...] = (64, 64)
     cnn: bool = False
     """Use :class:`candere.teachers.networks.GridCNN` as features extractor (DoorKey)."""
+    features_dim: int = 64
+    """Width of the CNN's last (linear) feature layer, when ``cnn``."""
     select_every: int | None = None
     """If set, evaluate the deterministic policy every this many steps and keep the best."""
     select_episodes: int = 50
@@ -56,7 +59,9 @@ class PPOSettings:
             from candere.teachers.networks import GridCNN
 
             policy_kwargs["features_extractor_class"] = GridCNN
-            policy_kwargs["features_extractor_kwargs"] = {"grid_shape": grid_shape}
+            policy_kwargs["features_extractor_kwargs"] = {
+                "grid_shape": grid_shape, "features_dim": self.features_dim,
+            }
         return {
             "n_steps": self.n_steps,
             "batch_size": self.batch_size,
@@ -89,3 +94,21 @@ PPO_SETTINGS: dict[str, PPOSettings] = {
         select_every=25_000,
     ),
 }
+
+FEATURE_EXPERTS: dict[str, tuple[str, PPOSettings]] = {
+    # The appendix: "we use a CNN-based feature extractor to reduce the observation space to
+    # 5". The same PPO recipe as the DoorKey teacher with a 5-wide feature layer; only its CNN
+    # is used (as the learner's and classifier's frozen input), the teacher stays the expert.
+    "doorkey_features5": ("doorkey", dataclasses.replace(PPO_SETTINGS["doorkey"], features_dim=5)),
+}
+"""Experts trained for their feature extractor only: ``{name: (domain, settings)}``."""
+
+
+def expert_settings(name: str) -> tuple[str, PPOSettings]:
+    """``(domain, settings)`` of the expert called ``name`` (a domain or a feature expert)."""
+    if name in PPO_SETTINGS:
+        return name, PPO_SETTINGS[name]
+    if name in FEATURE_EXPERTS:
+        return FEATURE_EXPERTS[name]
+    known = ", ".join([*PPO_SETTINGS, *FEATURE_EXPERTS])
+    raise ValueError(f"unknown expert {name!r}; known experts: {known}")

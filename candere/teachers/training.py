@@ -13,19 +13,20 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from candere.domains import get_domain
 from candere.teachers.expert import MANIFEST_PATH, Teacher, expert_path, read_manifest, sha256_of
-from candere.teachers.hyperparameters import PPO_SETTINGS
+from candere.teachers.hyperparameters import expert_settings
 
 
-def train_expert(domain_name: str, seed: int = 0, total_timesteps: int | None = None):
-    """Train a PPO expert for ``domain_name`` with the settings of ``PPO_SETTINGS``.
+def train_expert(name: str, seed: int = 0, total_timesteps: int | None = None):
+    """Train the PPO expert ``name``: a domain (settings of ``PPO_SETTINGS``) or a feature
+    expert of ``FEATURE_EXPERTS`` (trained on its domain for its CNN features).
 
     Returns the trained ``stable_baselines3.PPO`` model.
     """
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
 
+    domain_name, settings = expert_settings(name)
     domain = get_domain(domain_name)
-    settings = PPO_SETTINGS[domain_name]
     torch.set_num_threads(1)
     env = make_vec_env(domain.make_env, n_envs=settings.n_envs, seed=seed)
     model = PPO(
@@ -110,13 +111,15 @@ def library_versions() -> dict[str, str]:
 
 
 def save_expert(
-    model, domain_name: str, seed: int, eval_episodes: int = 100, manifest_path: Path = MANIFEST_PATH
+    model, name: str, seed: int, eval_episodes: int = 100, manifest_path: Path = MANIFEST_PATH
 ) -> dict:
-    """Save ``model`` as the committed expert of ``domain_name`` and record it in the manifest.
+    """Save ``model`` as the committed expert ``name`` and record it in the manifest.
 
-    The evaluation over ``eval_episodes`` episodes is stored with the entry. Returns the entry.
+    ``name`` is a domain or a feature expert (:func:`expert_settings`). The evaluation over
+    ``eval_episodes`` episodes is stored with the entry. Returns the entry.
     """
-    path = expert_path(domain_name)
+    domain_name, settings = expert_settings(name)
+    path = expert_path(name)
     path.parent.mkdir(parents=True, exist_ok=True)
     model.save(str(path))
     teacher = Teacher.load(domain_name, path, trust_unlisted=True)
@@ -126,7 +129,8 @@ def save_expert(
         "sha256": sha256_of(path),
         "seed": seed,
         "total_timesteps": int(model.num_timesteps),
-        "hyperparameters": PPO_SETTINGS[domain_name].as_dict(),
+        "domain": domain_name,
+        "hyperparameters": settings.as_dict(),
         "selection": [{"step": step, "mean_return": score}
                       for step, score in getattr(model, "selection_scores", [])],
         "versions": library_versions(),
@@ -138,6 +142,6 @@ def save_expert(
         },
     }
     manifest = read_manifest(manifest_path)
-    manifest[domain_name] = entry
+    manifest[name] = entry
     manifest_path.write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
     return entry
