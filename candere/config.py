@@ -16,15 +16,29 @@ from candere.domains import check_sampler, domain_names, get_domain
 from candere.feedback import check_budget
 from candere.noise import NOISE_KINDS
 
+ACTOR_OPTIMIZERS = ("adam", "sgd")
+"""``adam``: Adam (the CANDERE paper's 5e-5 learning rate works with it); ``sgd``: the plain
+step ``theta <- theta - alpha * grad L`` of Deep COACH's Algorithm 1 (no momentum)."""
+ENTROPY_PLACEMENTS = ("current", "batch")
+"""Where Deep COACH's entropy bonus is taken: the agent's current state (published) or the
+minibatch's window rows."""
+EVAL_POLICIES = ("greedy", "sample")
+"""How the frozen policy acts in evaluation episodes."""
+
 DOMAIN_HYPERPARAMETERS: dict[str, dict] = {
     # Appendix "COACH Hyperparameters" tables. Pretraining sizes are the summary table's for
     # DoorKey and LunarLander; CartPole's 30 is the size of the paper's budget study.
+    # entropy_coef and eval_policy are not in the paper's tables: docs/reading.md gives the
+    # measurements that chose them.
     "cartpole": {"budget": 1000, "pretrain_size": 30, "classifier_online_lr": 0.01,
-                 "relabel_rate": 0.6, "pretrain_loss": "cross_entropy"},
+                 "relabel_rate": 0.6, "pretrain_loss": "cross_entropy",
+                 "entropy_coef": 0.0, "eval_policy": "greedy"},
     "doorkey": {"budget": 500, "pretrain_size": 12, "classifier_online_lr": 0.001,
-                "relabel_rate": 0.8, "pretrain_loss": "focal"},
+                "relabel_rate": 0.8, "pretrain_loss": "focal",
+                "entropy_coef": 0.3, "eval_policy": "sample"},
     "lunarlander": {"budget": 5000, "pretrain_size": 150, "classifier_online_lr": 0.001,
-                    "relabel_rate": 0.6, "pretrain_loss": "focal"},
+                    "relabel_rate": 0.6, "pretrain_loss": "focal",
+                    "entropy_coef": 0.0, "eval_policy": "greedy"},
 }
 
 DOMAIN_DEFAULT = "default"
@@ -66,7 +80,18 @@ class RunConfig:
     actor_hidden: tuple[int, ...] = (1024, 1024)
     """Hidden widths of the COACH actor / TAMER H-model (paper: 2 x 1024, ReLU)."""
     actor_lr: float = 5e-5
-    """Adam learning rate of the actor / H-model."""
+    """Learning rate of the actor / H-model (of ``actor_optimizer``)."""
+    actor_optimizer: str = "adam"
+    """``adam``, or ``sgd``: Deep COACH's published plain step theta + alpha * e_bar."""
+    entropy_coef: float | None = None
+    """Deep COACH's entropy bonus beta (published implementations: 1.5); ``None``: the
+    domain's (docs/reading.md). Not used by TAMER."""
+    entropy_placement: str = "current"
+    """Where the bonus is taken: ``current`` (the agent's current state, as published) or
+    ``batch`` (the mean over the minibatch's window rows)."""
+    observation: str | None = None
+    """The learner's (and classifier's) input: ``raw`` or a domain's named features (DoorKey:
+    ``cnn5``, ``cnn64``); ``None``: the domain's default."""
     batch_size: int = 256
     """Feedback events per minibatch update."""
     min_buffer: int | None = None
@@ -95,7 +120,10 @@ class RunConfig:
     """Deep TAMER: probability of a uniformly random action during training."""
 
     eval_every: int = 1000
-    """Environment steps between evaluations of the greedy policy."""
+    """Environment steps between evaluations of the frozen policy."""
+    eval_policy: str | None = None
+    """``greedy`` (argmax) or ``sample`` (actions drawn from the policy) for ``eval/return_mean``;
+    both are always reported under their own keys. ``None``: the domain's."""
     eval_episodes: int = 10
     """Episodes per evaluation."""
 
@@ -151,6 +179,21 @@ class RunConfig:
             raise ValueError(f"tamer_epsilon must be in [0, 1], got {self.tamer_epsilon}")
         if self.relabel_rate is not None and not 0.0 <= self.relabel_rate <= 1.0:
             raise ValueError(f"relabel_rate must be in [0, 1], got {self.relabel_rate}")
+        if self.actor_optimizer not in ACTOR_OPTIMIZERS:
+            raise ValueError(f"actor_optimizer must be one of {', '.join(ACTOR_OPTIMIZERS)}, "
+                             f"got {self.actor_optimizer!r}")
+        if self.entropy_coef is not None and not float(self.entropy_coef) >= 0.0:
+            raise ValueError(f"entropy_coef must be >= 0, got {self.entropy_coef}")
+        if self.entropy_placement not in ENTROPY_PLACEMENTS:
+            raise ValueError(f"entropy_placement must be one of {', '.join(ENTROPY_PLACEMENTS)}, "
+                             f"got {self.entropy_placement!r}")
+        if self.eval_policy not in (None, *EVAL_POLICIES):
+            raise ValueError(f"eval_policy must be one of {', '.join(EVAL_POLICIES)}, "
+                             f"got {self.eval_policy!r}")
+        if self.observation is not None:
+            get_domain(self.domain).learner_input(self.observation)
+        if self.actor_lr <= 0:
+            raise ValueError(f"actor_lr must be > 0, got {self.actor_lr}")
         if self.pretrain_loss not in (None, "cross_entropy", "focal"):
             raise ValueError(f"pretrain_loss must be cross_entropy or focal, got {self.pretrain_loss!r}")
         spec = get_algorithm(self.algorithm)
@@ -167,10 +210,13 @@ class RunConfig:
         changes = {}
         if self.budget == DOMAIN_DEFAULT:
             changes["budget"] = defaults["budget"]
-        for key in ("pretrain_size", "classifier_online_lr", "relabel_rate", "pretrain_loss"):
+        for key in ("pretrain_size", "classifier_online_lr", "relabel_rate", "pretrain_loss",
+                    "entropy_coef", "eval_policy"):
             if getattr(self, key) is None:
                 changes[key] = defaults[key]
         if self.min_buffer is None:
             changes["min_buffer"] = self.batch_size
+        if self.observation is None:
+            changes["observation"] = get_domain(self.domain).default_input
         return dataclasses.replace(self, **changes)
 

@@ -29,6 +29,30 @@ APPENDIX_SAMPLER = "appendix"
 """Sampler name meaning the domain's own pretraining-state distribution (the appendix's)."""
 
 
+Encoder = Callable[[np.ndarray], np.ndarray]
+"""Maps observations ``(n, obs_dim)`` to the learner's inputs ``(n, dim)`` float32 (frozen)."""
+
+RAW_INPUT = "raw"
+"""Learner-input name meaning the observation vector itself (every domain has it)."""
+
+
+@dataclass(frozen=True)
+class LearnerInput:
+    """What the learner and the feedback classifier see of an observation.
+
+    The teacher always sees the raw observation; the agent's actor (or H-model), its buffer
+    and the CANDERE classifier see ``encoder(obs)``. The encoder is frozen: it is applied to
+    observations as they arrive, outside any autograd graph, so no gradient can reach it.
+    """
+
+    dim: int
+    """Length of the learner's input vector."""
+    description: str
+    """One line for docs and logs."""
+    build_encoder: Callable[[], Encoder] | None = None
+    """Builds the frozen encoder; ``None``: the identity (the raw observation)."""
+
+
 class StateSampler(Protocol):
     """Draws ``n`` pretraining states, shape ``(n, obs_dim)`` float32, from one generator."""
 
@@ -61,6 +85,24 @@ class Domain:
     """One line on how ``state_sampler`` draws states, for docs and logs."""
     extra: dict = field(default_factory=dict)
     """Domain-specific constants (e.g. the CartPole sampling box)."""
+    learner_inputs: dict[str, LearnerInput] = field(default_factory=dict)
+    """Named alternatives to the raw observation as the learner's input (e.g. CNN features)."""
+    default_input: str = RAW_INPUT
+    """The learner input a run uses unless ``RunConfig.observation`` names another."""
+
+    def input_names(self) -> list[str]:
+        """Every learner input this domain offers: ``raw`` and those of :attr:`learner_inputs`."""
+        return [RAW_INPUT, *self.learner_inputs]
+
+    def learner_input(self, name: str | None = None) -> LearnerInput:
+        """The learner input ``name`` (``None``: :attr:`default_input`); unknown names listed."""
+        name = self.default_input if name is None else name
+        if name == RAW_INPUT:
+            return LearnerInput(self.obs_dim, "the observation vector itself")
+        if name not in self.learner_inputs:
+            raise ValueError(f"unknown observation {name!r} for domain {self.name}; "
+                             f"allowed: {', '.join(self.input_names())}")
+        return self.learner_inputs[name]
 
     def sample_pretrain_states(
         self, n: int, rng: np.random.Generator, teacher: Teacher | None = None,
@@ -244,6 +286,15 @@ def _make_doorkey() -> gym.Env:
 DOORKEY_GRID_SHAPE = (5, 5, 3)
 
 
+def _expert_features(expert: str, dim: int, description: str) -> LearnerInput:
+    def build() -> Encoder:
+        from candere.teachers.features import frozen_features
+
+        return frozen_features(expert)
+
+    return LearnerInput(dim, description, build)
+
+
 @register_domain("doorkey")
 def _doorkey() -> Domain:
     return Domain(
@@ -256,4 +307,12 @@ def _doorkey() -> Domain:
         max_return=1.0,
         sampler_description="states of trajectories of a 50% expert / 50% random policy",
         extra={"grid_shape": DOORKEY_GRID_SHAPE},
+        learner_inputs={
+            "cnn5": _expert_features(
+                "doorkey_features5", 5, "the 5 features of the frozen CNN of a DoorKey PPO expert "
+                "trained with a 5-wide feature layer (the appendix: 'reduce the observation space to 5')"),
+            "cnn64": _expert_features(
+                "doorkey", 64, "the 64 features of the teacher's own frozen CNN"),
+        },
+        default_input="cnn5",
     )

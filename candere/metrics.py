@@ -6,7 +6,7 @@ A run's ``advance`` returns a flat ``dict[str, float]`` whose keys are listed in
 only keys listed here. Keys are ``prefix/name``:
 
 - ``env/``: environment progress (the x axis of every figure is ``env/steps``);
-- ``eval/``: the frozen greedy policy on a separate evaluation environment;
+- ``eval/``: the frozen policy (greedy and sampled) on separate evaluation environments;
 - ``train/``: the behaviour (sampling) policy's own episodes;
 - ``feedback/``: what the teacher said;
 - ``filter/``: the noise filter's selection, averaged over the updates of the report window;
@@ -27,11 +27,15 @@ METRICS: dict[str, str] = {
     "env/episodes": "training episodes finished so far (cumulative)",
     "train/episode_return_mean": "mean environment return of the training (sampling) episodes "
     "that finished in this report window; NaN if none did",
-    "eval/return_mean": "mean return of the greedy frozen policy over the evaluation episodes "
-    "run at the end of this report window",
+    "eval/return_mean": "mean return of the frozen policy, acting as the run's eval_policy says "
+    "(greedy or sampled), over the evaluation episodes of the latest evaluation",
     "eval/return_std": "standard deviation of those evaluation returns",
-    "eval/success_rate": "share of evaluation episodes whose return reaches the domain's "
+    "eval/success_rate": "share of those evaluation episodes whose return reaches the domain's "
     "success return (LunarLander: 200); NaN for domains without one",
+    "eval/greedy_return_mean": "mean evaluation return of the frozen policy acting greedily "
+    "(argmax), on the same evaluation episodes",
+    "eval/sampled_return_mean": "mean evaluation return of the frozen policy with actions "
+    "sampled from it (COACH: the softmax policy; TAMER: epsilon-greedy on H), same episodes",
     "feedback/used": "labels received so far (cumulative; one query spends one unit of budget)",
     "feedback/remaining": "budget left (cumulative); -1 for an unlimited budget",
     "feedback/wrong_share": "share of labels received so far whose noisy label differs from "
@@ -76,3 +80,4 @@ TRUTH_BASED = (
 """Metrics computed from the ground-truth label: for evaluation only."""
 
 FILTER_METRICS = tuple(key for key in METRICS if key.startswith("filter/"))
+EVAL_METRICS = tuple(key for key in METRICS if key.startswith("eval/"))

@@ -24,13 +24,13 @@ import torch
 from candere.algorithms import get_algorithm
 from candere.buffer import FeedbackBuffer
 from candere.classifier import FeedbackClassifier, pretrain_classifier
-from candere.config import RunConfig
+from candere.config import EVAL_POLICIES, RunConfig
 from candere.datasets import build_pretraining_dataset
 from candere.domains import get_domain
 from candere.feedback import FeedbackChannel
 from candere.filter import NoiseFilter, class_pure_ratios, selection_metrics
 from candere.learners import CoachLearner, TamerLearner
-from candere.metrics import FILTER_METRICS
+from candere.metrics import EVAL_METRICS, FILTER_METRICS
 from candere.noise import (
     AsymmetricNoise,
     NoiseModel,
@@ -62,18 +62,27 @@ def build_noise_model(config: RunConfig, domain, teacher, rng: np.random.Generat
     return StateDependentNoise(config.noise, reference)
 
 
-def build_learner(config: RunConfig, domain):
-    """The learner of the config's algorithm (COACH actor or TAMER H-model)."""
+def build_learner(config: RunConfig, domain, input_dim: int | None = None):
+    """The learner of the (resolved) config's algorithm (COACH actor or TAMER H-model).
+
+    ``input_dim``: length of the learner's input (default: the domain's observation size).
+    """
     spec = get_algorithm(config.algorithm)
+    input_dim = domain.obs_dim if input_dim is None else input_dim
     if spec.learner == "coach":
         return CoachLearner(
-            domain.obs_dim, domain.n_actions, config.actor_hidden, config.actor_lr,
-            config.window, config.trace_decay,
+            input_dim, domain.n_actions, config.actor_hidden, config.actor_lr,
+            config.window, config.trace_decay, config.actor_optimizer,
+            config.entropy_coef, config.entropy_placement,
         )
     return TamerLearner(
-        domain.obs_dim, domain.n_actions, config.actor_hidden, config.actor_lr,
-        config.window, config.trace_decay, config.tamer_epsilon,
+        input_dim, domain.n_actions, config.actor_hidden, config.actor_lr,
+        config.window, config.trace_decay, config.tamer_epsilon, config.actor_optimizer,
     )
+
+
+def _identity(obs: np.ndarray) -> np.ndarray:
+    return obs
 
 
 class _WindowStats:
@@ -110,19 +119,22 @@ class Run:
         self.domain = domain = get_domain(config.domain)
         self.teacher = teacher if teacher is not None else Teacher.load(config.domain)
         self.rngs = rngs = _generators(config.seed)
+        learner_input = domain.learner_input(config.observation)
+        self.encode = learner_input.build_encoder() if learner_input.build_encoder else _identity
+        """Frozen map from raw observations to the learner's (and classifier's) input."""
 
         torch_seed = int(rngs["torch"].integers(2**63 - 1))
         with torch.random.fork_rng():
             torch.manual_seed(torch_seed)
-            self.learner = build_learner(config, domain)
-            classifier = FeedbackClassifier(domain.obs_dim, domain.n_actions, config.classifier_hidden)
+            self.learner = build_learner(config, domain, learner_input.dim)
+            classifier = FeedbackClassifier(learner_input.dim, domain.n_actions, config.classifier_hidden)
 
         noise = build_noise_model(config, domain, self.teacher, rngs["noise"])
         clean_first = config.pretrain_size * domain.n_actions if self.spec.clean_start else 0
         self.channel = FeedbackChannel(
             self.teacher, noise, rngs["channel"], config.frequency, config.budget, clean_first
         )
-        self.buffer = FeedbackBuffer(config.buffer_capacity, config.window, domain.obs_dim)
+        self.buffer = FeedbackBuffer(config.buffer_capacity, config.window, learner_input.dim)
 
         self.noise_filter: NoiseFilter | None = None
         self.pretrain_losses: list[float] = []
@@ -131,12 +143,13 @@ class Run:
                 domain, self.teacher, config.pretrain_size, rngs["pretrain"], config.pretrain_noise,
                 config.pretrain_sampler,
             )
+            pair_inputs = self.encode(dataset.states)
             if self.spec.preload:
-                self.buffer.add_pairs(dataset.states, dataset.actions, dataset.labels,
+                self.buffer.add_pairs(pair_inputs, dataset.actions, dataset.labels,
                                       dataset.true_labels, domain.n_actions)
             if self.spec.noise_filter:
                 self.pretrain_losses = pretrain_classifier(
-                    classifier, dataset.states, dataset.actions, dataset.labels, rngs["pretrain"],
+                    classifier, pair_inputs, dataset.actions, dataset.labels, rngs["pretrain"],
                     epochs=config.classifier_pretrain_epochs, lr=config.classifier_pretrain_lr,
                     batch_size=config.classifier_pretrain_batch, loss=config.pretrain_loss,
                     focal_gamma=config.focal_gamma,
@@ -154,7 +167,7 @@ class Run:
         self.updates = 0
         self.labels_wrong = 0
         self.labels_positive = 0
-        self.last_eval = {"eval/return_mean": NAN, "eval/return_std": NAN, "eval/success_rate": NAN}
+        self.last_eval = {key: NAN for key in EVAL_METRICS}
         self._stats = _WindowStats()
         self._start_episode()
 
@@ -169,8 +182,9 @@ class Run:
 
     def _env_step(self) -> None:
         obs = self.obs
-        action, log_prob = self.learner.act(obs, self.rngs["policy"])
-        self.window.append((obs, action, log_prob))
+        learner_obs = self.encode(obs)
+        action, log_prob = self.learner.act(learner_obs, self.rngs["policy"])
+        self.window.append((learner_obs, action, log_prob))
         feedback = self.channel.step(obs, action)
         if feedback is not None:
             states, actions, log_probs = zip(*self.window, strict=True)
@@ -187,9 +201,11 @@ class Run:
             self._stats.add({"train/episode_return_mean": self.episode_return})
             self._start_episode()
         if len(self.buffer) >= self.config.min_buffer:
-            self._update()
+            self._update(learner_obs)
 
-    def _update(self) -> None:
+    def _update(self, current_obs: np.ndarray) -> None:
+        """One minibatch update; ``current_obs`` is the learner input of the state just acted on
+        (Deep COACH's entropy bonus at the current state)."""
         index = self.buffer.sample_indices(self.config.batch_size, self.rngs["sample"])
         batch = self.buffer.batch(index)
         truth = self.buffer.truth(index)  # metrics only: never passed to filter or learner
@@ -198,14 +214,14 @@ class Run:
             selection = self.noise_filter.select(batch.queried_states, batch.queried_actions, stored)
             batch = batch.subset(selection.index).with_labels(selection.labels)
             metrics = selection_metrics(selection, stored, truth)
-            result = self.learner.update(batch)
+            result = self.learner.update(batch, current_obs)
             self.noise_filter.train_online(batch.queried_states, batch.queried_actions, batch.labels)
         else:
             pure = float(np.mean(batch.labels == truth))
             metrics = {"filter/pure_ratio": pure, "filter/raw_pure_ratio": pure, "filter/kept_share": 1.0,
                        "filter/positive_share": float(np.mean(batch.labels > 0)),
                        **class_pure_ratios(batch.labels, truth)}
-            result = self.learner.update(batch)
+            result = self.learner.update(batch, current_obs)
         self.updates += 1
         metrics["learner/loss"] = result["loss"]
         metrics["learner/entropy"] = result.get("entropy", NAN)
@@ -213,26 +229,41 @@ class Run:
 
     # --- evaluation ------------------------------------------------------------------------
 
-    def evaluate(self) -> dict[str, float]:
-        """Greedy frozen policy on fresh environments, one per evaluation seed, in lockstep."""
+    def _episode_returns(self, policy: str) -> np.ndarray:
+        """Returns ``(eval_episodes,)`` of the frozen policy acting ``greedy`` or by ``sample``,
+        on fresh environments, one per evaluation seed, in lockstep. Sampling draws from the
+        run's evaluation stream (saved and restored with the run)."""
         envs = [self.domain.make_env() for _ in self.eval_seeds]
         obs = np.stack([env.reset(seed=seed)[0] for env, seed in zip(envs, self.eval_seeds, strict=True)])
         returns = np.zeros(len(envs))
         running = np.ones(len(envs), dtype=bool)
         while running.any():
             live = np.flatnonzero(running)
-            actions = self.learner.greedy(obs[live])
+            inputs = self.encode(obs[live])
+            if policy == "greedy":
+                actions = self.learner.greedy(inputs)
+            else:
+                actions = self.learner.sample(inputs, self.rngs["eval"])
             for i, action in zip(live, actions, strict=True):
                 obs[i], reward, terminated, truncated, _ = envs[i].step(int(action))
                 returns[i] += float(reward)
                 running[i] = not (terminated or truncated)
         for env in envs:
             env.close()
+        return returns
+
+    def evaluate(self) -> dict[str, float]:
+        """Evaluate the frozen policy both greedily and sampled; ``eval/return_mean`` (and its
+        std and success rate) are those of the configured ``eval_policy``."""
+        by_policy = {policy: self._episode_returns(policy) for policy in EVAL_POLICIES}
+        returns = by_policy[self.config.eval_policy]
         success = self.domain.success_return
         self.last_eval = {
             "eval/return_mean": float(returns.mean()),
             "eval/return_std": float(returns.std()),
             "eval/success_rate": float(np.mean(returns >= success)) if success is not None else NAN,
+            "eval/greedy_return_mean": float(by_policy["greedy"].mean()),
+            "eval/sampled_return_mean": float(by_policy["sample"].mean()),
         }
         return self.last_eval
 
@@ -241,7 +272,7 @@ class Run:
     def advance(self, n_steps: int) -> dict[str, float]:
         """Take ``n_steps`` environment steps; metrics of this window (keys: candere.metrics).
 
-        The greedy policy is evaluated whenever the step count reaches a multiple of
+        The frozen policy is evaluated whenever the step count reaches a multiple of
         ``eval_every``; the ``eval/*`` values are those of the latest evaluation.
         """
         if n_steps < 1:

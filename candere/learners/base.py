@@ -1,7 +1,8 @@
-"""What Deep COACH and Deep TAMER share: an MLP over observations, Adam, the trace window."""
+"""What Deep COACH and Deep TAMER share: an MLP over observations, its optimiser, the trace window."""
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from typing import NamedTuple
 
 import numpy as np
@@ -9,6 +10,7 @@ import torch
 
 from candere.buffer import FeedbackBatch
 from candere.classifier import mlp
+from candere.config import ACTOR_OPTIMIZERS
 
 
 class WindowRows(NamedTuple):
@@ -26,22 +28,32 @@ class WindowRows(NamedTuple):
     """``(R,)``: trace weight ``lambda^k`` of each row (``k`` steps before its query)."""
 
 
-class WindowLearner:
+def build_optimizer(name: str, parameters, lr: float) -> torch.optim.Optimizer:
+    """The actor's optimiser ``name`` (one of :data:`ACTOR_OPTIMIZERS`) over ``parameters``."""
+    if name == "adam":
+        return torch.optim.Adam(parameters, lr=lr, foreach=True)
+    if name == "sgd":
+        return torch.optim.SGD(parameters, lr=lr, foreach=True)
+    raise ValueError(f"unknown actor_optimizer {name!r}; allowed: {', '.join(ACTOR_OPTIMIZERS)}")
+
+
+class WindowLearner(ABC):
     """Base of the learners: ``network`` maps ``(n, obs_dim)`` to ``(n, n_actions)`` outputs.
 
     Args:
         obs_dim, n_actions: sizes of the observation vector and the action set.
         hidden: hidden layer widths (ReLU).
-        lr: Adam learning rate.
+        lr: learning rate of the optimiser.
         window: eligibility window length ``W``.
         trace_decay: ``lambda``; window slot ``j`` (oldest first) has weight ``lambda^(W-1-j)``.
+        optimizer: ``"adam"`` or ``"sgd"`` (:data:`ACTOR_OPTIMIZERS`).
     """
 
     def __init__(self, obs_dim: int, n_actions: int, hidden: tuple[int, ...], lr: float,
-                 window: int, trace_decay: float):
+                 window: int, trace_decay: float, optimizer: str = "adam"):
         self.n_actions = n_actions
         self.network = mlp((obs_dim, *hidden, n_actions))
-        self.optimizer = torch.optim.Adam(self.network.parameters(), lr=lr, foreach=True)
+        self.optimizer = build_optimizer(optimizer, self.network.parameters(), lr)
         self.trace_weights = torch.tensor(
             trace_decay ** np.arange(window - 1, -1, -1), dtype=torch.float32
         )
@@ -63,8 +75,22 @@ class WindowLearner:
         """argmax of the network's outputs for each observation ``(n, obs_dim)``: ``(n,)``."""
         return self.network(torch.as_tensor(obs)).argmax(dim=-1).numpy()
 
+    def sample(self, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """One action per observation ``(n, obs_dim)`` drawn from :meth:`action_probabilities`.
+
+        Inverse-CDF sampling with one uniform draw of ``rng`` per row: ``(n,)`` int64.
+        """
+        probs = self.action_probabilities(obs).astype(np.float64)
+        cumulative = np.cumsum(probs / probs.sum(axis=1, keepdims=True), axis=1)
+        draws = rng.random(len(probs))[:, None]
+        return np.minimum((draws >= cumulative).sum(axis=1), self.n_actions - 1).astype(np.int64)
+
+    @abstractmethod
+    def action_probabilities(self, obs: np.ndarray) -> np.ndarray:
+        """The behaviour policy's pi(.|s) for observations ``(n, obs_dim)``: ``(n, n_actions)``."""
+
     def step_optimizer(self, loss: torch.Tensor) -> None:
-        """One Adam step on ``loss``."""
+        """One optimiser step on ``loss``."""
         self.optimizer.zero_grad()
         loss.backward()
         self.optimizer.step()

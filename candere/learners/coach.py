@@ -11,6 +11,12 @@ whose gradient is ``-f * sum_k lambda^k * ratio_k * grad log pi(a_k | s_k)``, wi
 taken (the trace of Arumugam et al.). A minibatch loss is the mean over its events.
 Preloaded pairs, never acted on, carry the uniform policy's probability 1/|A| as their
 behaviour probability (see ``candere.buffer``).
+
+Entropy regularisation (Algorithm 1 of Arumugam et al.: ``e_bar <- e_bar / m + beta * grad
+H(pi(.|s_t))``, then ``theta <- theta + alpha * e_bar``) subtracts ``beta * H`` from the loss,
+with ``H`` the policy's entropy (nats) either at the agent's current state ``s_t``
+(``placement="current"``, as published) or averaged over the minibatch's window rows
+(``placement="batch"``). With ``optimizer="sgd"`` the step is exactly the published one.
 """
 
 from __future__ import annotations
@@ -20,18 +26,27 @@ import torch
 import torch.nn.functional as F
 
 from candere.buffer import FeedbackBatch
+from candere.config import ENTROPY_PLACEMENTS
 from candere.learners.base import WindowLearner
 
 
+def softmax_entropy(log_probs: torch.Tensor) -> torch.Tensor:
+    """Entropy (nats) of each row of log-probabilities ``(n, n_actions)``: shape ``(n,)``."""
+    return -(log_probs.exp() * log_probs).sum(dim=1)
+
+
 class CoachLearner(WindowLearner):
-    """Softmax policy ``pi_theta`` (an MLP) trained on feedback events with Adam.
+    """Softmax policy ``pi_theta`` (an MLP) trained on feedback events.
 
     Args:
         obs_dim, n_actions: sizes of the observation vector and the action set.
         hidden: hidden layer widths (the paper: 2 x 1024, ReLU).
-        lr: Adam learning rate (paper: 5e-5).
+        lr: learning rate (paper: 5e-5).
         window: eligibility window length ``W`` (paper: 10).
         trace_decay: ``lambda`` (paper: 0.35).
+        optimizer: ``"adam"`` or ``"sgd"`` (the published plain step).
+        entropy_coef: ``beta`` of the entropy bonus (0: none; published implementations 1.5).
+        entropy_placement: ``"current"`` or ``"batch"`` (:data:`ENTROPY_PLACEMENTS`).
     """
 
     def __init__(
@@ -42,8 +57,18 @@ class CoachLearner(WindowLearner):
         lr: float = 5e-5,
         window: int = 10,
         trace_decay: float = 0.35,
+        optimizer: str = "adam",
+        entropy_coef: float = 0.0,
+        entropy_placement: str = "current",
     ):
-        super().__init__(obs_dim, n_actions, hidden, lr, window, trace_decay)
+        if entropy_placement not in ENTROPY_PLACEMENTS:
+            raise ValueError(f"unknown entropy_placement {entropy_placement!r}; "
+                             f"allowed: {', '.join(ENTROPY_PLACEMENTS)}")
+        if not entropy_coef >= 0.0:
+            raise ValueError(f"entropy_coef must be >= 0, got {entropy_coef}")
+        super().__init__(obs_dim, n_actions, hidden, lr, window, trace_decay, optimizer)
+        self.entropy_coef = float(entropy_coef)
+        self.entropy_placement = entropy_placement
 
     @torch.no_grad()
     def action_probabilities(self, obs: np.ndarray) -> np.ndarray:
@@ -56,18 +81,38 @@ class CoachLearner(WindowLearner):
         action = int(rng.choice(self.n_actions, p=probs / probs.sum()))
         return action, float(np.log(max(probs[action], 1e-30)))
 
-    def loss(self, batch: FeedbackBatch) -> tuple[torch.Tensor, torch.Tensor]:
-        """The COACH loss of a batch (a scalar tensor) and the mean policy entropy (nats)."""
+    def loss(self, batch: FeedbackBatch, current_obs: np.ndarray | None = None
+             ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The regularised COACH loss of a batch (scalar) and the batch rows' mean entropy.
+
+        ``current_obs`` ``(obs_dim,)``: the agent's current state, needed when the entropy
+        bonus is on and placed at ``"current"``. The returned entropy (nats, detached) is
+        the metric ``learner/entropy``: the mean over the batch's window rows.
+        """
         rows = self.window_rows(batch)
-        log_probs_all = F.log_softmax(self.network(rows.states), dim=-1)
+        at_current = self.entropy_coef > 0.0 and self.entropy_placement == "current"
+        states = rows.states
+        if at_current:
+            if current_obs is None:
+                raise ValueError("entropy_placement 'current' needs the current observation")
+            # One forward pass for the rows and the current state together.
+            current = torch.as_tensor(np.asarray(current_obs, dtype=np.float32).reshape(1, -1))
+            states = torch.cat([states, current])
+        log_probs_all = F.log_softmax(self.network(states), dim=-1)
+        if at_current:
+            log_probs_all, log_probs_current = log_probs_all[:-1], log_probs_all[-1:]
         log_probs = log_probs_all.gather(1, rows.actions[:, None]).squeeze(1)
         ratios = torch.exp(log_probs - rows.log_behaviour)
         loss = -(rows.labels * rows.weights * ratios).sum() / len(batch.labels)
-        entropy = -(log_probs_all.exp() * log_probs_all).sum(dim=1).mean()
-        return loss, entropy.detach()
+        batch_entropy = softmax_entropy(log_probs_all).mean()
+        if at_current:
+            loss = loss - self.entropy_coef * softmax_entropy(log_probs_current)[0]
+        elif self.entropy_coef > 0.0:
+            loss = loss - self.entropy_coef * batch_entropy
+        return loss, batch_entropy.detach()
 
-    def update(self, batch: FeedbackBatch) -> dict[str, float]:
-        """One Adam step on ``batch``; returns ``{"loss", "entropy"}``."""
-        loss, entropy = self.loss(batch)
+    def update(self, batch: FeedbackBatch, current_obs: np.ndarray | None = None) -> dict[str, float]:
+        """One optimiser step on ``batch``; returns ``{"loss", "entropy"}``."""
+        loss, entropy = self.loss(batch, current_obs)
         self.step_optimizer(loss)
         return {"loss": loss.item(), "entropy": entropy.item()}

@@ -30,6 +30,10 @@ class TamerLearner(WindowLearner):
         lr: Adam learning rate.
         window, trace_decay: credit window and its decay (as Deep COACH).
         epsilon: probability of a uniformly random action during training.
+        optimizer: ``"adam"`` or ``"sgd"``.
+
+    Deep COACH's entropy bonus has no counterpart here (H is a regression model, its policy
+    argmax H), so ``RunConfig.entropy_coef`` is not used by TAMER.
     """
 
     def __init__(
@@ -41,14 +45,22 @@ class TamerLearner(WindowLearner):
         window: int = 10,
         trace_decay: float = 0.35,
         epsilon: float = 0.1,
+        optimizer: str = "adam",
     ):
-        super().__init__(obs_dim, n_actions, hidden, lr, window, trace_decay)
+        super().__init__(obs_dim, n_actions, hidden, lr, window, trace_decay, optimizer)
         self.epsilon = float(epsilon)
 
     @torch.no_grad()
     def values(self, obs: np.ndarray) -> np.ndarray:
         """H(s, .) for observations ``(n, obs_dim)``: shape ``(n, n_actions)``."""
         return self.network(torch.as_tensor(obs)).numpy()
+
+    def action_probabilities(self, obs: np.ndarray) -> np.ndarray:
+        """The epsilon-greedy policy on H for observations ``(n, obs_dim)``: ``(n, n_actions)``."""
+        values = self.values(obs)
+        probs = np.full(values.shape, self.epsilon / self.n_actions)
+        probs[np.arange(len(values)), values.argmax(axis=1)] += 1.0 - self.epsilon
+        return probs
 
     def act(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[int, float]:
         """Epsilon-greedy action for one observation; returns it and its log-probability."""
@@ -67,8 +79,8 @@ class TamerLearner(WindowLearner):
         predicted = self.network(rows.states).gather(1, rows.actions[:, None]).squeeze(1)
         return (rows.weights * (predicted - rows.labels) ** 2).sum() / len(batch.labels)
 
-    def update(self, batch: FeedbackBatch) -> dict[str, float]:
-        """One Adam step on ``batch``; returns ``{"loss"}``."""
+    def update(self, batch: FeedbackBatch, current_obs: np.ndarray | None = None) -> dict[str, float]:
+        """One optimiser step on ``batch``; returns ``{"loss"}`` (``current_obs`` is unused)."""
         loss = self.loss(batch)
         self.step_optimizer(loss)
         return {"loss": loss.item()}

@@ -1,0 +1,46 @@
+"""Frozen feature extractors taken from committed experts (the learner's DoorKey input).
+
+The appendix: "Minigrid Doorkey is set to be fully observable and we use a CNN-based feature
+extractor to reduce the observation space to 5". A feature expert is a PPO expert trained
+with the domain's recipe (:data:`candere.teachers.hyperparameters.FEATURE_EXPERTS`); its CNN
+(SB3's ``features_extractor``) is loaded under the same manifest check as a teacher, frozen,
+and applied to observations before the learner and the classifier see them.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import torch
+
+from candere.teachers.expert import Teacher, expert_path
+from candere.teachers.hyperparameters import expert_settings
+
+
+class FrozenFeatures:
+    """``__call__(obs (n, obs_dim)) -> (n, features_dim)`` float32 through a frozen module.
+
+    The module's parameters have ``requires_grad=False`` and the forward pass runs under
+    ``torch.no_grad()``, returning NumPy: nothing downstream can send a gradient into it.
+    """
+
+    def __init__(self, module: torch.nn.Module):
+        self.module = module.eval()
+        for parameter in self.module.parameters():
+            parameter.requires_grad_(False)
+
+    @torch.no_grad()
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        tensor = torch.as_tensor(np.asarray(obs, dtype=np.float32))
+        single = tensor.ndim == 1
+        features = self.module(tensor.reshape(1, -1) if single else tensor).numpy()
+        return features[0] if single else features
+
+
+@functools.cache
+def frozen_features(expert: str) -> FrozenFeatures:
+    """The frozen CNN of the committed expert ``expert`` (loaded once per process, hash-checked)."""
+    domain, _ = expert_settings(expert)
+    teacher = Teacher.load(domain, expert_path(expert))
+    return FrozenFeatures(teacher.policy.features_extractor)
