@@ -7,11 +7,17 @@ One torch thread. Each run first fills its buffer until updates start, then time
 update divided by this machine's single-thread matrix-multiply rate, measured in the same
 run on the update's own layer shapes. Prints per-step times and the ratios against the
 targets (CANDERE-COACH <= 1.15x Deep COACH; both <= 1.3x the floor).
+
+Then the per-step cost of Deep COACH's published settings against today's step (Adam, no
+entropy bonus) in the same run, as ratios: the entropy bonus at the current state and over
+the batch (beta 1.5), and the plain SGD step. The variants are timed in alternating rounds
+(median of ``--rounds``) so that a change in the machine's load hits all of them alike.
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 
 import torch
@@ -47,9 +53,20 @@ def matmul_rate(rows: int, shapes: list[tuple[int, int]], repeats: int = 5) -> f
     return sum(6 * i * o * rows for i, o in shapes) / best
 
 
-def time_steps(algorithm: str, hidden: tuple[int, ...], steps: int) -> tuple[float, Run]:
+PUBLISHED_VARIANTS = {
+    "adam, no entropy (today)": {},
+    "entropy 1.5 at the current state": {"entropy_coef": 1.5, "entropy_placement": "current"},
+    "entropy 1.5 over the batch rows": {"entropy_coef": 1.5, "entropy_placement": "batch"},
+    "sgd (plain step)": {"actor_optimizer": "sgd"},
+    "sgd + entropy 1.5 current (published)": {"actor_optimizer": "sgd", "entropy_coef": 1.5},
+}
+
+
+def time_steps(algorithm: str, hidden: tuple[int, ...], steps: int, batch_size: int = 256,
+               **settings) -> tuple[float, Run]:
     config = RunConfig.from_dict({"algorithm": algorithm, "noise": 0.3, "actor_hidden": hidden,
-                                  "eval_every": 10**9, "steps": 10**6})
+                                  "batch_size": batch_size, "eval_every": 10**9, "steps": 10**6,
+                                  "entropy_coef": 0.0, **settings})
     run = Run(config)
     while run.updates == 0:
         run.advance(1)
@@ -63,6 +80,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--hidden", default="1024,1024")
     parser.add_argument("--steps", type=int, default=40)
+    parser.add_argument("--variant-hidden", default="64,64",
+                        help="actor of the published-settings comparison (default: the local preset's)")
+    parser.add_argument("--variant-batch", type=int, default=64)
+    parser.add_argument("--variant-steps", type=int, default=300)
+    parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
     torch.set_num_threads(1)
     hidden = tuple(int(h) for h in args.hidden.split(","))
@@ -80,6 +102,20 @@ def main() -> None:
     print(f"deep_coach     {coach * 1e3:.1f} ms/step  ({coach / floor:.2f}x floor; target <= 1.3)")
     print(f"candere_coach  {candere * 1e3:.1f} ms/step  ({candere / floor:.2f}x floor; target <= 1.3)")
     print(f"candere_coach / deep_coach = {candere / coach:.3f} (target <= 1.15)")
+
+    variant_hidden = tuple(int(h) for h in args.variant_hidden.split(","))
+    times: dict[str, list[float]] = {name: [] for name in PUBLISHED_VARIANTS}
+    for _ in range(args.rounds):
+        for name, settings in PUBLISHED_VARIANTS.items():
+            seconds, _ = time_steps("deep_coach", variant_hidden, args.variant_steps,
+                                    args.variant_batch, **settings)
+            times[name].append(seconds)
+    base = statistics.median(times["adam, no entropy (today)"])
+    print(f"\nDeep COACH, actor {variant_hidden}, batch {args.variant_batch}, median of {args.rounds} "
+          f"rounds of {args.variant_steps} steps:")
+    for name, values in times.items():
+        median = statistics.median(values)
+        print(f"  {name:40s} {median * 1e3:6.2f} ms/step  {median / base:.3f}x today's step")
 
 
 if __name__ == "__main__":
