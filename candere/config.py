@@ -24,6 +24,12 @@ ENTROPY_PLACEMENTS = ("current", "batch")
 minibatch's window rows."""
 EVAL_POLICIES = ("greedy", "sample")
 """How the frozen policy acts in evaluation episodes."""
+BATCH_UNITS = ("events", "rows")
+"""What ``batch_size`` counts: feedback events (each with its window) or (state, action) rows."""
+CLASSIFIER_ONLINE_DATA = ("filtered", "clean", "none")
+"""What the classifier trains on online: B_c + B_ar (Algorithm 1), B_c only, or nothing."""
+CLEAN_START_UNITS = ("pairs", "states")
+"""How many clean labels Deep COACH starts with: N * |A| (pairs) or N (states)."""
 
 DOMAIN_HYPERPARAMETERS: dict[str, dict] = {
     # Appendix "COACH Hyperparameters" tables. Pretraining sizes are the summary table's for
@@ -93,9 +99,13 @@ class RunConfig:
     """The learner's (and classifier's) input: ``raw`` or a domain's named features (DoorKey:
     ``cnn5``, ``cnn64``); ``None``: the domain's default."""
     batch_size: int = 256
-    """Feedback events per minibatch update."""
+    """Feedback events per minibatch update (see ``batch_unit``)."""
+    batch_unit: str = "events"
+    """``events``: ``batch_size`` events, each with its window (up to ``batch_size * window``
+    rows); ``rows``: ``batch_size // window`` events, so an update sees about ``batch_size``
+    (state, action) rows, the cost of a minibatch of loose rows."""
     min_buffer: int | None = None
-    """Updates start once the buffer holds this many events; ``None``: ``batch_size``."""
+    """Updates start once the buffer holds this many events; ``None``: one minibatch's events."""
     window: int = 10
     """Eligibility window (steps before and including the queried step)."""
     trace_decay: float = 0.35
@@ -115,6 +125,12 @@ class RunConfig:
     focal_gamma: float = 2.0
     relabel_rate: float | None = None
     """Active relabelling rate R'; ``None``: the domain's (0.6, DoorKey 0.8)."""
+    classifier_online_data: str = "filtered"
+    """Algorithms with online training train the classifier on ``filtered`` (B_c + B_ar, the
+    paper's Algorithm 1), on ``clean`` (B_c only), or ``none`` (no online step)."""
+    clean_start_unit: str = "pairs"
+    """Deep COACH's noise-free start: ``pairs`` (pretrain_size * n_actions labels, the labels
+    CANDERE's classifier learns from) or ``states`` (pretrain_size labels)."""
 
     tamer_epsilon: float = 0.1
     """Deep TAMER: probability of a uniformly random action during training."""
@@ -192,6 +208,11 @@ class RunConfig:
                              f"got {self.eval_policy!r}")
         if self.observation is not None:
             get_domain(self.domain).learner_input(self.observation)
+        for name, allowed in (("batch_unit", BATCH_UNITS),
+                              ("classifier_online_data", CLASSIFIER_ONLINE_DATA),
+                              ("clean_start_unit", CLEAN_START_UNITS)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
         if self.actor_lr <= 0:
             raise ValueError(f"actor_lr must be > 0, got {self.actor_lr}")
         if self.pretrain_loss not in (None, "cross_entropy", "focal"):
@@ -202,6 +223,13 @@ class RunConfig:
                 raise ValueError(f"{self.algorithm} needs a pretraining dataset: pretrain_size must be >= 1")
         if self.noise_model == "asymmetric" and self.noise_negative is None:
             raise ValueError("asymmetric noise needs noise_negative (the flip rate of -1 labels)")
+
+    @property
+    def events_per_batch(self) -> int:
+        """Events sampled for one update (``batch_size``, or ``batch_size // window`` rows' worth)."""
+        if self.batch_unit == "rows":
+            return max(1, self.batch_size // self.window)
+        return self.batch_size
 
     def resolved(self) -> RunConfig:
         """A copy with every ``None`` default replaced by the domain's or derived value."""
@@ -215,7 +243,7 @@ class RunConfig:
             if getattr(self, key) is None:
                 changes[key] = defaults[key]
         if self.min_buffer is None:
-            changes["min_buffer"] = self.batch_size
+            changes["min_buffer"] = self.events_per_batch
         if self.observation is None:
             changes["observation"] = get_domain(self.domain).default_input
         return dataclasses.replace(self, **changes)

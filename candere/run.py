@@ -130,7 +130,10 @@ class Run:
             classifier = FeedbackClassifier(learner_input.dim, domain.n_actions, config.classifier_hidden)
 
         noise = build_noise_model(config, domain, self.teacher, rngs["noise"])
-        clean_first = config.pretrain_size * domain.n_actions if self.spec.clean_start else 0
+        clean_first = 0
+        if self.spec.clean_start:
+            per_state = domain.n_actions if config.clean_start_unit == "pairs" else 1
+            clean_first = config.pretrain_size * per_state
         self.channel = FeedbackChannel(
             self.teacher, noise, rngs["channel"], config.frequency, config.budget, clean_first
         )
@@ -157,7 +160,8 @@ class Run:
                 assumed = config.assumed_noise if config.assumed_noise is not None else noise.mean_rate
                 self.noise_filter = NoiseFilter(
                     classifier, assumed, config.relabel_rate, relabel=self.spec.relabel,
-                    online=self.spec.online, online_lr=config.classifier_online_lr,
+                    online=self.spec.online and config.classifier_online_data != "none",
+                    online_lr=config.classifier_online_lr,
                 )
 
         self.eval_seeds = [int(s) for s in rngs["eval"].integers(2**31 - 1, size=config.eval_episodes)]
@@ -206,7 +210,7 @@ class Run:
     def _update(self, current_obs: np.ndarray) -> None:
         """One minibatch update; ``current_obs`` is the learner input of the state just acted on
         (Deep COACH's entropy bonus at the current state)."""
-        index = self.buffer.sample_indices(self.config.batch_size, self.rngs["sample"])
+        index = self.buffer.sample_indices(self.config.events_per_batch, self.rngs["sample"])
         batch = self.buffer.batch(index)
         truth = self.buffer.truth(index)  # metrics only: never passed to filter or learner
         if self.noise_filter is not None:
@@ -215,7 +219,9 @@ class Run:
             batch = batch.subset(selection.index).with_labels(selection.labels)
             metrics = selection_metrics(selection, stored, truth)
             result = self.learner.update(batch, current_obs)
-            self.noise_filter.train_online(batch.queried_states, batch.queried_actions, batch.labels)
+            online = batch if self.config.classifier_online_data == "filtered" else \
+                batch.subset(np.arange(len(selection.clean)))  # B_c comes first in the batch
+            self.noise_filter.train_online(online.queried_states, online.queried_actions, online.labels)
         else:
             pure = float(np.mean(batch.labels == truth))
             metrics = {"filter/pure_ratio": pure, "filter/raw_pure_ratio": pure, "filter/kept_share": 1.0,
