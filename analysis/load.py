@@ -35,7 +35,9 @@ import pandas as pd
 import pyarrow.fs as pafs
 
 from candere.metrics import METRICS
+from candere.provenance import COMMIT_KEY
 from tune_configs.figures import CONDITION_KEYS
+from tune_configs.variants import DEFAULT_VARIANT
 
 STEP = "env/steps"
 """The metric used as the x axis; it becomes the ``step`` column."""
@@ -166,7 +168,8 @@ def _find_condition(config: dict) -> tuple[dict, list[str]]:
             for key, inner in value.items():
                 flat.setdefault(key, inner)
     wanted = (*CONDITION_KEYS, "seed")
-    missing = [key for key in wanted if key not in flat]
+    # Results written before variants existed have no ``variant``: they ran the defaults.
+    missing = [key for key in wanted if key not in flat and key != "variant"]
     return {key: flat.get(key) for key in wanted}, missing
 
 
@@ -178,6 +181,7 @@ def _normalise_condition(values: dict) -> dict:
     out["budget"] = math.nan if out["budget"] is None else float(out["budget"])
     out["pretrain_size"] = int(out["pretrain_size"]) if out["pretrain_size"] is not None else 0
     out["seed"] = int(out["seed"]) if out["seed"] is not None else -1
+    out["variant"] = str(out["variant"]) if out.get("variant") is not None else DEFAULT_VARIANT
     return out
 
 
@@ -193,6 +197,20 @@ def _trial_frame(rows: list[dict]) -> pd.DataFrame:
     frame[metric_cols] = frame[metric_cols].apply(pd.to_numeric, errors="coerce")
     frame = frame.drop_duplicates("training_iteration", keep="last")
     return frame.sort_values("training_iteration").reset_index(drop=True)
+
+
+def mixed_commit_warnings(trials: pd.DataFrame) -> list[str]:
+    """One warning per experiment whose trials ran more than one commit of the code.
+
+    ``trials`` has columns ``experiment`` and ``commits`` (each a list of the commits seen in
+    one trial's rows; empty for results written before commits were recorded)."""
+    out = []
+    for experiment, group in trials.groupby("experiment", sort=True):
+        seen = sorted({c for commits in group["commits"] for c in commits})
+        if len(seen) > 1:
+            out.append(f"experiment {experiment} mixes {len(seen)} versions of the code "
+                       f"({', '.join(c[:12] for c in seen)}): a resumed grid ran changed code")
+    return out
 
 
 def read_trial(fs: pafs.FileSystem, trial_dir: str) -> tuple[dict, pd.DataFrame, list[str]]:
@@ -223,6 +241,7 @@ def read_trial(fs: pafs.FileSystem, trial_dir: str) -> tuple[dict, pd.DataFrame,
         config = next((r["config"] for r in rows if isinstance(r.get("config"), dict)), None)
 
     frame = pd.DataFrame()
+    commits = sorted({str(r[COMMIT_KEY]) for r in rows if r.get(COMMIT_KEY)})
     if rows:
         frame = _trial_frame(rows)
     elif "progress.csv" in present:
@@ -239,7 +258,8 @@ def read_trial(fs: pafs.FileSystem, trial_dir: str) -> tuple[dict, pd.DataFrame,
     if trial_id is None:
         match = _TRIAL_ID_RE.search(posixpath.basename(trial_dir))
         trial_id = match.group(1) if match else posixpath.basename(trial_dir)
-    info: dict = {"trial_id": str(trial_id), "path": trial_dir, "status": "used"}
+    info: dict = {"trial_id": str(trial_id), "path": trial_dir, "status": "used",
+                  "commits": commits}
 
     if config is None:
         warnings.append(f"{trial_dir}: no params.json and no config in result.json; skipped")
@@ -320,6 +340,7 @@ def load_results(paths: str | Sequence[str], max_depth: int = 3) -> Results:
         )
     trials["order"] = range(len(trials))
     _mark_duplicates(trials, warnings)
+    warnings.extend(mixed_commit_warnings(trials[trials["status"] == "used"]))
 
     used = trials[trials["status"] == "used"]
     parts = []
@@ -334,7 +355,7 @@ def load_results(paths: str | Sequence[str], max_depth: int = 3) -> Results:
     wide = wide[[*ID_COLUMNS, "training_iteration", "step", *metric_cols]]
     wide = wide.sort_values([*ID_COLUMNS, "step"], na_position="first").reset_index(drop=True)
     trials = trials.drop(columns="order")
-    keep = [c for c in (*ID_COLUMNS, "path", "rows", "last_step", "target_steps", "status")
+    keep = [c for c in (*ID_COLUMNS, "path", "rows", "last_step", "target_steps", "status", "commits")
             if c in trials.columns]
     return Results(wide=wide, trials=trials[keep], warnings=warnings)
 

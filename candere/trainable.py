@@ -22,12 +22,15 @@ import torch
 from ray import tune
 
 from candere.config import RunConfig
+from candere.provenance import COMMIT_KEY, source_commit
 
-ORCHESTRATION_KEYS = ("report_every",)
+ORCHESTRATION_KEYS = ("report_every", "variant")
 """Tune config keys that are not run settings: ``report_every`` = environment steps per
-Tune iteration (default: the run's ``eval_every``)."""
+Tune iteration (default: the run's ``eval_every``); ``variant`` = the name of the reading
+whose settings the config already holds (``tune_configs.variants``), a label for analysis."""
 
 CHECKPOINT_FILE = "run.pt"
+
 
 
 def split_config(config: dict) -> tuple[RunConfig, dict]:
@@ -91,6 +94,7 @@ class CandereTrainable(tune.Trainable):
         n = min(self.report_every, self.run_config.steps - self.run.steps)
         metrics = self.run.advance(max(n, 1))
         metrics["done"] = self.run.steps >= self.run_config.steps
+        metrics[COMMIT_KEY] = source_commit()
         return metrics
 
     def save_checkpoint(self, checkpoint_dir: str) -> None:

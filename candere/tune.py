@@ -114,8 +114,7 @@ def resolve_trials(name: str, preset_name: str, seeds: tuple[int, ...] | None = 
         preset = get_preset(preset_name)
     except ValueError as error:
         raise InputError(str(error)) from None
-    if seeds is not None:
-        preset = dataclasses.replace(preset, seeds=seeds)
+    preset = dataclasses.replace(preset, seeds=seeds if seeds is not None else grid.seeds_at(preset))
     trials = grid.trials(preset)
     for number, config in enumerate(trials):
         try:

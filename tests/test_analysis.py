@@ -126,8 +126,10 @@ def test_load_applies_dedup_rules_and_reports_bad_files(messy_root: Path) -> Non
     # tidy long frame
     long = results.long
     assert list(long.columns) == ["experiment", "trial_id", "domain", "algorithm", "noise",
-                                  "budget", "pretrain_size", "pretrain_noise", "seed", "step",
-                                  "metric", "value"]
+                                  "budget", "pretrain_size", "pretrain_noise", "variant", "seed",
+                                  "step", "metric", "value"]
+    # results written before variants existed ran the defaults
+    assert set(long["variant"]) == {"default"}
     assert long["value"].notna().all()
 
 
@@ -233,7 +235,7 @@ def test_every_figure_has_an_entry_point_and_fixed_colours() -> None:
     assert list(FIGURE_FUNCTIONS) == paper_figure_labels()
     curves = pd.DataFrame({
         "domain": "cartpole", "algorithm": ["candere_coach", "deep_coach"], "noise": 0.3,
-        "budget": 1000.0, "pretrain_size": 30, "pretrain_noise": 0.0,
+        "budget": 1000.0, "pretrain_size": 30, "pretrain_noise": 0.0, "variant": "default",
         "metric": "eval/return_mean", "step": 100, "n_seeds": 1, "mean": [1.0, 2.0],
         "mean_low": math.nan, "mean_high": math.nan, "iqm": [1.0, 2.0], "iqm_low": math.nan,
         "iqm_high": math.nan,
@@ -271,3 +273,14 @@ def test_command_writes_every_figure_table_and_report(messy_root: Path, tmp_path
     nan_row = coverage[(coverage["algorithm"] == "deep_coach") & (coverage["noise"] == 0.1)]
     assert nan_row[["seeds_found", "seeds_expected"]].values.tolist() == [[1, 3]]
     assert nan_row["missing_seeds"].astype(str).tolist() == ["1, 2"]
+
+
+def test_an_experiment_that_mixes_code_versions_is_warned_about() -> None:
+    from analysis.load import mixed_commit_warnings
+
+    trials = pd.DataFrame({"experiment": ["a", "a", "b", "b"],
+                           "commits": [["c1" * 20], ["c1" * 20, "c2" * 20], ["c3" * 20], []]})
+    warnings = mixed_commit_warnings(trials)
+    assert len(warnings) == 1
+    assert warnings[0].startswith("experiment a mixes 2 versions of the code (c1c1c1c1c1c1, c2c2c2c2c2c2)")
+

@@ -13,10 +13,12 @@ from candere.orchestration.cost import grid_cpu_hours, ms_per_step
 from candere.orchestration.results import clean_result_lines
 from candere.orchestration.searcher import TrialListSearcher
 from candere.orchestration.storage import trial_folder_name, trial_id_of_folder
+from candere.provenance import COMMIT_KEY, source_commit
 from candere.trainable import CandereTrainable, split_config
 from tune_configs.figures import CONDITION_KEYS, FIGURES, paper_figures_conditions
-from tune_configs.grids import PAPER_FIGURES, Grid, get_grid, grids
+from tune_configs.grids import PAPER_FIGURES, READING_STUDY, Grid, get_grid, grids
 from tune_configs.presets import get_preset
+from tune_configs.variants import VARIANTS
 
 
 def test_every_figure_and_table_has_a_grid_under_its_label_and_alias():
@@ -32,8 +34,34 @@ def test_paper_figures_holds_every_distinct_trial_once():
     union = get_grid(PAPER_FIGURES).trials(preset)
     keys = [json.dumps(t, sort_keys=True) for t in union]
     assert len(keys) == len(set(keys)) == len(paper_figures_conditions()) * len(preset.seeds)
-    every_figure = {json.dumps(t, sort_keys=True) for g in grids().values() for t in g.trials(preset)}
+    every_figure = {json.dumps(t, sort_keys=True) for name, g in grids().items()
+                    if name != READING_STUDY for t in g.trials(preset)}
     assert every_figure == set(keys)
+
+
+def test_reading_study_switches_one_point_at_a_time_from_the_defaults():
+    local, smoke = get_preset("local"), get_preset("smoke")
+    grid = get_grid(READING_STUDY)
+    trials = grid.trials(local)
+    assert grid.seeds_at(local) == tuple(range(10)) and grid.seeds_at(smoke) == (0,)
+    by_variant: dict[str, list[dict]] = {}
+    for trial in trials:
+        by_variant.setdefault(trial["variant"], []).append(trial)
+    assert list(by_variant) == list(VARIANTS)  # defaults first, then the study's order
+    default = by_variant["default"]
+    assert len(default) == 2 * 4 * 10  # 30 % and 40 %, fig:all_plot's four algorithms, 10 seeds
+    # The default variant's trials are fig:all_plot's CartPole trials: counted once across grids.
+    all_plot = [t for t in get_grid("fig:all_plot").trials(local, seeds=tuple(range(10)))
+                if t["domain"] == "cartpole"]
+    assert sorted(json.dumps(t, sort_keys=True) for t in all_plot) == \
+        sorted(json.dumps(t, sort_keys=True) for t in default)
+    published = by_variant["entropy_published"][0]
+    assert published["entropy_coef"] == 1.5 and published["entropy_placement"] == "current"
+    assert published["actor_hidden"] == [64, 64]  # on top of the preset's settings
+    assert {t["algorithm"] for t in by_variant["online_off"]} == {"candere_coach", "candere_coach_no_ar"}
+    assert {t["algorithm"] for t in by_variant["clean_start_states"]} == {"deep_coach"}
+    for trial in trials:
+        split_config(trial)  # every variant's settings are valid run settings
 
 
 def test_trial_configs_carry_condition_and_seed_verbatim():
@@ -82,6 +110,9 @@ def test_trainable_steps_to_done_and_restores_and_resets_exactly(tmp_path):
     results = [first.step() for _ in range(3)]
     assert [r["env/steps"] for r in results] == [100, 200, 300]
     assert [r["done"] for r in results] == [False, False, True]
+    commit = source_commit()  # every row says which code ran it
+    assert commit == "unknown" or len(commit.split("+")[0]) == 40
+    assert {r[COMMIT_KEY] for r in results} == {commit}
 
     straight = CandereTrainable(config=config)
     straight.step()
@@ -90,7 +121,7 @@ def test_trainable_steps_to_done_and_restores_and_resets_exactly(tmp_path):
     resumed = CandereTrainable(config=config)
     resumed.load_checkpoint(str(tmp_path))
     again = resumed.step()
-    drop = {"time/steps_per_second"}
+    drop = {"time/steps_per_second", COMMIT_KEY}
     assert {k: v for k, v in again.items() if k not in drop} == pytest.approx(
         {k: v for k, v in expected.items() if k not in drop}, nan_ok=True)
 

@@ -16,8 +16,11 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass, field
 
-CONDITION_KEYS = ("domain", "algorithm", "noise", "budget", "pretrain_size", "pretrain_noise")
-"""The keys of one condition. ``budget`` is ``None`` for unlimited feedback."""
+from tune_configs.variants import DEFAULT_VARIANT
+
+CONDITION_KEYS = ("domain", "algorithm", "noise", "budget", "pretrain_size", "pretrain_noise", "variant")
+"""The keys of one condition. ``budget`` is ``None`` for unlimited feedback; ``variant`` names
+the reading of the paper (:data:`tune_configs.variants.VARIANTS`; the figures run ``default``)."""
 
 COACH_ALGORITHMS = (
     "candere_coach",
@@ -76,7 +79,8 @@ class Panel:
         """Every condition the panel draws, complete in :data:`CONDITION_KEYS`."""
         out = []
         for value in self.hue_values:
-            condition = {"noise": 0.0, "pretrain_noise": 0.0, **self.fixed, self.hue: value}
+            condition = {"noise": 0.0, "pretrain_noise": 0.0, "variant": DEFAULT_VARIANT,
+                         **self.fixed, self.hue: value}
             defaults = DOMAIN_DEFAULTS[condition["domain"]]
             for key, default in defaults.items():
                 condition.setdefault(key, default)

@@ -15,11 +15,18 @@ from dataclasses import dataclass
 
 from tune_configs.figures import FIGURES, paper_figures_conditions, unique_conditions
 from tune_configs.presets import Preset
+from tune_configs.variants import VARIANTS
 
 PAPER_FIGURES = "paper_figures"
 """The name of the union grid."""
 CARTPOLE_FIGURES = "cartpole_figures"
 """The CartPole reproduction: the CartPole conditions of :data:`CARTPOLE_FIGURE_LABELS`."""
+READING_STUDY = "reading_study"
+"""The grid of the paper's open points: every variant of :data:`VARIANTS` on fig:all_plot's
+CartPole conditions (30 % and 40 % noise, N = 30, budget 1000), 10 seeds."""
+READING_STUDY_SEEDS = tuple(range(10))
+"""The seeds that choose a reading (docs/reading_study.md); the chosen reading is reported
+again on held-out seeds (``--seeds 100-109``)."""
 CARTPOLE_FIGURE_LABELS = (
     "fig:exp1", "fig:all_plot", "fig:abaltion_ot_n30_pr", "fig:reward_CP_CANOR_N30",
     "fig:pure_ratio_CP_CANOR_N30", "fig:CANDERE_noisy_dataset", "fig:candere_tamaer", "tab:summary",
@@ -38,6 +45,9 @@ class Grid:
     name: str
     description: str
     conditions: tuple[dict, ...]
+    seeds: tuple[int, ...] | None = None
+    """Seeds of the grid at the ``local`` and ``paper`` presets (``None``: the preset's);
+    ``smoke`` keeps its one seed, and ``--seeds`` overrides both."""
 
     @property
     def alias(self) -> str:
@@ -48,11 +58,19 @@ class Grid:
         """The domains of the grid's conditions, sorted."""
         return tuple(sorted({c["domain"] for c in self.conditions}))
 
-    def trials(self, preset: Preset) -> list[dict]:
-        """Flat Tune configs, condition by condition and seed by seed, each distinct one once."""
+    def seeds_at(self, preset: Preset) -> tuple[int, ...]:
+        """The seeds this grid runs at ``preset``."""
+        if self.seeds is not None and preset.name != "smoke":
+            return self.seeds
+        return preset.seeds
+
+    def trials(self, preset: Preset, seeds: tuple[int, ...] | None = None) -> list[dict]:
+        """Flat Tune configs, condition by condition and seed by seed, each distinct one once.
+
+        ``seeds``: instead of :meth:`seeds_at` (the ``--seeds`` option)."""
         seen, out = set(), []
         for condition in self.conditions:
-            for seed in preset.seeds:
+            for seed in seeds if seeds is not None else self.seeds_at(preset):
                 config = preset.trial_config(condition, seed)
                 key = json.dumps(config, sort_keys=True)
                 if key not in seen:
@@ -81,7 +99,24 @@ def grids() -> dict[str, Grid]:
             if c["domain"] == "cartpole"
         )),
     )
+    out[READING_STUDY] = Grid(
+        READING_STUDY, "one-at-a-time switches of the paper's open points from the defaults "
+        "(tune_configs/variants.py) on fig:all_plot's CartPole conditions, 10 seeds",
+        tuple(reading_study_conditions()), seeds=READING_STUDY_SEEDS,
+    )
     return out
+
+
+def reading_study_conditions() -> list[dict]:
+    """fig:all_plot's CartPole conditions under every variant that changes them, in
+    :data:`VARIANTS` order (so a partial run holds the first variants whole)."""
+    base = [c for c in FIGURES["fig:all_plot"].conditions() if c["domain"] == "cartpole"]
+    out = []
+    for name, variant in VARIANTS.items():
+        for condition in base:
+            if variant.algorithms is None or condition["algorithm"] in variant.algorithms:
+                out.append({**condition, "variant": name})
+    return unique_conditions(out)
 
 
 def get_grid(name: str) -> Grid:

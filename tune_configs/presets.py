@@ -21,6 +21,8 @@ import dataclasses
 import functools
 from dataclasses import dataclass, field
 
+from tune_configs.variants import DEFAULT_VARIANT, variant_settings
+
 
 @dataclass(frozen=True)
 class Preset:
@@ -65,8 +67,10 @@ class Preset:
         return int(self.run_settings(domain).get("eval_every", 1000))
 
     def trial_config(self, condition: dict, seed: int) -> dict:
-        """The flat Tune config of one trial: condition, seed, run settings, ``report_every``."""
+        """The flat Tune config of one trial: condition, seed, run settings, the settings of
+        the condition's variant (on top of the preset's), ``report_every``."""
         config = {**condition, "seed": int(seed), **self.run_settings(condition["domain"])}
+        config.update(variant_settings(condition.get("variant", DEFAULT_VARIANT)))
         config["report_every"] = self.report_steps(condition["domain"])
         return config
 
