@@ -66,11 +66,20 @@ def evaluation_states(domain: Domain, teacher, n: int, rng: np.random.Generator)
     }
 
 
-def pair_accuracy(classifier: FeedbackClassifier, teacher, states: np.ndarray, n_actions: int) -> float:
+def learner_encoder(config: RunConfig, domain: Domain):
+    """The frozen map from raw observations to what the run's classifier sees (its input)."""
+    learner_input = domain.learner_input(config.observation)
+    return learner_input.build_encoder() if learner_input.build_encoder else (lambda obs: obs)
+
+
+def pair_accuracy(classifier: FeedbackClassifier, teacher, states: np.ndarray, n_actions: int,
+                  encode=None) -> float:
     """Share of (state, action) pairs, every action of every state, whose predicted label is
-    the expert's (+1 for its action, -1 for the others)."""
+    the expert's (+1 for its action, -1 for the others). ``encode``: the classifier's input
+    map (default: the raw observation)."""
     pair_states, pair_actions, truth = label_every_action(states, teacher, n_actions)
-    return float((predicted_labels(classifier, pair_states, pair_actions) == truth).mean())
+    inputs = encode(pair_states) if encode is not None else pair_states
+    return float((predicted_labels(classifier, inputs, pair_actions) == truth).mean())
 
 
 def pretrained_classifier(config: RunConfig, domain: Domain, teacher, seed: int) -> FeedbackClassifier:
@@ -80,8 +89,10 @@ def pretrained_classifier(config: RunConfig, domain: Domain, teacher, seed: int)
     torch.manual_seed(seed)
     dataset = build_pretraining_dataset(domain, teacher, config.pretrain_size, rng,
                                         config.pretrain_noise, config.pretrain_sampler)
-    classifier = FeedbackClassifier(domain.obs_dim, domain.n_actions, config.classifier_hidden)
-    pretrain_classifier(classifier, dataset.states, dataset.actions, dataset.labels, rng,
+    learner_input = domain.learner_input(config.observation)
+    classifier = FeedbackClassifier(learner_input.dim, domain.n_actions, config.classifier_hidden)
+    pretrain_classifier(classifier, learner_encoder(config, domain)(dataset.states), dataset.actions,
+                        dataset.labels, rng,
                         epochs=config.classifier_pretrain_epochs, lr=config.classifier_pretrain_lr,
                         batch_size=config.classifier_pretrain_batch, loss=config.pretrain_loss,
                         focal_gamma=config.focal_gamma)
@@ -105,12 +116,14 @@ def shift_table(domain_name: str, samplers: list[str], sizes: list[int], seeds: 
             config = RunConfig.from_dict({"domain": domain_name, "pretrain_size": size,
                                           "pretrain_sampler": sampler}).resolved()
             scores: dict[str, list[float]] = {"own sampler": []}
+            encode = learner_encoder(config, domain)
             for seed in range(seeds):
                 classifier = pretrained_classifier(config, domain, teacher, seed)
-                scores["own sampler"].append(pair_accuracy(classifier, teacher, own, domain.n_actions))
+                scores["own sampler"].append(
+                    pair_accuracy(classifier, teacher, own, domain.n_actions, encode))
                 for name, states in targets.items():
                     scores.setdefault(name, []).append(
-                        pair_accuracy(classifier, teacher, states, domain.n_actions))
+                        pair_accuracy(classifier, teacher, states, domain.n_actions, encode))
             rows.append({"sampler": sampler, "pretrain_size": size,
                          **{name: float(np.mean(values)) for name, values in scores.items()}})
     return rows

@@ -314,5 +314,5 @@ def _doorkey() -> Domain:
             "cnn64": _expert_features(
                 "doorkey", 64, "the 64 features of the teacher's own frozen CNN"),
         },
-        default_input="cnn5",
+        default_input="cnn64",
     )

@@ -186,7 +186,22 @@ def test_no_gradient_reaches_the_frozen_feature_extractor(monkeypatch):
 
 def test_doorkey_learner_inputs_are_declared_by_the_domain():
     domain = get_domain("doorkey")
-    assert domain.input_names() == ["raw", "cnn5", "cnn64"]
+    assert domain.input_names() == ["raw", "cnn5", "cnn64"] and domain.default_input == "cnn64"
     assert domain.learner_input("raw").dim == 75
     assert domain.learner_input("cnn64").dim == 64 and domain.learner_input("cnn5").dim == 5
     assert RunConfig(domain="doorkey").resolved().observation == domain.default_input
+
+
+def test_doorkey_features_come_from_hash_checked_experts_and_feed_a_run():
+    from candere.teachers.expert import read_manifest
+    from candere.teachers.features import frozen_features
+
+    assert {"doorkey", "doorkey_features5"} <= set(read_manifest())
+    grid = get_domain("doorkey").make_env().reset(seed=0)[0]
+    assert frozen_features("doorkey_features5")(grid).shape == (5,)
+    assert frozen_features("doorkey")(np.stack([grid, grid])).shape == (2, 64)
+    run = Run(RunConfig.from_dict({**SMALL, "domain": "doorkey", "algorithm": "candere_coach",
+                                   "pretrain_size": 4, "seed": 1}))
+    assert run.config.observation == "cnn64" and run.learner.network[0].in_features == 64
+    metrics = run.advance(200)
+    assert metrics["learner/updates"] > 0 and np.isfinite(metrics["eval/sampled_return_mean"])

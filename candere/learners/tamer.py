@@ -1,8 +1,9 @@
 """Deep TAMER (Warnell et al. 2018): regress a model H(s, a) of the teacher's feedback.
 
 H is an MLP giving one value per action (the appendix's "Q function" rows: 2 x 1024,
-ReLU). The agent acts greedily on H, with epsilon-greedy exploration during training and
-purely greedy at evaluation. Credit: a feedback event with label ``f`` is spread over the
+ReLU). The agent acts greedily on H, with epsilon-greedy exploration during training; at
+evaluation it acts greedily, or, with ``eval_policy="sample"``, by its epsilon-greedy policy.
+Credit: a feedback event with label ``f`` is spread over the
 steps of its eligibility window with the same trace weights as Deep COACH, ``lambda^k``
 for the step ``k`` steps before the queried one (``k = 0`` newest, weight 1), so that
 TAMER and COACH see the same credit assignment (Warnell et al. spread credit with a
