@@ -53,6 +53,10 @@ def connect(address: str | None, temp_dir: str | None = None, quiet: bool = True
     if address is None and os.environ.get("RAY_ADDRESS"):
         address = os.environ["RAY_ADDRESS"]
     if address is None:
+        # Ray runs its workers at niceness 15 (ray-project/ray#24928), so on a shared machine
+        # any other busy process starves the trials: measured here, two trials got 4 % of a
+        # core each beside two plain processes. The trials are this instance's whole work.
+        os.environ.setdefault("RAY_worker_niceness", "0")
         try:
             ray.init(num_cpus=os.cpu_count(), include_dashboard=False, logging_level=level,
                      log_to_driver=not quiet, _temp_dir=temp_dir)
