@@ -10,8 +10,9 @@ import pandas as pd
 
 from analysis.aggregate import aggregate_curves, coverage, final_performance
 from analysis.claims import ClaimData, check_claims, paper_claims
-from analysis.figures import draw_all
+from analysis.figures import ALGORITHM_COLORS, draw_all
 from analysis.load import load_results
+from analysis.reading_study import write_reading_study
 from analysis.report import ReportInputs, write_report
 from analysis.summary import (
     comparisons_markdown,
@@ -63,6 +64,10 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
     claims = check_claims(paper_claims(), ClaimData(results.wide, settings.last_frac,
                                                     settings.alpha))
     figures = draw_all(curves, out_dir, settings.stat, settings.formats, dpi=settings.dpi)
+    study = write_reading_study(results.wide, out_dir, settings.last_frac, settings.alpha,
+                                settings.n_resamples, settings.seed, ALGORITHM_COLORS)
+    if study:
+        figures["reading_study"] = study
     found = coverage(results.trials)
     results.long.to_csv(out_dir / "tidy.csv.gz", index=False)
     curves.to_csv(out_dir / "curves.csv", index=False)

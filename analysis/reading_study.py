@@ -1,0 +1,173 @@
+"""The reading study: which of the paper's open points decide fig:all_plot's CartPole result.
+
+The ``reading_study`` grid (``tune_configs/grids.py``) runs fig:all_plot's CartPole conditions
+under the defaults (variant ``default``) and under one-at-a-time switches of the paper's open
+points (``tune_configs/variants.py``). A variant changes only the algorithms it lists, so the
+*view* of a variant is its own trials plus the default trials of the algorithms it leaves
+alone, relabelled as the defaults: the figure's claims and scores then read it exactly as
+they read the defaults.
+
+For each variant present: per algorithm and noise, the final return (mean of the last 10 % of
+the steps) and the area under the curve (mean over every evaluation) with percentile-bootstrap
+95 % intervals over seeds; and the verdict of each fig:all_plot CartPole claim with its
+one-sided Welch p-values. Compute never plots, plotting never computes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from analysis.aggregate import bootstrap_ci
+from analysis.claims import ClaimData, check_claims, paper_claims, seed_scores
+from tune_configs.figures import ALGORITHM_LABELS, FIGURES, RETURN
+from tune_configs.variants import DEFAULT_VARIANT, VARIANTS
+
+READING_CLAIMS = ("cp30_candere", "cp30_no_ar", "cp40_ar")
+"""The claims of fig:all_plot's CartPole panels (``analysis.claims.paper_claims`` ids)."""
+SCORE_COLUMNS = ("variant", "noise", "algorithm", "n_seeds", "final", "final_low", "final_high",
+                 "area", "area_low", "area_high")
+
+
+def study_conditions() -> list[dict]:
+    """fig:all_plot's CartPole conditions under the defaults (what each variant switches from)."""
+    return [c for c in FIGURES["fig:all_plot"].conditions() if c["domain"] == "cartpole"]
+
+
+def variants_present(wide: pd.DataFrame) -> list[str]:
+    """The variants with rows in ``wide``, in :data:`VARIANTS` order (unknown names last)."""
+    present = set(wide["variant"].unique()) if "variant" in wide.columns else {DEFAULT_VARIANT}
+    return [v for v in VARIANTS if v in present] + sorted(present - set(VARIANTS))
+
+
+def variant_view(wide: pd.DataFrame, variant: str) -> pd.DataFrame:
+    """The rows that make up ``variant``: its own, plus the defaults' rows of the algorithms it
+    does not change; every row labelled ``default`` so the claim checks read them."""
+    if variant == DEFAULT_VARIANT:
+        return wide[wide["variant"] == DEFAULT_VARIANT]
+    spec = VARIANTS.get(variant)
+    own = wide[wide["variant"] == variant]
+    parts = [own]
+    if spec is not None and spec.algorithms is not None:
+        unchanged = (wide["variant"] == DEFAULT_VARIANT) & ~wide["algorithm"].isin(spec.algorithms)
+        parts.append(wide[unchanged])
+    return pd.concat(parts).assign(variant=DEFAULT_VARIANT)
+
+
+def variant_scores(wide: pd.DataFrame, last_frac: float = 0.1, n_resamples: int = 2000,
+                   seed: int = 0) -> pd.DataFrame:
+    """One row per (variant, noise, algorithm) with columns :data:`SCORE_COLUMNS`: final return
+    and area under the curve (return units), point and 95 % bootstrap bounds over seeds."""
+    rows = []
+    for variant in variants_present(wide):
+        data = ClaimData(variant_view(wide, variant), last_frac)
+        for condition in study_conditions():
+            record = {"variant": variant, "noise": condition["noise"], "algorithm": condition["algorithm"]}
+            for kind, key in (("final", "final"), ("area", "area")):
+                scores = seed_scores(data, condition, RETURN, kind)
+                record["n_seeds"] = scores.size
+                if scores.size:
+                    point, low, high = bootstrap_ci(scores[None, :], n_resamples=n_resamples, seed=seed)
+                    record.update({key: point[0], f"{key}_low": low[0], f"{key}_high": high[0]})
+                else:
+                    record.update({key: np.nan, f"{key}_low": np.nan, f"{key}_high": np.nan})
+            rows.append(record)
+    return pd.DataFrame(rows, columns=list(SCORE_COLUMNS))
+
+
+def variant_claims(wide: pd.DataFrame, last_frac: float = 0.1, alpha: float = 0.05) -> pd.DataFrame:
+    """The verdict of each claim of :data:`READING_CLAIMS` under each variant present: columns
+    ``variant``, ``id``, ``text``, ``status``, ``evidence`` (with the tests' p-values)."""
+    claims = [c for c in paper_claims() if c.id in READING_CLAIMS]
+    parts = []
+    for variant in variants_present(wide):
+        checked = check_claims(claims, ClaimData(variant_view(wide, variant), last_frac, alpha))
+        parts.append(checked.drop(columns="source").assign(variant=variant))
+    if not parts:
+        return pd.DataFrame(columns=["variant", "id", "text", "status", "evidence"])
+    return pd.concat(parts, ignore_index=True)[["variant", "id", "text", "status", "evidence"]]
+
+
+def _interval(point: float, low: float, high: float) -> str:
+    if not np.isfinite(point):
+        return "no data"
+    if not np.isfinite(low):
+        return f"{point:.0f}"
+    return f"{point:.0f} [{low:.0f}, {high:.0f}]"
+
+
+def reading_study_markdown(scores: pd.DataFrame, claims: pd.DataFrame) -> str:
+    """Two markdown tables: scores per variant (final and area, 95 % CI) and claim verdicts."""
+    lines = ["| variant | noise | algorithm | seeds | final [95 % CI] | area [95 % CI] |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for row in scores.itertuples(index=False):
+        label = ALGORITHM_LABELS.get(row.algorithm, row.algorithm)
+        lines.append(f"| {row.variant} | {row.noise:.0%} | {label} | {row.n_seeds} | {_interval(row.final, row.final_low, row.final_high)} "
+                     f"| {_interval(row.area, row.area_low, row.area_high)} |")
+    lines += ["", "| variant | claim | verdict | evidence |", "| --- | --- | --- | --- |"]
+    for row in claims.itertuples(index=False):
+        lines.append(f"| {row.variant} | {row.id} | {row.status} | {row.evidence} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_reading_study(scores: pd.DataFrame, colors: dict[str, str] | None = None,
+                       metric: str = "final") -> tuple[plt.Figure, np.ndarray]:
+    """One panel per noise level: ``metric`` (``final`` or ``area``) per variant (rows) and
+    algorithm (colour), with the 95 % bootstrap interval as a bar. Returns ``(fig, axes)``."""
+    noises = sorted(scores["noise"].unique())
+    variants = list(dict.fromkeys(scores["variant"]))
+    algorithms = list(dict.fromkeys(scores["algorithm"]))
+    fig, axes = plt.subplots(1, max(1, len(noises)), figsize=(6.0 * max(1, len(noises)),
+                                                             0.45 * len(variants) + 1.6),
+                             sharey=True, squeeze=False)
+    offsets = np.linspace(-0.3, 0.3, max(1, len(algorithms)))
+    for ax, noise in zip(axes[0], noises, strict=False):
+        panel = scores[np.isclose(scores["noise"], noise)]
+        for offset, algorithm in zip(offsets, algorithms, strict=True):
+            rows = panel[panel["algorithm"] == algorithm].set_index("variant").reindex(variants)
+            y = np.arange(len(variants)) + offset
+            point = rows[metric].to_numpy(float)
+            low = point - rows[f"{metric}_low"].to_numpy(float)
+            high = rows[f"{metric}_high"].to_numpy(float) - point
+            ax.errorbar(point, y, xerr=np.vstack([np.nan_to_num(low), np.nan_to_num(high)]), fmt="o",
+                        ms=4, capsize=2, label=ALGORITHM_LABELS.get(algorithm, algorithm),
+                        color=(colors or {}).get(algorithm))
+        ax.set_yticks(np.arange(len(variants)), variants)
+        ax.invert_yaxis()
+        ax.set_xlim(0, 1000)
+        ax.set_xlabel(f"{metric} return (CartPole, max 1000), mean and 95 % CI over seeds")
+        ax.set_title(f"CartPole, {noise:.0%} noise, N = 30, budget 1000")
+        ax.grid(axis="x", alpha=0.3)
+    axes[0][0].legend(loc="lower right", fontsize=7)
+    fig.tight_layout()
+    return fig, axes[0]
+
+
+def write_reading_study(wide: pd.DataFrame, out_dir: str | Path, last_frac: float = 0.1,
+                        alpha: float = 0.05, n_resamples: int = 2000, seed: int = 0,
+                        colors: dict[str, str] | None = None) -> list[Path]:
+    """Write ``reading_study.md``, ``reading_study_scores.csv``, ``reading_study_claims.csv``
+    and ``reading_study.png`` into ``out_dir`` when ``wide`` holds a variant other than the
+    defaults; returns the written paths (none otherwise)."""
+    if set(variants_present(wide)) <= {DEFAULT_VARIANT}:
+        return []
+    out_dir = Path(out_dir)
+    scores = variant_scores(wide, last_frac, n_resamples, seed)
+    claims = variant_claims(wide, last_frac, alpha)
+    paths = [out_dir / "reading_study.md", out_dir / "reading_study_scores.csv",
+             out_dir / "reading_study_claims.csv", out_dir / "reading_study.png"]
+    paths[0].write_text(reading_study_markdown(scores, claims), encoding="utf-8")
+    scores.to_csv(paths[1], index=False)
+    claims.to_csv(paths[2], index=False)
+    fig, _ = plot_reading_study(scores, colors)
+    fig.savefig(paths[3], dpi=120)
+    plt.close(fig)
+    return paths
+
+
