@@ -108,7 +108,8 @@ def reading_study_markdown(scores: pd.DataFrame, claims: pd.DataFrame) -> str:
              "| --- | --- | --- | --- | --- | --- |"]
     for row in scores.itertuples(index=False):
         label = ALGORITHM_LABELS.get(row.algorithm, row.algorithm)
-        lines.append(f"| {row.variant} | {row.noise:.0%} | {label} | {row.n_seeds} | {_interval(row.final, row.final_low, row.final_high)} "
+        final = _interval(row.final, row.final_low, row.final_high)
+        lines.append(f"| {row.variant} | {row.noise:.0%} | {label} | {row.n_seeds} | {final} "
                      f"| {_interval(row.area, row.area_low, row.area_high)} |")
     lines += ["", "| variant | claim | verdict | evidence |", "| --- | --- | --- | --- |"]
     for row in claims.itertuples(index=False):
