@@ -73,7 +73,7 @@ def summarise(paths: list[str | Path], last_frac: float = 0.1, phase_frac: float
                 early[key].append(_phase_mean(values[:n_phase]))
                 late[key].append(_phase_mean(values[-n_phase:]))
         row = {"condition": condition, "seeds": len(seeds),
-               "final_per_seed": " / ".join(f"{v:.0f}" for v in finals_),
+               "final_per_seed": " / ".join(f"{v:.3g}" for v in finals_),
                "final_mean": float(np.mean(finals_)), "area_mean": float(np.mean(areas))}
         for key in TRACKED:
             short = key.removeprefix("filter/")
