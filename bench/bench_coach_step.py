@@ -11,7 +11,9 @@ targets (CANDERE-COACH <= 1.15x Deep COACH; both <= 1.3x the floor).
 Then the per-step cost of Deep COACH's published settings against today's step (Adam, no
 entropy bonus) in the same run, as ratios: the entropy bonus at the current state and over
 the batch (beta 1.5), and the plain SGD step. The variants are timed in alternating rounds
-(median of ``--rounds``) so that a change in the machine's load hits all of them alike.
+(median of ``--rounds``) so that a change in the machine's load hits all of them alike, and
+timed in CPU time of this process (``time.process_time``), which a busy machine inflates less
+than wall time.
 """
 
 from __future__ import annotations
@@ -63,7 +65,7 @@ PUBLISHED_VARIANTS = {
 
 
 def time_steps(algorithm: str, hidden: tuple[int, ...], steps: int, batch_size: int = 256,
-               **settings) -> tuple[float, Run]:
+               clock=time.perf_counter, **settings) -> tuple[float, Run]:
     config = RunConfig.from_dict({"algorithm": algorithm, "noise": 0.3, "actor_hidden": hidden,
                                   "batch_size": batch_size, "eval_every": 10**9, "steps": 10**6,
                                   "entropy_coef": 0.0, **settings})
@@ -71,9 +73,9 @@ def time_steps(algorithm: str, hidden: tuple[int, ...], steps: int, batch_size: 
     while run.updates == 0:
         run.advance(1)
     run.advance(5)  # warm-up
-    start = time.perf_counter()
+    start = clock()
     run.advance(steps)
-    return (time.perf_counter() - start) / steps, run
+    return (clock() - start) / steps, run
 
 
 def main() -> None:
@@ -108,11 +110,11 @@ def main() -> None:
     for _ in range(args.rounds):
         for name, settings in PUBLISHED_VARIANTS.items():
             seconds, _ = time_steps("deep_coach", variant_hidden, args.variant_steps,
-                                    args.variant_batch, **settings)
+                                    args.variant_batch, clock=time.process_time, **settings)
             times[name].append(seconds)
     base = statistics.median(times["adam, no entropy (today)"])
     print(f"\nDeep COACH, actor {variant_hidden}, batch {args.variant_batch}, median of {args.rounds} "
-          f"rounds of {args.variant_steps} steps:")
+          f"rounds of {args.variant_steps} steps (CPU time of this process, one thread):")
     for name, values in times.items():
         median = statistics.median(values)
         print(f"  {name:40s} {median * 1e3:6.2f} ms/step  {median / base:.3f}x today's step")
