@@ -81,9 +81,15 @@ class ScrambledTruthChannel(FeedbackChannel):
         return Feedback(fb.step, fb.noisy_label, int(self.scramble_rng.choice([-1, 1])))
 
 
-@pytest.mark.parametrize("algorithm", ["candere_coach", "deep_coach", "deep_coach_preload"])
-def test_permuting_the_truth_leaves_training_identical(algorithm):
-    config = RunConfig.from_dict({**SMALL, "algorithm": algorithm, "seed": 5})
+PUBLISHED = {"entropy_coef": 1.5, "actor_optimizer": "sgd", "actor_lr": 0.01, "eval_policy": "sample"}
+
+
+@pytest.mark.parametrize(("algorithm", "settings"), [
+    ("candere_coach", {}), ("deep_coach", {}), ("deep_coach_preload", {}),
+    ("candere_coach", PUBLISHED),
+])
+def test_permuting_the_truth_leaves_training_identical(algorithm, settings):
+    config = RunConfig.from_dict({**SMALL, "algorithm": algorithm, "seed": 5, **settings})
     honest = Run(config)
     scrambled = Run(config)
     c = scrambled.channel
