@@ -120,8 +120,9 @@ class Run:
         self.teacher = teacher if teacher is not None else Teacher.load(config.domain)
         self.rngs = rngs = _generators(config.seed)
         learner_input = domain.learner_input(config.observation)
+        # The frozen map from raw observations to the learner's (and classifier's) input; the
+        # teacher and the environment keep the raw observation.
         self.encode = learner_input.build_encoder() if learner_input.build_encoder else _identity
-        """Frozen map from raw observations to the learner's (and classifier's) input."""
 
         torch_seed = int(rngs["torch"].integers(2**63 - 1))
         with torch.random.fork_rng():
