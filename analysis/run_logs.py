@@ -1,8 +1,11 @@
 """``python -m analysis.run_logs FILE... [--csv OUT]``: summarise runs of ``python -m candere.run``.
 
 Diagnostic runs outside a Tune grid (a setting no figure varies, such as
-``--set pretrain_sampler=mixed_policy``) write one JSON line per report with ``--out``. Files
-named ``<condition>_s<seed>.jsonl`` are grouped by ``<condition>``; each group gets one row:
+``--set pretrain_sampler=mixed_policy``) write one JSON line per report with ``--out``, after a
+header line (``{"config": {...}, "commit": ..., ...}``: what produced the file), which is read
+apart from the reports. Files named ``<condition>_s<seed>.jsonl`` are grouped by
+``<condition>``; a file named otherwise takes its seed from its header and its whole stem as
+the condition. Each group gets one row:
 the final return of every seed (:func:`analysis.aggregate.final_performance`, the rule of
 ``docs/analysis.md``: mean ``eval/return_mean`` over the last 10 % of its steps), their mean,
 the area (mean over all reports), and the mean of a few filter metrics over the first and the
@@ -30,12 +33,35 @@ TRACKED = ("filter/pure_ratio", "filter/classifier_accuracy", "filter/pure_ratio
 _SEED = re.compile(r"^(?P<condition>.+)_s(?P<seed>\d+)$")
 
 
-def read_run_log(path: str | Path) -> pd.DataFrame:
-    """One run's JSON lines as a frame, one row per report, in step order."""
-    rows = [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+def read_run_log_with_header(path: str | Path) -> tuple[dict | None, pd.DataFrame]:
+    """One run's JSON lines: its header (the first line, if it is one; ``None`` for files
+    written before headers existed) and its reports as a frame, one row per report, in step
+    order. ``ValueError`` naming the file if a line is not JSON or there are no reports."""
+    header, rows = None, []
+    for number, line in enumerate(Path(path).read_text().splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError as error:
+            raise ValueError(f"{path}: line {number} is not JSON ({error.msg})") from None
+        if number == 1 and isinstance(row, dict) and isinstance(row.get("config"), dict) \
+                and STEP not in row:
+            header = row
+        elif isinstance(row, dict) and STEP in row:
+            rows.append(row)
+        else:
+            raise ValueError(f"{path}: line {number} is neither a header nor a report "
+                             f"(no '{STEP}')")
     if not rows:
         raise ValueError(f"{path}: no report lines")
-    return pd.DataFrame(rows).sort_values(STEP).reset_index(drop=True)
+    return header, pd.DataFrame(rows).sort_values(STEP).reset_index(drop=True)
+
+
+def read_run_log(path: str | Path) -> pd.DataFrame:
+    """One run's reports as a frame, one row per report, in step order (the header line, if
+    any, is skipped: :func:`read_run_log_with_header` returns it)."""
+    return read_run_log_with_header(path)[1]
 
 
 def _phase_mean(values: np.ndarray) -> float:
@@ -48,12 +74,17 @@ def summarise(paths: list[str | Path], last_frac: float = 0.1, phase_frac: float
     """One row per condition; see the module docstring for the columns."""
     frames = []
     for path in paths:
+        header, frame = read_run_log_with_header(path)
         match = _SEED.match(Path(path).stem)
-        if match is None:
-            raise ValueError(f"{path}: expected a name <condition>_s<seed>.jsonl")
-        frame = read_run_log(path)
-        frame["condition"], frame["seed"] = match["condition"], int(match["seed"])
-        frame["trial_id"], frame["step"] = Path(path).stem, frame[STEP].astype("int64")
+        if match is not None:
+            condition, seed = match["condition"], int(match["seed"])
+        elif header is not None and isinstance(header["config"].get("seed"), int):
+            condition, seed = Path(path).stem, header["config"]["seed"]
+        else:
+            raise ValueError(f"{path}: expected a name <condition>_s<seed>.jsonl (or a header "
+                             "line with the config's seed)")
+        frame["condition"], frame["seed"] = condition, seed
+        frame["trial_id"], frame["step"] = f"{condition}_s{seed}", frame[STEP].astype("int64")
         frames.append(frame)
     runs = pd.concat(frames, ignore_index=True)
     for key in ID_COLUMNS:  # final_performance keeps the id columns; these logs have none

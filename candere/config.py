@@ -143,6 +143,10 @@ class RunConfig:
         if self.pretrain_size is not None and (int(self.pretrain_size) != self.pretrain_size
                                                or self.pretrain_size < 0):
             raise ValueError(f"pretrain_size must be an integer >= 0, got {self.pretrain_size}")
+        for name in ("actor_hidden", "classifier_hidden"):
+            widths = getattr(self, name)
+            if any(int(width) != width or width < 1 for width in widths):
+                raise ValueError(f"{name} widths must be integers >= 1, got {list(widths)}")
         if self.min_buffer is not None and self.min_buffer < 1:
             raise ValueError(f"min_buffer must be >= 1, got {self.min_buffer}")
         if not 0.0 <= self.trace_decay <= 1.0:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -238,11 +239,13 @@ class Run:
 
     # --- reporting -------------------------------------------------------------------------
 
-    def advance(self, n_steps: int) -> dict[str, float]:
+    def advance(self, n_steps: int, on_step: Callable[[int], None] | None = None) -> dict[str, float]:
         """Take ``n_steps`` environment steps; metrics of this window (keys: candere.metrics).
 
         The greedy policy is evaluated whenever the step count reaches a multiple of
         ``eval_every``; the ``eval/*`` values are those of the latest evaluation.
+        ``on_step``, if given, is called with the run's step count after each environment
+        step (and its evaluation, if one was due): a progress display's hook.
         """
         if n_steps < 1:
             raise ValueError(f"n_steps must be >= 1, got {n_steps}")
@@ -250,6 +253,8 @@ class Run:
             self._env_step()
             if self.steps % self.config.eval_every == 0:
                 self.evaluate()
+            if on_step is not None:
+                on_step(self.steps)
         return self._report(n_steps)
 
     def _report(self, n_steps: int) -> dict[str, float]:

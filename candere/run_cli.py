@@ -1,11 +1,11 @@
-"""``python -m candere.run``: one run in the foreground, metrics as JSON lines.
+"""python -m candere.run: one run in the foreground, metrics as JSON lines.
 
-The way a researcher debugs one configuration before a grid::
+The way to debug one configuration before a grid:
 
     python -m candere.run --domain cartpole --algorithm candere_coach --noise 0.3 \\
         --steps 10000 --seed 0 --actor-hidden 256,256 --out run.jsonl
 
-Every :class:`candere.config.RunConfig` field can also be set with ``--set key=value``.
+Every RunConfig field (candere/config.py) can also be set with --set key=value.
 """
 
 from __future__ import annotations
@@ -13,24 +13,96 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shlex
 import sys
 from contextlib import nullcontext
 
 from candere.algorithms import ALGORITHMS
-from candere.config import DOMAIN_DEFAULT, RunConfig
+from candere.cli import (
+    EXIT_BAD_INPUT,
+    HelpFormatter,
+    OneLineParser,
+    bad_input,
+    check_output_file,
+    git_commit,
+    package_version,
+)
+from candere.config import DOMAIN_DEFAULT, DOMAIN_HYPERPARAMETERS, RunConfig
 from candere.domains import domain_names
 
+PROG = "python -m candere.run"
+PROGRESS_SMOOTHING = 0.3
+"""tqdm's ``smoothing``: the rate behind the remaining time is an exponential moving average
+that weighs the latest refresh by 0.3, so the estimate follows the recent speed (the steps
+slow down once updates start, and again as the network learns)."""
 
-def _budget(text: str):
+EPILOG = f"""\
+output:
+  JSON lines on --out (or stdout). The first line is the run's header:
+    {{"config": {{...every RunConfig field, defaults resolved...}}, "commit": ..., "dirty": ...,
+     "candere_version": ..., "command": ...}}
+  then one line per --eval-every steps with the metrics of candere/metrics.py
+  (env/steps, eval/return_mean, feedback/used, ...; NaN is written as null).
+
+progress bar (stderr; --no-progress turns it off):
+  33%|###   | 3300/10000 [00:41<01:25, 78.4step/s, return 21.3, labels 330/1000]
+  3300/10000   environment steps taken / planned; the bar moves with every step
+  [00:41<01:25 time elapsed < time remaining: the steps left divided by the recent rate
+               (an exponential moving average, smoothing {PROGRESS_SMOOTHING})
+  78.4step/s   that recent rate
+  return 21.3  mean return of the latest evaluation of the greedy policy (every
+               --eval-every steps; ? before the first)
+  labels 330/1000  teacher labels used so far / the budget (no /N when unlimited)
+
+exit codes: 0 done; 2 bad input (one line on stderr, nothing written)."""
+
+
+def _domain_defaults(key: str) -> str:
+    return ", ".join(f"{domain} {values[key]}" for domain, values in DOMAIN_HYPERPARAMETERS.items())
+
+
+def _budget(text: str) -> int | str | None:
+    """``--budget``: an integer >= 0, ``unlimited`` (also ``none``, ``inf``) or ``default``."""
     if text.lower() in ("none", "unlimited", "inf"):
         return None
     if text == DOMAIN_DEFAULT:
         return DOMAIN_DEFAULT
-    return int(text)
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a budget; expected an integer >= 0 (labels), 'unlimited' or "
+            f"'default' (the domain's: {_domain_defaults('budget')})")
+    return value
 
 
 def _widths(text: str) -> tuple[int, ...]:
-    return tuple(int(v) for v in text.split(",") if v)
+    """``--actor-hidden``: comma-separated hidden-layer widths, each an integer >= 1."""
+    try:
+        widths = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        widths = ()
+    if not widths or min(widths) < 1:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected comma-separated hidden-layer widths, each an integer >= 1 "
+            "(e.g. 256,256)")
+    return widths
+
+
+def _int_at_least(minimum: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = minimum - 1
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{text!r}: expected an integer >= {minimum}")
+        return value
+
+    parse.__name__ = f"integer >= {minimum}"
+    return parse
 
 
 def _json_value(text: str):
@@ -40,25 +112,53 @@ def _json_value(text: str):
         return text
 
 
-def parse_config(argv: list[str] | None) -> tuple[RunConfig, argparse.Namespace]:
-    """Parse the command line into a validated :class:`RunConfig` and the other options."""
-    parser = argparse.ArgumentParser(prog="python -m candere.run", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--domain", default="cartpole", choices=domain_names())
-    parser.add_argument("--algorithm", default="candere_coach", choices=list(ALGORITHMS))
-    parser.add_argument("--noise", type=float, default=0.3, help="feedback noise rate in [0, 0.5)")
-    parser.add_argument("--steps", type=int, default=10_000, help="environment steps")
-    parser.add_argument("--seed", type=int, default=0)
+def build_parser() -> argparse.ArgumentParser:
+    """The command line (every option's default is in its help)."""
+    defaults = RunConfig()
+    parser = OneLineParser(prog=PROG, description=__doc__, epilog=EPILOG,
+                           formatter_class=HelpFormatter)
+    parser.add_argument("--domain", default="cartpole", choices=domain_names(),
+                        help="the environment (default: cartpole)")
+    parser.add_argument("--algorithm", default="candere_coach", choices=list(ALGORITHMS),
+                        help="the learner and its filter (default: candere_coach)")
+    parser.add_argument("--noise", type=float, default=0.3,
+                        help="feedback noise rate in [0, 0.5): each label is flipped with this "
+                        "probability (default: 0.3)")
+    parser.add_argument("--steps", type=int, default=10_000,
+                        help="environment steps to run (default: 10000)")
+    parser.add_argument("--seed", type=_int_at_least(0), default=0,
+                        help="seed of every random draw of the run: the same seed and settings "
+                        "give the same numbers (default: 0)")
     parser.add_argument("--budget", type=_budget, default=DOMAIN_DEFAULT,
-                        help="max labels; 'unlimited'; 'default' = the domain's (CartPole 1000)")
-    parser.add_argument("--pretrain-size", type=int, default=None, help="pretraining states")
-    parser.add_argument("--actor-hidden", type=_widths, default=None, help="e.g. 256,256")
-    parser.add_argument("--eval-every", type=int, default=None, help="steps between evaluations")
+                        help="most teacher labels: an integer >= 0, 'unlimited', or 'default' = "
+                        f"the domain's ({_domain_defaults('budget')}) (default: default)")
+    parser.add_argument("--pretrain-size", type=int, default=None,
+                        help="states in the classifier's pretraining dataset (default: the "
+                        f"domain's: {_domain_defaults('pretrain_size')})")
+    parser.add_argument("--actor-hidden", type=_widths, default=None, metavar="W[,W...]",
+                        help="hidden widths of the actor / H-model, e.g. 256,256 (default: "
+                        f"{','.join(map(str, defaults.actor_hidden))}, the paper's)")
+    parser.add_argument("--eval-every", type=int, default=None,
+                        help="environment steps between evaluations and JSON lines "
+                        f"(default: {defaults.eval_every})")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="any RunConfig field (value parsed as JSON when it can be)")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads")
-    parser.add_argument("--out", default=None, help="JSON-lines file (default: stdout)")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+                        help="any RunConfig field, e.g. --set batch_size=64 (value parsed as "
+                        "JSON when it can be; repeatable)")
+    parser.add_argument("--threads", type=_int_at_least(1), default=1,
+                        help="torch threads (default: 1)")
+    parser.add_argument("--out", default=None,
+                        help="JSON-lines file in an existing folder (default: stdout)")
+    parser.add_argument("--no-progress", action="store_true",
+                        help="no progress bar on stderr (default: shown)")
+    return parser
+
+
+def parse_config(argv: list[str] | None) -> tuple[RunConfig, argparse.Namespace]:
+    """Parse the command line into a validated :class:`RunConfig` and the other options.
+
+    Bad input exits with code 2 and one line on stderr (:class:`candere.cli.OneLineParser`).
+    """
+    parser = build_parser()
     args = parser.parse_args(argv)
     values = {"domain": args.domain, "algorithm": args.algorithm, "noise": args.noise,
               "steps": args.steps, "seed": args.seed, "budget": args.budget}
@@ -77,31 +177,82 @@ def parse_config(argv: list[str] | None) -> tuple[RunConfig, argparse.Namespace]
         config = RunConfig.from_dict(values)
     except (ValueError, TypeError) as error:
         parser.error(str(error))
+    if args.out is not None:
+        try:
+            check_output_file(args.out)
+        except ValueError as error:
+            parser.error(str(error))
     return config, args
+
+
+def run_header(config: RunConfig, argv: list[str]) -> dict:
+    """The first JSON line of a run's output: what produced the file.
+
+    ``config``: every field of the resolved :class:`RunConfig` (``budget: null`` is
+    unlimited); ``commit`` / ``dirty``: the git checkout (``null`` outside one);
+    ``candere_version``; ``command``: the command line as typed.
+    """
+    return {"config": config.resolved().to_dict(), **git_commit(),
+            "candere_version": package_version(), "command": " ".join([PROG, shlex.join(argv)])}
+
+
+def is_header(row: dict) -> bool:
+    """Whether a parsed JSON line is a run header (:func:`run_header`), not a report."""
+    return isinstance(row.get("config"), dict) and "env/steps" not in row
 
 
 def _clean(metrics: dict) -> dict:
     return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in metrics.items()}
 
 
+def _postfix(metrics: dict | None, budget: int | None) -> str:
+    """``return 21.3, labels 330/1000`` (``return ?`` before the first evaluation)."""
+    ret = (metrics or {}).get("eval/return_mean", math.nan)
+    used = int((metrics or {}).get("feedback/used", 0))
+    labels = f"{used}/{budget}" if budget is not None else f"{used}"
+    return f"return {'?' if ret != ret else f'{ret:.1f}'}, labels {labels}"
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run one configuration; one JSON line per evaluation window. Returns the exit code."""
+    """Run one configuration; a header line, then one JSON line per evaluation window.
+    Returns the exit code (0 done, 2 bad input)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     config, args = parse_config(argv)
     import torch
     from tqdm import tqdm
 
     from candere.run import Run
+    from candere.teachers.expert import UntrustedExpertError
 
     torch.set_num_threads(args.threads)
-    run = Run(config)
+    try:
+        run = Run(config)
+    except (UntrustedExpertError, FileNotFoundError) as error:
+        return bad_input(PROG, str(error))
+    budget = run.config.budget
     chunk = run.config.eval_every
-    with (open(args.out, "w") if args.out else nullcontext(sys.stdout)) as out:
-        bar = tqdm(total=config.steps, unit="step", disable=args.no_progress, file=sys.stderr)
-        while run.steps < config.steps:
-            metrics = run.advance(min(chunk, config.steps - run.steps))
-            out.write(json.dumps(_clean(metrics)) + "\n")
+    to_stdout = args.out is None
+    with (nullcontext(sys.stdout) if to_stdout else open(args.out, "w", encoding="utf-8")) as out:
+        bar = tqdm(total=config.steps, unit="step", disable=args.no_progress, file=sys.stderr,
+                   dynamic_ncols=True, smoothing=PROGRESS_SMOOTHING, mininterval=0.2,
+                   postfix=_postfix(None, budget))
+
+        def write(row: dict) -> None:
+            line = json.dumps(row)
+            if to_stdout and not bar.disable:
+                tqdm.write(line, file=out)  # clears and redraws the bar around the line
+            else:
+                out.write(line + "\n")
             out.flush()
-            bar.update(metrics["env/steps"] - bar.n)
-            bar.set_postfix(ret=f"{metrics['eval/return_mean']:.1f}", fb=metrics["feedback/used"])
+
+        write(run_header(run.config, argv))
+        while run.steps < config.steps:
+            metrics = run.advance(min(chunk, config.steps - run.steps),
+                                  on_step=lambda steps: bar.update(steps - bar.n))
+            write(_clean(metrics))
+            bar.set_postfix_str(_postfix(metrics, budget))
         bar.close()
     return 0
+
+
+__all__ = ["EXIT_BAD_INPUT", "build_parser", "is_header", "main", "parse_config", "run_header"]

@@ -24,12 +24,28 @@ import logging
 import os
 import sys
 
+from candere.cli import OneLineParser
 from candere.orchestration.cluster import ClusterError, connect
 from candere.orchestration.cost import grid_cpu_hours
 from candere.orchestration.storage import StorageError, check_writable, experiment_name
 from candere.trainable import split_config
 
 EXIT_OK, EXIT_TRIALS_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+PROGRESS_HELP = """\
+progress line (stderr; rewritten in place on a terminal, one line every 30 s otherwise):
+  fig_exp1-local: 12/30 done, 2 running, 16 pending, 0 errored | 43% of env steps |
+      6m10s elapsed, ETA 8m02s
+  12/30 done   trials that ran to their last step / trials of the grid
+  running      trials training now;  pending: not started yet (or waiting for a CPU)
+  errored      trials that failed more than --max-failures times (rerun to retry them)
+  43% of env steps  environment steps done by all trials / planned for all of them
+  elapsed      time since this command started (a resumed run starts its clock again)
+  ETA          steps left / the step rate of the last 5 minutes (? until a trial reports)
+  A narrow terminal gets a shorter wording (e.g. "12/30 done, 2 run, 16 wait, 0 err |
+  43% | 6m10s, ETA 8m02s")."""
+"""The progress line's fields, for ``--help`` (the line: candere/orchestration/progress.py)."""
 
 
 class InputError(ValueError):
@@ -40,8 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
     """The command line."""
     from tune_configs.presets import presets
 
-    parser = argparse.ArgumentParser(prog="python -m candere.tune", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = OneLineParser(prog="python -m candere.tune", description=__doc__,
+                           epilog=PROGRESS_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("name", help="a grid (`list` prints them): a figure label such as "
                         "fig:exp1 or fig_exp1, tab:summary, or paper_figures")
     parser.add_argument("--preset", default="local", choices=list(presets()),

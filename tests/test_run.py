@@ -148,7 +148,8 @@ def test_cli_writes_json_lines(tmp_path):
            "--actor-hidden", "16", "--set", "batch_size=8", "--set", "eval_episodes=1",
            "--set", "classifier_pretrain_epochs=2", "--out", str(out), "--no-progress"]
     subprocess.run(cmd, check=True, timeout=120)
-    rows = [json.loads(line) for line in out.read_text().splitlines()]
+    header, *rows = [json.loads(line) for line in out.read_text().splitlines()]
+    assert header["config"]["steps"] == 400
     assert [row["env/steps"] for row in rows] == [200, 400]
     bad = subprocess.run([sys.executable, "-m", "candere.run", "--noise", "0.7"],
                          capture_output=True, text=True, timeout=60)

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from analysis.run_logs import main, summarise
+from analysis.run_logs import main, read_run_log_with_header, summarise
 
 
 def _write(path, returns, pure=None):
@@ -41,4 +41,23 @@ def test_badly_named_or_empty_logs_exit_2(tmp_path, capsys):
     assert "expected a name <condition>_s<seed>.jsonl" in capsys.readouterr().err
     (tmp_path / "x_s0.jsonl").write_text("")
     assert main([str(tmp_path / "x_s0.jsonl")]) == 2
+    assert "no report lines" in capsys.readouterr().err
+
+
+def test_header_line_is_read_apart_and_gives_the_seed(tmp_path, capsys):
+    header = {"config": {"domain": "cartpole", "seed": 4, "steps": 2000}, "commit": None,
+              "candere_version": "0.1.0", "command": "python -m candere.run --seed 4"}
+    reports = [{"env/steps": 1000, "eval/return_mean": 10.0},
+               {"env/steps": 2000, "eval/return_mean": 30.0}]
+    named = tmp_path / "mixed_s0.jsonl"
+    named.write_text("\n".join(json.dumps(r) for r in [header, *reports]) + "\n")
+    header_read, frame = read_run_log_with_header(named)
+    assert header_read == header and list(frame["env/steps"]) == [1000, 2000]
+    unnamed = tmp_path / "run.jsonl"  # no _s<seed> in the name: the header's seed is used
+    unnamed.write_text(named.read_text())
+    table = summarise([named, unnamed]).set_index("condition")
+    assert table.loc["mixed", "final_per_seed"] == "30" and table.loc["run", "seeds"] == 1
+    assert main([str(unnamed)]) == 0 and "| run | 1 | 30 |" in capsys.readouterr().out
+    (tmp_path / "only_s0.jsonl").write_text(json.dumps(header) + "\n")
+    assert main([str(tmp_path / "only_s0.jsonl")]) == 2
     assert "no report lines" in capsys.readouterr().err

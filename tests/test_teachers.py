@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import sys
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 from candere.teachers import Teacher, UntrustedExpertError
+from candere.teachers.__main__ import main as teachers_main
 from candere.teachers.expert import expert_path, read_manifest, sha256_of
 from candere.teachers.training import evaluate_teacher
 
@@ -62,8 +64,30 @@ def test_unknown_domain_teacher():
         Teacher.load("pong")
 
 
-def test_evaluate_cli_prints_mean_on_last_line():
+def test_evaluate_cli_prints_one_labelled_line():
     command = [sys.executable, "-m", "candere.teachers", "evaluate", "cartpole", "--episodes", "2"]
     out = subprocess.run(command,
                          capture_output=True, text=True, check=True, timeout=120).stdout
-    assert float(out.strip().splitlines()[-1]) >= 990
+    lines = out.strip().splitlines()
+    assert len(lines) == 1, out  # no bare, unlabelled number after the summary
+    match = re.fullmatch(r"cartpole: mean return ([\d.]+) std ([\d.]+) over 2 episodes", lines[0])
+    assert match and float(match.group(1)) >= 990
+
+
+@pytest.mark.parametrize("case", ["tampered", "missing", "folder"])
+def test_evaluate_cli_bad_path_is_one_line_with_exit_2(tmp_path, capsys, case):
+    path = tmp_path / "cartpole.zip"
+    if case == "tampered":
+        shutil.copy(expert_path("cartpole"), path)
+        with open(path, "ab") as handle:
+            handle.write(b"\0")
+        message = f"expert file {path} has sha256 .* does not list; refusing to unpickle it"
+    elif case == "missing":
+        message = f"no expert file at {path}; train one with"
+    else:
+        path = tmp_path
+        message = f"--path {tmp_path}: is a folder; expected an expert zip file"
+    assert teachers_main(["evaluate", "cartpole", "--path", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert re.search(message, err), err

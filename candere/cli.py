@@ -1,0 +1,83 @@
+"""What the command lines share: one-line errors with exit code 2, and the provenance of an
+output file (package version, git commit).
+
+A newcomer's bad input must end in one line on stderr that names the value and what is
+allowed, with exit code 2, before anything is created: :class:`OneLineParser` makes
+argparse's own errors (unknown option, bad type, missing argument) one line instead of the
+usage block and the message.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+from typing import NoReturn
+
+EXIT_BAD_INPUT = 2
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An :class:`argparse.ArgumentParser` whose errors are one line: ``PROG: error: MESSAGE
+    (see --help)`` on stderr, exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``message`` on one line and exit with code 2."""
+        text = " ".join(str(message).split())
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {text} (see --help)\n")
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the description's and epilog's line breaks (they hold examples and tables)."""
+
+
+def bad_input(prog: str, message: str) -> int:
+    """Print ``PROG: error: MESSAGE`` (one line) on stderr; returns exit code 2."""
+    print(f"{prog}: error: {' '.join(str(message).split())}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def check_output_file(path: str, option: str = "--out") -> None:
+    """Raise ``ValueError`` (one line, naming ``path`` and what is allowed) unless ``path`` can
+    be created or overwritten as a file: not a folder, in a folder that exists and is
+    writable. Creates nothing."""
+    import os
+
+    target = Path(path)
+    if target.is_dir():
+        raise ValueError(f"{option} {path}: is a folder; expected a file path, e.g. "
+                         f"{target / 'run.jsonl'}")
+    parent = target.parent
+    if not parent.exists():
+        raise ValueError(f"{option} {path}: folder {parent} does not exist; create it first "
+                         f"(mkdir -p {parent}) or write into an existing folder")
+    if not parent.is_dir():
+        raise ValueError(f"{option} {path}: {parent} is not a folder")
+    if not os.access(parent, os.W_OK) or (target.exists() and not os.access(target, os.W_OK)):
+        raise ValueError(f"{option} {path}: not writable; choose a path you can write")
+
+
+def package_version() -> str | None:
+    """The installed candere version (``None`` if the package metadata is not installed)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("candere")
+    except PackageNotFoundError:
+        return None
+
+
+def git_commit() -> dict[str, object]:
+    """``{"commit": <hex or None>, "dirty": <bool or None>}`` of the checkout this package runs
+    from (``None`` when it is not a git checkout, e.g. a wheel install, or git is missing)."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                                text=True, timeout=10, check=True).stdout.strip()
+        status = subprocess.run(["git", "-C", str(root), "status", "--porcelain",
+                                 "--untracked-files=no"], capture_output=True, text=True,
+                                timeout=10, check=True).stdout
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
+    return {"commit": commit or None, "dirty": bool(status.strip()) if commit else None}
