@@ -1,44 +1,90 @@
-"""``python -m analysis PATH [PATH ...] [--out DIR]``: every figure, the summary table and
-the report from stored Ray Tune results. Exit code 2 (one line on stderr) if there are none."""
+"""``python -m analysis PATH [PATH ...] [--out DIR] [--labels fig:exp1,...]``: the figures the
+results hold, the summary table and the report from stored Ray Tune results. Bad input (no
+results, an unknown label, an option out of range) exits with code 2 and one line on stderr,
+before anything is created."""
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from analysis.load import NoResultsError
 from analysis.pipeline import Settings, claims_overview, run_analysis
+from candere.cli import HelpFormatter, OneLineParser
+
+PROG = "python -m analysis"
+FORMATS = ("png", "pdf", "svg")
 
 
-def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+def build_parser() -> OneLineParser:
     """The command line (see ``docs/analysis.md``)."""
-    parser = argparse.ArgumentParser(
-        prog="python -m analysis",
+    parser = OneLineParser(
+        prog=PROG, formatter_class=HelpFormatter,
         description="Figures, summary table and report from stored Ray Tune results.")
     parser.add_argument("paths", nargs="+", help="experiment folders, storage roots or URIs "
                         "(s3://, gs://, file://)")
-    parser.add_argument("--out", default="analysis_out", help="output folder (default: "
-                        "analysis_out)")
+    parser.add_argument("--out", default="analysis_out", help="output folder, created if "
+                        "needed (default: analysis_out)")
+    parser.add_argument("--labels", default=None, metavar="LABEL[,LABEL...]",
+                        help="figures to draw and whose claims to check, e.g. fig:exp1 (or "
+                        "fig_exp1); 'all' for every figure (default: the figures the results "
+                        "hold a curve of)")
+    parser.add_argument("--y-range", choices=("domain", "data"), default="domain",
+                        help="return axes: 'domain' = the domain's return range (CartPole "
+                        "0-1000, DoorKey 0-1, LunarLander with its success line 200) or "
+                        "'data' = fitted to the curves (default: domain)")
     parser.add_argument("--smooth", type=int, default=1, help="rolling mean over this many "
                         "reports per seed before averaging (default 1 = off)")
     parser.add_argument("--stat", choices=("mean", "iqm"), default="mean",
                         help="figure line statistic (default mean)")
     parser.add_argument("--last-frac", type=float, default=0.1, help="final window: last "
-                        "fraction of each seed's steps (default 0.1)")
-    parser.add_argument("--alpha", type=float, default=0.05, help="test level (default 0.05)")
-    parser.add_argument("--n-resamples", type=int, default=2000, help="bootstrap resamples")
-    parser.add_argument("--seed", type=int, default=0, help="bootstrap seed")
-    parser.add_argument("--formats", default="png,pdf", help="figure formats (default png,pdf)")
-    return parser.parse_args(argv)
+                        "fraction of each seed's steps, in (0, 1] (default 0.1)")
+    parser.add_argument("--alpha", type=float, default=0.05, help="test level, in (0, 1) "
+                        "(default 0.05)")
+    parser.add_argument("--n-resamples", type=int, default=2000, help="bootstrap resamples "
+                        "(default 2000)")
+    parser.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
+    parser.add_argument("--formats", default="png,pdf", help="figure formats, comma-separated "
+                        f"from {', '.join(FORMATS)} (default png,pdf)")
+    return parser
+
+
+def parse_args(argv: Sequence[str] | None = None):
+    """Parse and check the command line; bad values exit with code 2 and one line."""
+    from analysis.figures import resolve_labels
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.smooth < 1:
+        parser.error(f"--smooth {args.smooth}: expected an integer >= 1 (1 = off)")
+    if not 0.0 < args.last_frac <= 1.0:
+        parser.error(f"--last-frac {args.last_frac}: expected a fraction in (0, 1]")
+    if not 0.0 < args.alpha < 1.0:
+        parser.error(f"--alpha {args.alpha}: expected a level in (0, 1)")
+    if args.n_resamples < 1:
+        parser.error(f"--n-resamples {args.n_resamples}: expected an integer >= 1")
+    formats = tuple(f for f in args.formats.split(",") if f)
+    if not formats or any(f not in FORMATS for f in formats):
+        parser.error(f"--formats {args.formats!r}: expected comma-separated formats from "
+                     f"{', '.join(FORMATS)}")
+    args.formats = formats
+    if args.labels is not None:
+        try:
+            args.labels = tuple(resolve_labels([n for n in args.labels.split(",") if n]))
+        except ValueError as error:
+            parser.error(f"--labels: {error}")
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        parser.error(f"--out {args.out}: is a file; expected a folder (created if needed)")
+    return args
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the analysis; returns the process exit code (0 ok, 2 no results)."""
+    """Run the analysis; returns the process exit code (0 ok, 2 bad input or no results)."""
     args = parse_args(argv)
     settings = Settings(smooth=args.smooth, stat=args.stat, last_frac=args.last_frac,
                         alpha=args.alpha, n_resamples=args.n_resamples, seed=args.seed,
-                        formats=tuple(f for f in args.formats.split(",") if f))
+                        formats=args.formats, labels=args.labels, y_range=args.y_range)
     try:
         out = run_analysis(args.paths, args.out, settings)
     except NoResultsError as error:
@@ -47,9 +93,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     for warning in out["warnings"]:
         print(f"warning: {warning}", file=sys.stderr)
     print(f"report: {out['report']}")
-    print(f"figures: {len(out['figures'])}; claims: {claims_overview(out['claims'])}; "
-          f"summary cells agreeing with the paper: {int(out['summary']['agrees'].sum())}"
-          f"/{int((out['summary']['ours'] != 'missing').sum())} compared")
+    drawn = ", ".join(out["figures"]) or "none (no figure's conditions in the results)"
+    print(f"figures: {len(out['figures'])} ({drawn}); claims of these figures: "
+          f"{claims_overview(out['claims'])}")
+    compared = int((out["summary"]["ours"] != "missing").sum())
+    if compared:
+        print(f"tab:summary cells agreeing with the paper: {int(out['summary']['agrees'].sum())}"
+              f"/{compared} compared")
+    if out["smoke"]:
+        print(f"smoke preset ({', '.join(out['smoke'])}): a check that everything runs; "
+              "smoke runs are not results")
     return 0
 
 

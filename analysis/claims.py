@@ -130,10 +130,14 @@ def _fmt(values: np.ndarray) -> str:
 
 
 def _missing(*groups: tuple[str, np.ndarray]) -> ClaimResult | None:
+    """``missing`` if a group has fewer than :data:`MIN_SEEDS` seeds: the evidence starts
+    with ``no results`` when no group has any, else with ``too few seeds``."""
     short = [f"{name}: {values.size} seed(s)" for name, values in groups
              if values.size < MIN_SEEDS]
     if short:
-        return ClaimResult("missing", "too few seeds: " + "; ".join(short))
+        reason = "no results" if all(values.size == 0 for _, values in groups) else "too few seeds"
+        return ClaimResult("missing", f"{reason} (a test needs >= {MIN_SEEDS} per condition): "
+                           + "; ".join(short))
     return None
 
 
@@ -253,12 +257,17 @@ def decreases_with_noise(conds: Sequence[dict], kind: str = "final"
     """Check: per-seed scores fall as noise rises (Spearman rho < 0, one-sided p < alpha)."""
 
     def check(data: ClaimData) -> ClaimResult:
-        noise, scores, parts = [], [], []
+        noise, scores, parts, groups = [], [], [], []
         for cond in conds:
             values = seed_scores(data, cond, kind=kind)
             noise += [cond["noise"]] * values.size
             scores += list(values)
             parts.append(f"{cond['noise']:.0%}: {_fmt(values)}")
+            groups.append((f"{cond['noise']:.0%} noise", values))
+        tested = [(name, values) for name, values in groups if values.size]
+        missing = _missing(*tested) if tested else _missing(*groups)
+        if missing:  # one seed per level: rho would be a rank of single runs (or NaN)
+            return missing
         if len({n for n in noise}) < 3 or len(scores) < 2 * MIN_SEEDS:
             return ClaimResult("missing", "fewer than 3 noise levels with results: "
                                + "; ".join(parts))

@@ -6,10 +6,18 @@ frame (:func:`analysis.aggregate.aggregate_curves`) matching ``panel.conditions(
 environment steps, y is ``panel.metric``, hue is ``panel.hue``. Lines are the across-seed
 mean (or IQM) and the shaded band its 95% bootstrap CI.
 
-Colours are colour-blind-safe and fixed: every algorithm has the same colour in every figure
-(:data:`ALGORITHM_COLORS`, seaborn's ``colorblind`` palette); ordered hues (noise, budget,
-pretraining size) use the ``viridis`` map. Plot functions take data and return
-``(fig, axes)``; they compute nothing beyond selecting rows.
+Colours are colour-blind-safe and fixed: every algorithm has the same distinct hue in every
+figure (:data:`ALGORITHM_COLORS`, seaborn's ``colorblind`` palette); ordered conditions (noise,
+budget, pretraining size) take an ordered palette (:data:`ORDERED_CMAP`, dark blue to orange:
+hue and lightness both change) indexed by the value's place among every value that hue takes
+in :data:`tune_configs.figures.FIGURES`, so 20 % noise has one colour in every figure.
+
+Return axes span the domain's return range (:func:`return_range`: 0 to the maximum where the
+domain has one, CartPole 1000 and DoorKey 1; LunarLander's success line at 200 is drawn and
+kept in view) unless ``y_range="data"``. A curve of one seed has no band and says so in the
+legend; curves that coincide exactly are named on the panel; ``note`` (e.g. for smoke runs) is
+written across the figure. Plot functions take data and return ``(fig, axes)``; they compute
+nothing beyond selecting rows.
 """
 
 from __future__ import annotations
@@ -21,7 +29,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import seaborn as sns
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure as MplFigure
 from matplotlib.ticker import FuncFormatter
@@ -73,11 +80,57 @@ def hue_label(hue: str, value) -> str:
     return str(value)
 
 
+ORDERED_CMAP = "plasma"
+"""The ordered palette: matplotlib's ``plasma`` between :data:`ORDERED_SPAN` (dark blue,
+purple, magenta, salmon, orange), perceptually ordered and with a change of hue between
+neighbours, unlike ``viridis`` whose low end (0 / 10 / 20 %) is three similar dark blues."""
+ORDERED_SPAN = (0.0, 0.82)
+"""The part of :data:`ORDERED_CMAP` used (its pale yellow end is hard to see on white)."""
+
+
+def _order_key(value) -> tuple:
+    return (1, 0.0) if value is None else (0, float(value))
+
+
+def ordered_values(hue: str) -> list:
+    """Every value the ordered condition ``hue`` takes in any panel of
+    :data:`tune_configs.figures.FIGURES`, ascending (an unlimited ``None`` budget last)."""
+    values = {v for figure in FIGURES.values() for panel in figure.panels if panel.hue == hue
+              for v in panel.hue_values}
+    return sorted(values, key=_order_key)
+
+
+def ordered_color(hue: str, value) -> tuple:
+    """The colour of ``value`` of the ordered condition ``hue``: the same in every figure."""
+    import matplotlib
+
+    values = ordered_values(hue)
+    if value not in values:
+        values = sorted([*values, value], key=_order_key)
+    low, high = ORDERED_SPAN
+    position = values.index(value) / max(1, len(values) - 1)
+    return tuple(matplotlib.colormaps[ORDERED_CMAP](low + (high - low) * position))
+
+
 def hue_colors(panel: Panel) -> list:
     """Colours of the panel's curves, in ``panel.hue_values`` order."""
     if panel.hue == "algorithm":
         return [ALGORITHM_COLORS.get(v, (0.3, 0.3, 0.3)) for v in panel.hue_values]
-    return list(sns.color_palette("viridis", len(panel.hue_values)))
+    return [ordered_color(panel.hue, v) for v in panel.hue_values]
+
+
+def return_range(domain: str | None) -> tuple[float | None, float | None, float | None]:
+    """``(low, high, success)`` of the return axis of ``domain``: 0 to the domain's maximum
+    return where it has one (CartPole 1000, DoorKey 1); for a domain without one (Lunar
+    Lander) no bounds but its success return (200), which the axis keeps in view."""
+    from candere.domains import domain_names, get_domain
+
+    if domain not in domain_names():
+        return None, None, None
+    spec = get_domain(domain)
+    if spec.max_return is not None:
+        return 0.0, float(spec.max_return), spec.success_return
+    return None, None, spec.success_return
 
 
 def _steps_text(value: float, _position: int) -> str:
@@ -89,14 +142,21 @@ def _steps_text(value: float, _position: int) -> str:
     return f"{value:g}"
 
 
-def plot_panel(ax: Axes, panel: Panel, curves: pd.DataFrame, stat: str = "mean") -> int:
+def plot_panel(ax: Axes, panel: Panel, curves: pd.DataFrame, stat: str = "mean",
+               y_range: str = "domain") -> int:
     """Draw one panel on ``ax`` from the curve frame; returns the number of curves drawn.
 
     ``curves``: rows of :func:`analysis.aggregate.aggregate_curves`. Conditions without rows
-    appear in the legend as "no results"; an entirely empty panel is annotated.
+    appear in the legend as "no results"; an entirely empty panel is annotated. A curve of
+    one seed is labelled "n = 1: no band"; curves that coincide are named on the panel.
+    ``y_range``: ``"domain"`` (return panels span :func:`return_range`) or ``"data"``
+    (matplotlib's autoscaling).
     """
+    if y_range not in ("domain", "data"):
+        raise ValueError(f"y_range must be 'domain' or 'data', got {y_range!r}")
     rows = curves[curves["metric"] == panel.metric] if len(curves) else curves
     drawn = 0
+    series: dict[tuple, list[str]] = {}
     for condition, value, color in zip(panel.conditions(), panel.hue_values, hue_colors(panel),
                                        strict=True):
         name = hue_label(panel.hue, value)
@@ -106,22 +166,35 @@ def plot_panel(ax: Axes, panel: Panel, curves: pd.DataFrame, stat: str = "mean")
             continue
         seeds = int(data["n_seeds"].max())
         style = ALGORITHM_LINESTYLES.get(value, "-") if panel.hue == "algorithm" else "-"
+        label = f"{name} (n = 1: no band)" if seeds < 2 else f"{name} (n={seeds})"
         ax.plot(data["step"], data[stat], color=color, linewidth=1.6, linestyle=style,
-                label=f"{name} (n={seeds})")
+                label=label)
         low, high = data[f"{stat}_low"], data[f"{stat}_high"]
         if np.isfinite(low).any():
             ax.fill_between(data["step"], low, high, color=color, alpha=0.2, linewidth=0)
+        key = tuple(zip(data["step"].tolist(), np.round(data[stat].to_numpy(float), 9).tolist(),
+                        strict=True))
+        series.setdefault(key, []).append(name)
         drawn += 1
     if drawn == 0:
         ax.text(0.5, 0.5, "no results", transform=ax.transAxes, ha="center", va="center",
                 fontsize=14, color="0.45")
         ax.set_xticks([])
         ax.set_yticks([])
+    same = [names for names in series.values() if len(names) > 1]
+    if same:
+        text = "; ".join(f"{', '.join(names)}: identical curves (drawn on top of each other)"
+                         for names in same)
+        ax.text(0.02, 0.97, "\n".join(textwrap.wrap(text, 48)), transform=ax.transAxes,
+                ha="left", va="top", fontsize=7.5, color="0.2",
+                bbox={"facecolor": "white", "edgecolor": "0.7", "alpha": 0.85})
     ax.set_title("\n".join(textwrap.wrap(panel.title, 50)), fontsize=10)
     ax.set_xlabel("Environment steps")
     ax.set_ylabel(METRIC_LABELS.get(panel.metric, panel.metric))
     if panel.metric == PURE_RATIO and drawn:
         ax.set_ylim(max(0.0, min(0.5, ax.get_ylim()[0])), 1.01)
+    if panel.metric == RETURN and drawn and y_range == "domain":
+        _domain_ylim(ax, panel.fixed.get("domain"))
     ax.grid(True, alpha=0.3)
     ax.xaxis.set_major_formatter(FuncFormatter(_steps_text))
     ax.legend(title=HUE_NAMES.get(panel.hue, panel.hue), fontsize=7, title_fontsize=8,
@@ -129,29 +202,55 @@ def plot_panel(ax: Axes, panel: Panel, curves: pd.DataFrame, stat: str = "mean")
     return drawn
 
 
+def _domain_ylim(ax: Axes, domain: str | None) -> None:
+    """Span the domain's return range (:func:`return_range`); draw its success line."""
+    low, high, success = return_range(domain)
+    if high is not None:
+        margin = 0.03 * (high - low)
+        ax.set_ylim(low - margin, high + margin)
+    if success is not None:
+        ax.axhline(success, color="0.35", linewidth=0.9, linestyle=(0, (4, 3)), zorder=0.5)
+        ax.annotate(f"success {success:g}", xy=(1.0, success), xycoords=("axes fraction", "data"),
+                    xytext=(-3, 3), textcoords="offset points", ha="right", va="bottom",
+                    fontsize=7, color="0.35")
+        if high is None:
+            bottom, top = ax.get_ylim()
+            ax.set_ylim(min(bottom, success), max(top, success + 0.08 * abs(top - bottom)))
+
+
 def plot_figure(figure: Figure, curves: pd.DataFrame, stat: str = "mean",
-                max_columns: int = 3) -> tuple[MplFigure, np.ndarray]:
+                max_columns: int = 3, y_range: str = "domain",
+                note: str | None = None) -> tuple[MplFigure, np.ndarray]:
     """Draw every panel of ``figure`` (a :class:`~tune_configs.figures.Figure`).
 
     Returns ``(fig, axes)`` with ``axes`` a flat array of one axis per panel.
-    ``stat``: ``"mean"`` or ``"iqm"`` (the line; the band is its 95% CI).
+    ``stat``: ``"mean"`` or ``"iqm"`` (the line; the band is its 95% CI). ``y_range``: see
+    :func:`plot_panel`. ``note``: a warning written across the figure (e.g. that smoke runs
+    are not results); ``None`` for none.
     """
     n = len(figure.panels)
     columns = 2 if n == 4 else min(n, max_columns)
     rows = math.ceil(n / columns)
-    fig = MplFigure(figsize=(4.6 * columns, 3.7 * rows + 0.8))
+    fig = MplFigure(figsize=(4.6 * columns, 3.7 * rows + (1.2 if note else 0.8)))
     axes = fig.subplots(rows, columns, squeeze=False)
     flat = axes.ravel()
     for ax, panel in zip(flat, figure.panels, strict=False):
-        plot_panel(ax, panel, curves, stat)
+        plot_panel(ax, panel, curves, stat, y_range)
     for ax in flat[n:]:
         ax.set_visible(False)
     _share_y(flat[:n], figure.panels)
     what = "mean" if stat == "mean" else "IQM"
-    title = f"{figure.label}: {figure.caption}"
-    fig.suptitle("\n".join(textwrap.wrap(title, int(11 * 4.6 * columns))), fontsize=11)
-    fig.text(0.99, 0.005, f"line: {what} over seeds; band: 95% bootstrap CI", ha="right",
-             va="bottom", fontsize=7, color="0.4")
+    width = int(11 * 4.6 * columns)
+    lines = textwrap.wrap(f"{figure.label}: {figure.caption}", width)
+    if note:
+        lines += textwrap.wrap(note, width)
+    fig.suptitle("\n".join(lines), fontsize=11, color="firebrick" if note else "black")
+    if note:
+        fig.text(0.5, 0.45, "SMOKE RUN: NOT A RESULT" if "smoke" in note.lower() else note,
+                 ha="center", va="center", rotation=20, fontsize=30, color="firebrick",
+                 alpha=0.13, weight="bold", zorder=10)
+    fig.text(0.99, 0.005, f"line: {what} over seeds; band: 95% bootstrap CI (none for n = 1)",
+             ha="right", va="bottom", fontsize=7, color="0.4")
     fig.tight_layout(rect=(0, 0.02, 1, 1))
     return fig, flat[:n]
 
@@ -189,108 +288,108 @@ def save_figure(fig: MplFigure, out_dir: str | Path, label: str,
 
 
 def _entry(label: str) -> Callable[..., tuple[MplFigure, np.ndarray]]:
-    def draw(curves: pd.DataFrame, stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
-        return plot_figure(FIGURES[label], curves, stat)
+    def draw(curves: pd.DataFrame, stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
+        return plot_figure(FIGURES[label], curves, stat, **options)
 
     draw.__name__ = figure_filename(label)
     draw.__doc__ = f"Draw {label} ({FIGURES[label].caption}). Returns ``(fig, axes)``."
     return draw
 
 
-def fig_exp1(curves: pd.DataFrame, stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+def fig_exp1(curves: pd.DataFrame, stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
     """fig:exp1: Deep COACH under noise 0-40%, unlimited vs limited (1000) budget, CartPole."""
-    return plot_figure(FIGURES["fig:exp1"], curves, stat)
+    return plot_figure(FIGURES["fig:exp1"], curves, stat, **options)
 
 
-def fig_exp1_dk(curves: pd.DataFrame, stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+def fig_exp1_dk(curves: pd.DataFrame, stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
     """fig:exp1_dk: Deep COACH under noise 0-40%, unlimited vs limited (500) budget, DoorKey."""
-    return plot_figure(FIGURES["fig:exp1_dk"], curves, stat)
+    return plot_figure(FIGURES["fig:exp1_dk"], curves, stat, **options)
 
 
-def fig_exp1_ll(curves: pd.DataFrame, stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+def fig_exp1_ll(curves: pd.DataFrame, stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
     """fig:exp1_ll: Deep COACH under noise 0-40%, unlimited vs limited (2000) budget,
     LunarLander."""
-    return plot_figure(FIGURES["fig:exp1_ll"], curves, stat)
+    return plot_figure(FIGURES["fig:exp1_ll"], curves, stat, **options)
 
 
-def fig_all_plot(curves: pd.DataFrame, stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+def fig_all_plot(curves: pd.DataFrame, stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
     """fig:all_plot: CANDERE-COACH vs baselines, three domains, 30% and 40% noise."""
-    return plot_figure(FIGURES["fig:all_plot"], curves, stat)
+    return plot_figure(FIGURES["fig:all_plot"], curves, stat, **options)
 
 
 def fig_CANDERE_noisy_dataset(curves: pd.DataFrame,  # noqa: N802 (the paper's label)
-                              stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+                              stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
     """fig:CANDERE_noisy_dataset: CartPole with a noisy pretraining dataset (10-30%)."""
-    return plot_figure(FIGURES["fig:CANDERE_noisy_dataset"], curves, stat)
+    return plot_figure(FIGURES["fig:CANDERE_noisy_dataset"], curves, stat, **options)
 
 
 def fig_abaltion_ot_n30_pr(curves: pd.DataFrame,
-                           stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+                           stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
     """fig:abaltion_ot_n30_pr: pure ratio with and without online training, 30% noise."""
-    return plot_figure(FIGURES["fig:abaltion_ot_n30_pr"], curves, stat)
+    return plot_figure(FIGURES["fig:abaltion_ot_n30_pr"], curves, stat, **options)
 
 
 def fig_ablation_ot_n30(curves: pd.DataFrame,
-                        stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+                        stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
     """fig:ablation_ot_n30: return with and without online training, 30% noise, size 25."""
-    return plot_figure(FIGURES["fig:ablation_ot_n30"], curves, stat)
+    return plot_figure(FIGURES["fig:ablation_ot_n30"], curves, stat, **options)
 
 
 def fig_ablation_ot_n40(curves: pd.DataFrame,
-                        stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+                        stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
     """fig:ablation_ot_n40: return and pure ratio with and without online training, 40%."""
-    return plot_figure(FIGURES["fig:ablation_ot_n40"], curves, stat)
+    return plot_figure(FIGURES["fig:ablation_ot_n40"], curves, stat, **options)
 
 
 def fig_candere_tamaer(curves: pd.DataFrame,
-                       stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+                       stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
     """fig:candere_tamaer: CANDERE-TAMER vs Deep TAMER baselines, CartPole 30% and 40%."""
-    return plot_figure(FIGURES["fig:candere_tamaer"], curves, stat)
+    return plot_figure(FIGURES["fig:candere_tamaer"], curves, stat, **options)
 
 
-def fig_exp2(curves: pd.DataFrame, stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+def fig_exp2(curves: pd.DataFrame, stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
     """fig:exp2: unlimited budget, 40% noise, pretraining sizes 20/25/30."""
-    return plot_figure(FIGURES["fig:exp2"], curves, stat)
+    return plot_figure(FIGURES["fig:exp2"], curves, stat, **options)
 
 
 def fig_reward_CP_CANOR_N30(curves: pd.DataFrame,  # noqa: N802 (the paper's label)
-                            stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+                            stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
     """fig:reward_CP_CANOR_N30: w/o AR w/o OT vs Deep COACH, 30% noise, sizes 25/30/35."""
-    return plot_figure(FIGURES["fig:reward_CP_CANOR_N30"], curves, stat)
+    return plot_figure(FIGURES["fig:reward_CP_CANOR_N30"], curves, stat, **options)
 
 
 def fig_pure_ratio_CP_CANOR_N30(curves: pd.DataFrame,  # noqa: N802 (the paper's label)
-                                stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+                                stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
     """fig:pure_ratio_CP_CANOR_N30: pure ratio of w/o AR w/o OT, 30% noise, sizes 25/30/35."""
-    return plot_figure(FIGURES["fig:pure_ratio_CP_CANOR_N30"], curves, stat)
+    return plot_figure(FIGURES["fig:pure_ratio_CP_CANOR_N30"], curves, stat, **options)
 
 
 def fig_reward_CP_CANOR_N40(curves: pd.DataFrame,  # noqa: N802 (the paper's label)
-                            stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+                            stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
     """fig:reward_CP_CANOR_N40: w/o AR w/o OT vs Deep COACH, 40% noise, sizes 30/35/40."""
-    return plot_figure(FIGURES["fig:reward_CP_CANOR_N40"], curves, stat)
+    return plot_figure(FIGURES["fig:reward_CP_CANOR_N40"], curves, stat, **options)
 
 
 def fig_canor_ot_cp_n30(curves: pd.DataFrame,
-                        stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+                        stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
     """fig:canor_ot_cp_n30: w/o AR with online training, 30% noise, return and pure ratio."""
-    return plot_figure(FIGURES["fig:canor_ot_cp_n30"], curves, stat)
+    return plot_figure(FIGURES["fig:canor_ot_cp_n30"], curves, stat, **options)
 
 
 def fig_canor_ot_cp_n40(curves: pd.DataFrame,
-                        stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+                        stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
     """fig:canor_ot_cp_n40: w/o AR with online training, 40% noise, sizes 25 and 30."""
-    return plot_figure(FIGURES["fig:canor_ot_cp_n40"], curves, stat)
+    return plot_figure(FIGURES["fig:canor_ot_cp_n40"], curves, stat, **options)
 
 
-def fig_n20(curves: pd.DataFrame, stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+def fig_n20(curves: pd.DataFrame, stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
     """fig:n20: the main comparison at 20% noise in the three domains."""
-    return plot_figure(FIGURES["fig:n20"], curves, stat)
+    return plot_figure(FIGURES["fig:n20"], curves, stat, **options)
 
 
-def fig_budget_study(curves: pd.DataFrame, stat: str = "mean") -> tuple[MplFigure, np.ndarray]:
+def fig_budget_study(curves: pd.DataFrame, stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
     """fig:budget_study: Deep COACH (Preload) over budgets 500-2000, noise 0-40%, CartPole."""
-    return plot_figure(FIGURES["fig:budget_study"], curves, stat)
+    return plot_figure(FIGURES["fig:budget_study"], curves, stat, **options)
 
 
 FIGURE_FUNCTIONS: dict[str, Callable[..., tuple[MplFigure, np.ndarray]]] = {
@@ -321,13 +420,48 @@ def paper_figure_labels() -> list[str]:
     return [label for label, fig in FIGURES.items() if "table" not in fig.tags]
 
 
+def labels_with_results(curves: pd.DataFrame) -> list[str]:
+    """The figure labels (:func:`paper_figure_labels` order) with at least one condition that
+    has a curve in ``curves``: what the results can show."""
+    if curves.empty:
+        return []
+    found = []
+    for label in paper_figure_labels():
+        figure = FIGURES[label]
+        for panel in figure.panels:
+            rows = curves[curves["metric"] == panel.metric]
+            if any(not select_condition(rows, c).empty for c in panel.conditions()):
+                found.append(label)
+                break
+    return found
+
+
+def resolve_labels(names: Sequence[str]) -> list[str]:
+    """Figure labels from names as typed: ``fig:exp1`` or ``fig_exp1``; ``all`` for every
+    figure. ``ValueError`` naming the unknown name and listing the known labels."""
+    known = paper_figure_labels()
+    by_stem = {figure_filename(label): label for label in known}
+    out: list[str] = []
+    for name in names:
+        if name == "all":
+            out.extend(known)
+            continue
+        label = name if name in known else by_stem.get(name)
+        if label is None:
+            raise ValueError(f"unknown figure label {name!r}; known: all, {', '.join(known)}")
+        out.append(label)
+    return list(dict.fromkeys(out))
+
+
 def draw_all(curves: pd.DataFrame, out_dir: str | Path, stat: str = "mean",
              formats: Sequence[str] = ("png", "pdf"), labels: Sequence[str] | None = None,
-             dpi: int = 120) -> dict[str, list[Path]]:
-    """Draw and save every paper figure; returns ``{label: [written paths]}``."""
+             dpi: int = 120, y_range: str = "domain",
+             note: str | None = None) -> dict[str, list[Path]]:
+    """Draw and save the figures ``labels`` (default: every paper figure); returns
+    ``{label: [written paths]}``. ``y_range`` and ``note``: see :func:`plot_figure`."""
     written = {}
-    for label in labels or paper_figure_labels():
+    for label in paper_figure_labels() if labels is None else labels:
         function = FIGURE_FUNCTIONS.get(label) or _entry(label)
-        fig, _ = function(curves, stat=stat)
+        fig, _ = function(curves, stat=stat, y_range=y_range, note=note)
         written[label] = save_figure(fig, out_dir, label, formats, dpi)
     return written

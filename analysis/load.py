@@ -135,10 +135,12 @@ def find_trial_dirs(fs: pafs.FileSystem, path: str, max_depth: int = 3,
 def parse_result_lines(text: str, source: str) -> tuple[list[dict], list[str]]:
     """Parse ``result.json`` text (JSON lines; ``NaN`` literals allowed) into dicts.
 
-    Returns ``(rows, warnings)``; a line that is not valid JSON (e.g. truncated by a crash)
-    is skipped with a warning naming ``source`` and the line number.
+    Returns ``(rows, warnings)`` with at most one warning per file: lines that are not JSON
+    objects are skipped, and the warning names ``source``, how many lines were skipped and
+    the first of them (only the last line bad: a write cut short by a crash; no line good:
+    not a JSON-lines file at all, e.g. a binary file).
     """
-    rows, warnings = [], []
+    rows, bad = [], []
     lines = text.splitlines()
     for number, line in enumerate(lines, start=1):
         if not line.strip():
@@ -146,16 +148,24 @@ def parse_result_lines(text: str, source: str) -> tuple[list[dict], list[str]]:
         try:
             row = json.loads(line)
         except json.JSONDecodeError as error:
-            where = "last line" if number == len(lines) else f"line {number}"
-            warnings.append(
-                f"{source}: {where} is not valid JSON ({error.msg}; truncated write?), skipped"
-            )
+            bad.append((number, error.msg))
             continue
         if isinstance(row, dict):
             rows.append(row)
         else:
-            warnings.append(f"{source}: line {number} is not a JSON object, skipped")
-    return rows, warnings
+            bad.append((number, "not a JSON object"))
+    if not bad:
+        return rows, []
+    first, reason = bad[0]
+    if not rows:
+        warning = (f"{source}: not a JSON-lines result file (none of its {len(bad)} line(s) "
+                   f"is a JSON object; line {first}: {reason}), skipped")
+    elif len(bad) == 1 and first == len(lines):
+        warning = f"{source}: last line is not valid JSON ({reason}; truncated write?), skipped"
+    else:
+        warning = (f"{source}: {len(bad)} line(s) are not valid JSON objects (first: line "
+                   f"{first}, {reason}), skipped; the other {len(rows)} kept")
+    return rows, [warning]
 
 
 def _find_condition(config: dict) -> tuple[dict, list[str]]:
@@ -254,8 +264,9 @@ def read_trial(fs: pafs.FileSystem, trial_dir: str) -> tuple[dict, pd.DataFrame,
     info["target_steps"] = config.get("steps")
 
     if frame.empty or STEP not in frame.columns:
-        what = "no result rows yet" if frame.empty else f"no '{STEP}' column"
-        warnings.append(f"{trial_dir}: {what} (result.json missing, empty or unusable)")
+        if not (frame.empty and warnings):  # an unreadable result.json is warned about once
+            what = "no result rows yet" if frame.empty else f"no '{STEP}' column"
+            warnings.append(f"{trial_dir}: {what} (result.json missing, empty or unusable)")
         info["status"] = "no results"
         return info, pd.DataFrame(), warnings
     no_step = frame[STEP].isna()

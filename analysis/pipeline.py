@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -10,7 +11,7 @@ import pandas as pd
 
 from analysis.aggregate import aggregate_curves, coverage, final_performance
 from analysis.claims import ClaimData, check_claims, paper_claims
-from analysis.figures import draw_all
+from analysis.figures import draw_all, labels_with_results
 from analysis.load import load_results
 from analysis.report import ReportInputs, write_report
 from analysis.summary import (
@@ -42,6 +43,25 @@ class Settings:
     formats: tuple[str, ...] = ("png", "pdf")
     """Figure file formats."""
     dpi: int = 120
+    labels: tuple[str, ...] | None = None
+    """Figures to draw (and whose claims to check); ``None``: those the results hold
+    (:func:`analysis.figures.labels_with_results`)."""
+    y_range: str = "domain"
+    """Return axes: ``"domain"`` (the domain's return range) or ``"data"`` (autoscaled)."""
+
+
+SMOKE_NOTE = ("Smoke preset (1 seed, a few hundred steps): a check that everything runs; "
+              "smoke runs are not results.")
+"""Written across every figure drawn from a smoke-preset experiment."""
+
+
+def smoke_experiments(trials: pd.DataFrame) -> list[str]:
+    """Names of the used experiments run at the ``smoke`` preset (``<grid>-smoke[-...]``, the
+    folder name ``candere.tune`` gives them)."""
+    if trials.empty or "experiment" not in trials:
+        return []
+    used = trials[trials["status"] == "used"]["experiment"].dropna().astype(str).unique()
+    return sorted(name for name in used if re.search(r"-smoke(?:-|$)", name))
 
 
 def run_analysis(paths: Sequence[str], out_dir: str | Path,
@@ -51,18 +71,23 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
     Raises :class:`analysis.load.NoResultsError` when nothing can be read."""
     settings = settings or Settings()
     out_dir = Path(out_dir)
+    results = load_results(list(paths))  # NoResultsError before anything is created
     out_dir.mkdir(parents=True, exist_ok=True)
-    results = load_results(list(paths))
     curves = aggregate_curves(results.wide, (RETURN, PURE_RATIO), smooth=settings.smooth,
                               n_resamples=settings.n_resamples, seed=settings.seed)
+    labels = (list(settings.labels) if settings.labels is not None
+              else labels_with_results(curves))
+    smoke = smoke_experiments(results.trials)
     finals = final_performance(results.wide, RETURN, settings.last_frac)
     comparisons = summary_comparisons(finals, settings.alpha)
     table = summary_table(comparisons)
     (out_dir / "summary.md").write_text(summary_markdown(table), encoding="utf-8")
     (out_dir / "summary.tex").write_text(summary_latex(table), encoding="utf-8")
-    claims = check_claims(paper_claims(), ClaimData(results.wide, settings.last_frac,
-                                                    settings.alpha))
-    figures = draw_all(curves, out_dir, settings.stat, settings.formats, dpi=settings.dpi)
+    claims = check_claims([c for c in paper_claims() if c.source in labels],
+                          ClaimData(results.wide, settings.last_frac, settings.alpha))
+    figures = draw_all(curves, out_dir, settings.stat, settings.formats, labels=labels,
+                       dpi=settings.dpi, y_range=settings.y_range,
+                       note=SMOKE_NOTE if smoke else None)
     found = coverage(results.trials)
     results.long.to_csv(out_dir / "tidy.csv.gz", index=False)
     curves.to_csv(out_dir / "curves.csv", index=False)
@@ -75,14 +100,28 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
         summary_markdown=summary_markdown(table),
         comparisons_markdown=comparisons_markdown(comparisons), figures=figures,
         warnings=results.warnings, settings=asdict(settings),
+        notes=[f"{SMOKE_NOTE} ({', '.join(smoke)})"] if smoke else [],
     ), out_dir)
     return {"report": report, "figures": figures, "warnings": results.warnings,
-            "claims": claims, "summary": table}
+            "claims": claims, "summary": table, "smoke": smoke}
 
 
 def claims_overview(claims: pd.DataFrame) -> str:
-    """One line: how many claims have each status of :data:`analysis.claims.STATUSES`."""
+    """One line: how many claims have each status of :data:`analysis.claims.STATUSES`, with
+    the reason of the missing ones (``5 missing: too few seeds``); ``none`` for no claims."""
     from analysis.claims import STATUSES
 
+    if claims.empty:
+        return "none"
     counts = claims["status"].value_counts().to_dict()
-    return ", ".join(f"{counts.get(k, 0)} {k}" for k in STATUSES)
+    parts = [f"{counts[k]} {k}" for k in STATUSES if counts.get(k)]
+    missing = claims[claims["status"] == "missing"]
+    if len(missing):
+        evidence = missing["evidence"].astype(str)
+        reasons = pd.Series("other", index=missing.index)
+        reasons[evidence.str.contains("no results", regex=False)] = "no results"
+        reasons[evidence.str.contains("too few seeds", regex=False)] = "too few seeds"
+        reasons = reasons.value_counts().to_dict()
+        parts[-1] += ": " + ", ".join(f"{reason}" if len(reasons) == 1 else f"{n} {reason}"
+                                      for reason, n in reasons.items())
+    return ", ".join(parts)

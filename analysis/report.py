@@ -30,6 +30,8 @@ class ReportInputs:
     figures: Mapping[str, Sequence[Path]]
     warnings: Sequence[str]
     settings: Mapping[str, object]
+    notes: Sequence[str] = ()
+    """Shown in bold under the inputs (e.g. that smoke runs are not results)."""
 
 
 def missing_conditions(wide: pd.DataFrame, label: str) -> list[dict]:
@@ -67,6 +69,7 @@ def render_report(inputs: ReportInputs) -> str:
         "",
         "Settings: " + ", ".join(f"{k} = {v}" for k, v in inputs.settings.items()),
         "",
+        *(line for note in inputs.notes for line in (f"**{note}**", "")),
         f"Trials used: {inputs.wide['trial_id'].nunique()}; conditions: "
         f"{len(inputs.coverage)}; report rows: {len(inputs.wide)}; warnings: "
         f"{len(inputs.warnings)}.",
@@ -75,7 +78,8 @@ def render_report(inputs: ReportInputs) -> str:
         "",
         f"Supported: {counts.get('supported', 0)}, contradicted: "
         f"{counts.get('contradicted', 0)}, inconclusive: {counts.get('inconclusive', 0)}, "
-        f"missing: {counts.get('missing', 0)}. "
+        f"missing: {counts.get('missing', 0)} (the claims of the figures drawn: "
+        f"{', '.join(inputs.figures) or 'none'}). "
         "Rules: `docs/analysis.md` (final = mean over the last 10% of each seed's steps; "
         "one-sided Welch t-tests at p < 0.05; inconclusive = significant in neither "
         "direction).",

@@ -16,7 +16,13 @@ storage=${STORAGE:-results}
 "$py" -m candere.tune "$grid" --preset "$preset" --storage "$storage"
 experiment="$storage/${grid//:/_}-$preset"
 figures="${OUT:-figures}/${grid//:/_}-$preset"
-"$py" -m analysis "$experiment" --out "$figures"
+# A figure's grid draws that figure only; other grids draw what their results hold.
+labels=()
+case "$grid" in fig:*|fig_*) labels=(--labels "$grid") ;; esac
+"$py" -m analysis "$experiment" --out "$figures" ${labels[@]+"${labels[@]}"}
 echo
-echo "figure: $figures/${grid//:/_}.png"
+case "$grid" in
+  fig:*|fig_*) echo "figure: $figures/${grid//:/_}.png" ;;
+  *) echo "figures: $figures/" ;;
+esac
 echo "report: $figures/report.md"

@@ -240,7 +240,7 @@ def test_every_figure_has_an_entry_point_and_fixed_colours() -> None:
     })
     for label in ("fig:all_plot", "fig:n20"):
         fig, axes = FIGURE_FUNCTIONS[label](curves)
-        names = {ln.get_label().split(" (n=")[0].split(": no results")[0]: ln.get_color()
+        names = {ln.get_label().split(" (n")[0].split(": no results")[0]: ln.get_color()
                  for ln in axes[0].get_lines()}
         assert names["Deep COACH"] == ALGORITHM_COLORS["deep_coach"]
         assert names["CANDERE-COACH"] == ALGORITHM_COLORS["candere_coach"]
@@ -253,7 +253,7 @@ def test_command_writes_every_figure_table_and_report(messy_root: Path, tmp_path
     shutil.copytree(messy_root / "summary", tmp_path / "extra" / "summary")
     out = tmp_path / "out"
     code = main([str(messy_root), str(tmp_path / "extra"), "--out", str(out),
-                 "--n-resamples", "100", "--formats", "png"])
+                 "--n-resamples", "100", "--formats", "png", "--labels", "all"])
     assert code == 0
     captured = capsys.readouterr()
     assert "not valid JSON" in captured.err
