@@ -9,8 +9,9 @@ mean (or IQM) and the shaded band its 95% bootstrap CI.
 Colours are colour-blind-safe and fixed: every algorithm has the same distinct hue in every
 figure (:data:`ALGORITHM_COLORS`, seaborn's ``colorblind`` palette); ordered conditions (noise,
 budget, pretraining size) take an ordered palette (:data:`ORDERED_CMAP`, dark blue to orange:
-hue and lightness both change) indexed by the value's place among every value that hue takes
-in :data:`tune_configs.figures.FIGURES`, so 20 % noise has one colour in every figure.
+hue and lightness both change) and a marker, both indexed by the value's place among every
+value that hue takes in :data:`tune_configs.figures.FIGURES`, so 20 % noise has one colour and
+one marker in every figure.
 
 Return axes span the domain's return range (:func:`return_range`: 0 to the maximum where the
 domain has one, CartPole 1000 and DoorKey 1; LunarLander's success line at 200 is drawn and
@@ -86,6 +87,9 @@ purple, magenta, salmon, orange), perceptually ordered and with a change of hue 
 neighbours, unlike ``viridis`` whose low end (0 / 10 / 20 %) is three similar dark blues."""
 ORDERED_SPAN = (0.0, 0.82)
 """The part of :data:`ORDERED_CMAP` used (its pale yellow end is hard to see on white)."""
+ORDERED_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
+"""A second cue besides colour for ordered conditions: one marker per value, by its place in
+:func:`ordered_values` (so also fixed across figures)."""
 
 
 def _order_key(value) -> tuple:
@@ -110,6 +114,13 @@ def ordered_color(hue: str, value) -> tuple:
     low, high = ORDERED_SPAN
     position = values.index(value) / max(1, len(values) - 1)
     return tuple(matplotlib.colormaps[ORDERED_CMAP](low + (high - low) * position))
+
+
+def ordered_marker(hue: str, value) -> str:
+    """The marker of ``value`` of the ordered condition ``hue`` (same in every figure)."""
+    values = ordered_values(hue)
+    index = values.index(value) if value in values else len(values)
+    return ORDERED_MARKERS[index % len(ORDERED_MARKERS)]
 
 
 def hue_colors(panel: Panel) -> list:
@@ -167,8 +178,11 @@ def plot_panel(ax: Axes, panel: Panel, curves: pd.DataFrame, stat: str = "mean",
         seeds = int(data["n_seeds"].max())
         style = ALGORITHM_LINESTYLES.get(value, "-") if panel.hue == "algorithm" else "-"
         label = f"{name} (n = 1: no band)" if seeds < 2 else f"{name} (n={seeds})"
+        marks = {} if panel.hue == "algorithm" else {
+            "marker": ordered_marker(panel.hue, value), "markersize": 3.5,
+            "markevery": max(1, len(data) // 8)}
         ax.plot(data["step"], data[stat], color=color, linewidth=1.6, linestyle=style,
-                label=label)
+                label=label, **marks)
         low, high = data[f"{stat}_low"], data[f"{stat}_high"]
         if np.isfinite(low).any():
             ax.fill_between(data["step"], low, high, color=color, alpha=0.2, linewidth=0)

@@ -24,6 +24,8 @@ from analysis.figures import (
     plot_figure,
 )
 from analysis.load import load_results
+from analysis.redraw import main as redraw_main
+from analysis.redraw import read_curves
 from analysis.synthetic import write_experiment_files, write_trial
 from candere.metrics import METRICS
 from tune_configs.figures import FIGURES, NOISES
@@ -198,3 +200,22 @@ def test_no_results_exit_2_and_create_no_out_folder(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main([str(tmp_path / "empty"), "--out", str(afile)])
     assert "--out" in capsys.readouterr().err and afile.read_text() == "x"
+
+
+def test_redraw_from_curves_csv_draws_the_same_curves(tmp_path, capsys):
+    exp = _exp1_experiment(tmp_path / "results", "exp", seeds=(0, 1),
+                           value=lambda noise, seed: 500 * (1 - noise) + seed)
+    out = tmp_path / "full"
+    assert main([str(exp), "--out", str(out), "--formats", "png", "--n-resamples", "50"]) == 0
+    again = tmp_path / "again"
+    assert redraw_main([str(out / "curves.csv"), "--out", str(again), "--formats", "png"]) == 0
+    assert sorted(p.name for p in again.iterdir()) == ["fig_exp1.png"]
+    curves = read_curves(out / "curves.csv")
+    _, axes = FIGURE_FUNCTIONS["fig:exp1"](curves)
+    top = next(line for line in axes[0].get_lines() if line.get_label().startswith("0% "))
+    assert list(top.get_ydata()) == [500.5] * 3  # the mean of seeds 0 and 1
+    (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(SystemExit) as exit_info:
+        redraw_main([str(tmp_path / "bad.csv"), "--out", str(tmp_path / "x")])
+    assert exit_info.value.code == 2 and "not a curves.csv" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
