@@ -20,7 +20,7 @@ import pandas as pd
 
 from analysis.aggregate import CURVE_COLUMNS
 from analysis.figures import draw_all, labels_with_results, resolve_labels
-from candere.cli import HelpFormatter, OneLineParser
+from candere.cli import HelpFormatter, OneLineParser, plain
 from tune_configs.figures import CONDITION_KEYS
 
 PROG = "python -m analysis.redraw"
@@ -42,7 +42,7 @@ def read_curves(path: str | Path) -> pd.DataFrame:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Draw the figures; returns the exit code (0 ok, 2 bad input)."""
-    parser = OneLineParser(prog=PROG, description=__doc__, formatter_class=HelpFormatter)
+    parser = OneLineParser(prog=PROG, description=plain(__doc__), formatter_class=HelpFormatter)
     parser.add_argument("curves", help="a curves.csv written by python -m analysis")
     parser.add_argument("--out", required=True, help="output folder (created if needed)")
     parser.add_argument("--labels", default=None, metavar="LABEL[,LABEL...]",

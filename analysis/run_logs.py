@@ -14,7 +14,6 @@ last 30 % of the reports.
 
 from __future__ import annotations
 
-import argparse
 import json
 import re
 import sys
@@ -25,6 +24,7 @@ import pandas as pd
 
 from analysis.aggregate import final_performance
 from analysis.load import ID_COLUMNS, STEP
+from candere.cli import HelpFormatter, OneLineParser, plain
 
 TRACKED = ("filter/pure_ratio", "filter/classifier_accuracy", "filter/pure_ratio_true_positive",
            "filter/pure_ratio_true_negative")
@@ -126,8 +126,8 @@ def markdown(table: pd.DataFrame) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Print the summary as markdown; ``--csv`` also writes it."""
-    parser = argparse.ArgumentParser(prog="python -m analysis.run_logs", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = OneLineParser(prog="python -m analysis.run_logs", description=plain(__doc__),
+                                     formatter_class=HelpFormatter)
     parser.add_argument("files", nargs="+")
     parser.add_argument("--csv", default=None, help="also write the table here")
     args = parser.parse_args(argv)

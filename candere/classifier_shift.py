@@ -18,7 +18,6 @@ Prints one markdown row per (sampler, pretraining size): mean accuracy over the 
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections.abc import Callable
 
@@ -26,6 +25,7 @@ import numpy as np
 import torch
 
 from candere.classifier import FeedbackClassifier, predicted_labels, pretrain_classifier
+from candere.cli import HelpFormatter, OneLineParser, plain
 from candere.config import RunConfig
 from candere.datasets import build_pretraining_dataset, label_every_action
 from candere.domains import APPENDIX_SAMPLER, Domain, get_domain
@@ -118,12 +118,14 @@ def shift_table(domain_name: str, samplers: list[str], sizes: list[int], seeds: 
 
 def main(argv: list[str] | None = None) -> int:
     """Print the accuracy table as markdown."""
-    parser = argparse.ArgumentParser(prog="python -m candere.classifier_shift", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--domain", default="cartpole")
-    parser.add_argument("--sampler", nargs="+", default=[APPENDIX_SAMPLER, "mixed_policy"])
-    parser.add_argument("--sizes", nargs="+", type=int, default=[20, 30, 40])
-    parser.add_argument("--seeds", type=int, default=5)
+    parser = OneLineParser(prog="python -m candere.classifier_shift", description=plain(__doc__),
+                            formatter_class=HelpFormatter)
+    parser.add_argument("--domain", default="cartpole", help="domain (default: cartpole)")
+    parser.add_argument("--sampler", nargs="+", default=[APPENDIX_SAMPLER, "mixed_policy"],
+                        help=f"pretraining samplers (default: {APPENDIX_SAMPLER} mixed_policy)")
+    parser.add_argument("--sizes", nargs="+", type=int, default=[20, 30, 40],
+                        help="pretraining sizes (default: 20 30 40)")
+    parser.add_argument("--seeds", type=int, default=5, help="seeds per cell (default: 5)")
     args = parser.parse_args(argv)
     try:
         rows = shift_table(args.domain, args.sampler, args.sizes, args.seeds)

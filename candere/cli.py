@@ -10,6 +10,7 @@ usage block and the message.
 from __future__ import annotations
 
 import argparse
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -30,6 +31,16 @@ class OneLineParser(argparse.ArgumentParser):
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):
     """Keeps the description's and epilog's line breaks (they hold examples and tables)."""
+
+
+def plain(text: str | None) -> str:
+    """A module docstring as ``--help`` text: reST roles (``:func:`x```), double backquotes
+    and ``::`` literal-block markers removed, so the help reads as plain text."""
+    text = text or ""
+    text = re.sub(r":(?:func|class|data|meth|mod|attr|obj):`~?([^`]+)`", r"\1", text)
+    text = text.replace("``", "")
+    text = re.sub(r"^::\n", "", text, flags=re.MULTILINE)
+    return re.sub(r"::$", ":", text, flags=re.MULTILINE)
 
 
 def bad_input(prog: str, message: str) -> int:

@@ -24,7 +24,7 @@ import logging
 import os
 import sys
 
-from candere.cli import OneLineParser
+from candere.cli import OneLineParser, plain
 from candere.orchestration.cluster import ClusterError, connect
 from candere.orchestration.cost import grid_cpu_hours
 from candere.orchestration.storage import StorageError, check_writable, experiment_name
@@ -56,7 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The command line."""
     from tune_configs.presets import presets
 
-    parser = OneLineParser(prog="python -m candere.tune", description=__doc__,
+    parser = OneLineParser(prog="python -m candere.tune", description=plain(__doc__),
                            epilog=PROGRESS_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("name", help="a grid (`list` prints them): a figure label such as "
                         "fig:exp1 or fig_exp1, tab:summary, or paper_figures")

@@ -2,9 +2,12 @@
 # Set up candere on a fresh machine: a virtual environment with torch and the package.
 #
 #   CANDERE_VENV   where the environment lives (default: .venv in the checkout)
-#   CANDERE_TORCH  the torch requirement installed before the package
-#                  (default: torch==2.13.0, the CPU build; a GPU machine sets its own,
-#                  e.g. CANDERE_TORCH="torch==2.5.1" with its CUDA index configured in pip)
+#   CANDERE_TORCH  the torch requirement installed before the package (default: torch==2.13.0;
+#                  on the development machines this is a CPU wheel on disk, elsewhere PyPI's
+#                  default Linux wheel, the CUDA build). Skipped when the environment already
+#                  imports torch, so CANDERE_VENV=<an env with its own torch> keeps that torch.
+#   CANDERE_TORCH_INDEX  a pip index for the torch install only, e.g.
+#                  https://download.pytorch.org/whl/cpu for the CPU build on any Linux machine
 # Re-running is cheap: the package is reinstalled only when pyproject.toml changes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -12,7 +15,8 @@ venv=${CANDERE_VENV:-.venv}
 [[ -x "$venv/bin/python" ]] || python3 -m venv "$venv"
 py="$venv/bin/python"
 if ! "$py" -c "import torch" 2>/dev/null; then
-  "$py" -m pip install -q "${CANDERE_TORCH:-torch==2.13.0}"
+  "$py" -m pip install -q ${CANDERE_TORCH_INDEX:+--index-url "$CANDERE_TORCH_INDEX"} \
+    "${CANDERE_TORCH:-torch==2.13.0}"
 fi
 stamp="$venv/.candere-installed"
 want=$(sha256sum pyproject.toml | cut -d' ' -f1)

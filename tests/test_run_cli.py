@@ -140,3 +140,18 @@ def test_readme_run_command_uses_an_existing_folder():
     for line in readme.splitlines():
         if "--out runs/" in line:
             assert "mkdir -p runs" in line, line
+
+
+@pytest.mark.parametrize("module", ["candere.tune", "candere.teachers", "candere.classifier_shift",
+                                    "analysis", "analysis.run_logs", "analysis.redraw"])
+def test_every_help_is_plain_text(module, capsys):
+    import importlib
+
+    entry = importlib.import_module(module)
+    main = getattr(entry, "main", None) or importlib.import_module(f"{module}.__main__").main
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--help"])
+    text = capsys.readouterr().out
+    assert exit_info.value.code == 0 and text.startswith("usage: python -m")
+    assert "``" not in text and ":func:" not in text and ":class:" not in text
+    assert not any(line.rstrip().endswith("::") for line in text.splitlines())

@@ -6,14 +6,14 @@ import sys
 import time
 from pathlib import Path
 
-from candere.cli import OneLineParser, bad_input
+from candere.cli import OneLineParser, bad_input, plain
 from candere.domains import domain_names
 from candere.teachers.hyperparameters import FEATURE_EXPERTS
 
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point; returns the exit code."""
-    parser = OneLineParser(prog="python -m candere.teachers", description=__doc__)
+    parser = OneLineParser(prog="python -m candere.teachers", description=plain(__doc__))
     sub = parser.add_subparsers(dest="command", required=True)
     train = sub.add_parser("train", help="train an expert and commit it into the package")
     train.add_argument("domain", choices=[*domain_names(), *FEATURE_EXPERTS],
