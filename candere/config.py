@@ -29,6 +29,8 @@ DOMAIN_HYPERPARAMETERS: dict[str, dict] = {
 
 DOMAIN_DEFAULT = "default"
 """``budget`` value meaning the domain's budget of the appendix tables (``None`` is unlimited)."""
+ESTIMATE = "estimate"
+"""``assumed_noise`` value: the filter estimates the noise rate online instead of being told it."""
 
 
 @dataclass(frozen=True)
@@ -45,8 +47,9 @@ class RunConfig:
     """``symmetric`` (the paper's), ``asymmetric`` or ``state_dependent``."""
     noise_negative: float | None = None
     """Asymmetric noise only: flip rate of -1 labels (``noise`` is then the +1 rate)."""
-    assumed_noise: float | None = None
-    """Noise rate the filter assumes (remember rate 1 - p); default: the true mean rate."""
+    assumed_noise: float | str | None = None
+    """Noise rate the filter assumes (remember rate 1 - p); default: the true mean rate;
+    ``"estimate"``: estimated online (``candere.noise_estimate``, ``filter/estimated_noise``)."""
     budget: int | str | None = DOMAIN_DEFAULT
     """Maximum number of labels; ``None``: unlimited; ``"default"``: the domain's budget."""
     frequency: int = 10
@@ -99,6 +102,10 @@ class RunConfig:
     eval_episodes: int = 10
     """Episodes per evaluation."""
 
+    teacher_record: str | None = None
+    """A recorded teaching run (directory written by ``python -m candere.teach``) replayed as
+    the teacher: its labels at its steps, instead of the scripted teacher's schedule."""
+
     @classmethod
     def from_dict(cls, values: dict) -> RunConfig:
         """Build from a plain dict; unknown keys are an error that lists the known ones."""
@@ -128,9 +135,12 @@ class RunConfig:
         check_sampler(get_domain(self.domain), self.pretrain_sampler)
         if self.noise_model not in NOISE_KINDS:
             raise ValueError(f"unknown noise_model {self.noise_model!r}; known: {', '.join(NOISE_KINDS)}")
+        if isinstance(self.assumed_noise, str) and self.assumed_noise != ESTIMATE:
+            raise ValueError(f"assumed_noise must be a rate in [0, 0.5), None or {ESTIMATE!r}, "
+                             f"got {self.assumed_noise!r}")
         for name in ("noise", "pretrain_noise", "noise_negative", "assumed_noise"):
             value = getattr(self, name)
-            if value is not None and not 0.0 <= float(value) < 0.5:
+            if value is not None and value != ESTIMATE and not 0.0 <= float(value) < 0.5:
                 raise ValueError(f"{name} must be in [0, 0.5), got {value}")
         if self.budget != DOMAIN_DEFAULT:
             check_budget(self.budget)
@@ -159,6 +169,9 @@ class RunConfig:
                 raise ValueError(f"{self.algorithm} needs a pretraining dataset: pretrain_size must be >= 1")
         if self.noise_model == "asymmetric" and self.noise_negative is None:
             raise ValueError("asymmetric noise needs noise_negative (the flip rate of -1 labels)")
+        if self.teacher_record is not None and not isinstance(self.teacher_record, str):
+            raise ValueError(f"teacher_record must be a directory path (a string), "
+                             f"got {self.teacher_record!r}")
 
     def resolved(self) -> RunConfig:
         """A copy with every ``None`` default replaced by the domain's or derived value."""

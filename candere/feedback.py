@@ -7,11 +7,20 @@ the expert's deterministic action and -1 otherwise, and the noise model turns it
 noisy label the agent sees. One query spends one unit of ``budget``; when the budget is
 spent the channel stays silent. The first ``clean_first`` labels are passed noise-free (the
 paper's Deep COACH baseline).
+
+A teacher that decides itself when to speak (a person at the web page of
+:mod:`candere.teach`, or a recorded teaching run replayed by :mod:`candere.teachers.record`)
+is a :class:`FeedbackSource` given to the same channel: it is shown every step's
+(state, action) and returns a label or ``None`` ("nothing this step"); the channel keeps the
+budget, asks the scripted teacher's expert for the reference label (metrics only) and returns
+the same :class:`Feedback`. Its labels are already the person's, so no noise model or clean
+start applies to them.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -30,6 +39,27 @@ class Feedback:
     """The teacher's noise-free label, in {-1, +1}."""
 
 
+@runtime_checkable
+class FeedbackSource(Protocol):
+    """A teacher that chooses when to label: a person, or a recorded teaching run."""
+
+    def label(self, step: int, obs: np.ndarray, action: int, accepting: bool) -> int | None:
+        """The label in {-1, +1} for step ``step`` (from 0) of the run, or ``None``.
+
+        Called at every environment step with the observation ``(obs_dim,)`` the agent acted
+        on and its action. ``accepting`` is False once the budget is spent: the channel then
+        discards any label (a person's page shows that the budget is used up).
+        """
+        ...
+
+
+def check_label(label, step: int) -> int:
+    """``label`` as an int in {-1, +1}; anything else is an error naming the step."""
+    if label not in (-1, 1) or isinstance(label, bool):
+        raise ValueError(f"a feedback label must be -1 or +1, got {label!r} at step {step}")
+    return int(label)
+
+
 def check_budget(budget: int | None) -> int | None:
     """``budget`` as an int, or ``None`` for unlimited; a negative budget is an error."""
     if budget is None:
@@ -44,7 +74,9 @@ class FeedbackChannel:
 
     Call :meth:`step` once per environment step with the observation the agent acted on
     (shape ``(obs_dim,)``) and its action; it returns a :class:`Feedback` on query steps and
-    ``None`` otherwise.
+    ``None`` otherwise. With a ``source`` (:class:`FeedbackSource`), the source decides at
+    every step whether there is a label and which; ``teacher`` then gives only the reference
+    (true) label, for metrics.
     """
 
     def __init__(
@@ -55,6 +87,7 @@ class FeedbackChannel:
         frequency: int = 10,
         budget: int | None = None,
         clean_first: int = 0,
+        source: FeedbackSource | None = None,
     ):
         if int(frequency) != frequency or frequency < 1:
             raise ValueError(f"frequency must be an integer >= 1, got {frequency}")
@@ -66,6 +99,9 @@ class FeedbackChannel:
         self.frequency = int(frequency)
         self.budget = check_budget(budget)
         self.clean_first = int(clean_first)
+        if source is not None and not isinstance(source, FeedbackSource):
+            raise TypeError(f"source must have a label(step, obs, action, accepting) method, got {source!r}")
+        self.source = source
         self.steps_seen = 0
         self.used = 0
 
@@ -87,6 +123,14 @@ class FeedbackChannel:
         """Advance one environment step; a :class:`Feedback` if the teacher is asked now."""
         step = self.steps_seen
         self.steps_seen += 1
+        if self.source is not None:
+            label = self.source.label(step, obs, int(action), not self.exhausted)
+            if label is None or self.exhausted:
+                return None
+            label = check_label(label, step)
+            true_label = 1 if int(action) == int(self.teacher.act(obs)) else -1  # metrics only
+            self.used += 1
+            return Feedback(step=step, noisy_label=label, true_label=true_label)
         if not self.is_query_step(step) or self.exhausted:
             return None
         true_label = 1 if int(action) == int(self.teacher.act(obs)) else -1
@@ -102,14 +146,19 @@ class FeedbackChannel:
 
     def state_dict(self) -> dict:
         """Counters and generator state, enough to continue exactly."""
-        return {
+        state = {
             "steps_seen": self.steps_seen,
             "used": self.used,
             "rng": self.rng.bit_generator.state,
         }
+        if hasattr(self.source, "state_dict"):
+            state["source"] = self.source.state_dict()
+        return state
 
     def load_state_dict(self, state: dict) -> None:
         """Restore what :meth:`state_dict` returned."""
         self.steps_seen = int(state["steps_seen"])
         self.used = int(state["used"])
         self.rng.bit_generator.state = state["rng"]
+        if hasattr(self.source, "load_state_dict"):
+            self.source.load_state_dict(state["source"])

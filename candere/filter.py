@@ -5,7 +5,8 @@ Algorithm 1 lines 7-15):
 
 1. the classifier's per-sample cross entropy ranks the pairs;
 2. ``B_c``: the ``ceil((1 - p) m)`` lowest-loss pairs keep their labels (remember rate
-   ``R(B) = 1 - p``, ``p`` the known noise rate);
+   ``R(B) = 1 - p``, ``p`` the known noise rate, or its online estimate: see
+   :mod:`candere.noise_estimate`);
 3. ``B_n``: the ``round(R' p m)`` highest-loss pairs have their labels flipped (active
    relabelling); ``R'`` is a share of the suspected-noisy part, so ``B_c`` and ``B_n``
    never overlap and the pairs in between are dropped;
@@ -23,7 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from candere.classifier import FeedbackClassifier, cross_entropy_per_sample
+from candere.classifier import FeedbackClassifier, cross_entropy_per_sample, predicted_labels
+from candere.noise_estimate import NoiseRateEstimator
 
 
 @dataclass(frozen=True)
@@ -60,7 +62,8 @@ class NoiseFilter:
 
     Args:
         classifier: the pretrained :class:`FeedbackClassifier`.
-        noise_rate: the assumed (known) noise rate ``p`` in [0, 0.5).
+        noise_rate: the assumed (known) noise rate ``p`` in [0, 0.5), or a
+            :class:`NoiseRateEstimator` whose current estimate is used at every selection.
         relabel_rate: ``R'``, the share of the ``p m`` suspected pairs that are flipped.
         relabel: active relabelling on (off: the paper's "w/o AR").
         online: online training of the classifier on filtered batches (off: "w/o OT").
@@ -70,23 +73,38 @@ class NoiseFilter:
     def __init__(
         self,
         classifier: FeedbackClassifier,
-        noise_rate: float,
+        noise_rate: float | NoiseRateEstimator,
         relabel_rate: float,
         *,
         relabel: bool = True,
         online: bool = True,
         online_lr: float = 0.01,
     ):
-        if not 0.0 <= noise_rate < 0.5:
+        self.estimator = noise_rate if isinstance(noise_rate, NoiseRateEstimator) else None
+        if self.estimator is None and not 0.0 <= noise_rate < 0.5:
             raise ValueError(f"assumed noise rate must be in [0, 0.5), got {noise_rate}")
         if not 0.0 <= relabel_rate <= 1.0:
             raise ValueError(f"relabel_rate must be in [0, 1], got {relabel_rate}")
         self.classifier = classifier
-        self.noise_rate = float(noise_rate)
+        self._noise_rate = None if self.estimator is not None else float(noise_rate)
         self.relabel_rate = float(relabel_rate)
         self.relabel = relabel
         self.online = online
         self.optimizer = torch.optim.Adam(classifier.parameters(), lr=online_lr, foreach=True)
+
+    @property
+    def noise_rate(self) -> float:
+        """The ``p`` the next selection uses: the assumed rate, or the current estimate."""
+        return self.estimator.estimate if self.estimator is not None else self._noise_rate
+
+    def observe_labels(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray) -> None:
+        """Show fresh labels ``(k,)`` on pairs ``(k, obs_dim)``, ``(k,)`` to the estimator (if any).
+
+        Call it when a label arrives, before the classifier trains on it; a no-op when the
+        noise rate is assumed known.
+        """
+        if self.estimator is not None:
+            self.estimator.observe(predicted_labels(self.classifier, states, actions), labels)
 
     def select(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray) -> Selection:
         """Rank pairs ``(m, obs_dim)``, ``(m,)``, ``(m,)`` by loss; choose ``B_c`` and ``B_n``."""
@@ -116,12 +134,17 @@ class NoiseFilter:
 
     def state_dict(self) -> dict:
         """Classifier weights and optimiser state."""
-        return {"classifier": self.classifier.state_dict(), "optimizer": self.optimizer.state_dict()}
+        state = {"classifier": self.classifier.state_dict(), "optimizer": self.optimizer.state_dict()}
+        if self.estimator is not None:
+            state["estimator"] = self.estimator.state_dict()
+        return state
 
     def load_state_dict(self, state: dict) -> None:
         """Restore what :meth:`state_dict` returned."""
         self.classifier.load_state_dict(state["classifier"])
         self.optimizer.load_state_dict(state["optimizer"])
+        if self.estimator is not None:
+            self.estimator.load_state_dict(state["estimator"])
 
 
 def class_pure_ratios(labels: np.ndarray, truth: np.ndarray) -> dict[str, float]:

@@ -61,6 +61,11 @@ METRICS: dict[str, str] = {
     "filter/positive_share": "share of +1 labels in the filtered batch",
     "time/steps_per_second": "environment steps per wall-clock second in this report window "
     "(including updates and evaluation)",
+    "filter/estimated_noise": "the noise rate p the filter used, estimated online from the "
+    "classifier's disagreement with incoming labels (assumed_noise='estimate'; "
+    "candere.noise_estimate), averaged over this window's updates; NaN when p is assumed known",
+    "feedback/record_mismatches": "replayed labels (teacher_record) whose step showed the run "
+    "another state or action than the recorded one (cumulative); NaN without a record",
 }
 
 TRUTH_BASED = (

@@ -24,7 +24,7 @@ import torch
 from candere.algorithms import get_algorithm
 from candere.buffer import FeedbackBuffer
 from candere.classifier import FeedbackClassifier, pretrain_classifier
-from candere.config import RunConfig
+from candere.config import ESTIMATE, RunConfig
 from candere.datasets import build_pretraining_dataset
 from candere.domains import get_domain
 from candere.feedback import FeedbackChannel
@@ -38,9 +38,10 @@ from candere.noise import (
     SymmetricNoise,
     margin_uncertainty,
 )
+from candere.noise_estimate import NoiseRateEstimator, cross_validated_accuracy
 
 NAN = float("nan")
-_STREAMS = ("env", "policy", "channel", "sample", "pretrain", "eval", "torch", "noise")
+_STREAMS = ("env", "policy", "channel", "sample", "pretrain", "eval", "torch", "noise", "estimate")
 """Independent random streams spawned from the run's seed, one per consumer."""
 STATE_DEPENDENT_REFERENCE_STATES = 500
 """States drawn to calibrate state-dependent noise to its mean rate."""
@@ -100,9 +101,12 @@ class Run:
     Args:
         config: the run's settings (defaults resolved here).
         teacher: the scripted teacher; default: the committed expert of the domain.
+        source: a teacher that decides itself when to label (:class:`candere.feedback.FeedbackSource`,
+            e.g. a person at the page of ``candere.teach``); ``teacher`` then gives reference
+            labels only. Default: the record of ``config.teacher_record`` if set, else none.
     """
 
-    def __init__(self, config: RunConfig, teacher=None):
+    def __init__(self, config: RunConfig, teacher=None, source=None):
         from candere.teachers import Teacher
 
         self.config = config = config.resolved()
@@ -119,8 +123,12 @@ class Run:
 
         noise = build_noise_model(config, domain, self.teacher, rngs["noise"])
         clean_first = config.pretrain_size * domain.n_actions if self.spec.clean_start else 0
+        if source is None and config.teacher_record is not None:
+            from candere.teachers.record import RecordedTeacher
+
+            source = RecordedTeacher.load(config.teacher_record, domain)
         self.channel = FeedbackChannel(
-            self.teacher, noise, rngs["channel"], config.frequency, config.budget, clean_first
+            self.teacher, noise, rngs["channel"], config.frequency, config.budget, clean_first, source
         )
         self.buffer = FeedbackBuffer(config.buffer_capacity, config.window, domain.obs_dim)
 
@@ -142,6 +150,8 @@ class Run:
                     focal_gamma=config.focal_gamma,
                 )
                 assumed = config.assumed_noise if config.assumed_noise is not None else noise.mean_rate
+                if assumed == ESTIMATE:
+                    assumed = self._noise_estimator(dataset)
                 self.noise_filter = NoiseFilter(
                     classifier, assumed, config.relabel_rate, relabel=self.spec.relabel,
                     online=self.spec.online, online_lr=config.classifier_online_lr,
@@ -157,6 +167,21 @@ class Run:
         self.last_eval = {"eval/return_mean": NAN, "eval/return_std": NAN, "eval/success_rate": NAN}
         self._stats = _WindowStats()
         self._start_episode()
+
+    def _noise_estimator(self, dataset) -> NoiseRateEstimator:
+        """The online noise-rate estimator, with the classifier recipe's cross-validated accuracy."""
+        config, domain = self.config, self.domain
+        rng = self.rngs["estimate"]
+        with torch.random.fork_rng():
+            torch.manual_seed(int(rng.integers(2**63 - 1)))
+            accuracy = cross_validated_accuracy(
+                lambda: FeedbackClassifier(domain.obs_dim, domain.n_actions, config.classifier_hidden),
+                dataset.states, dataset.actions, dataset.labels, rng,
+                epochs=config.classifier_pretrain_epochs, lr=config.classifier_pretrain_lr,
+                batch_size=config.classifier_pretrain_batch, loss=config.pretrain_loss,
+                focal_gamma=config.focal_gamma,
+            )
+        return NoiseRateEstimator(accuracy)
 
     # --- environment loop ------------------------------------------------------------------
 
@@ -178,6 +203,9 @@ class Run:
                             feedback.noisy_label, feedback.true_label)
             self.labels_wrong += feedback.noisy_label != feedback.true_label
             self.labels_positive += feedback.noisy_label > 0
+            if self.noise_filter is not None:
+                self.noise_filter.observe_labels(obs[None], np.array([action]),
+                                                 np.array([feedback.noisy_label]))
         self.obs, reward, terminated, truncated, _ = self.env.step(action)
         self.episode_actions.append(action)
         self.episode_return += float(reward)
@@ -198,6 +226,8 @@ class Run:
             selection = self.noise_filter.select(batch.queried_states, batch.queried_actions, stored)
             batch = batch.subset(selection.index).with_labels(selection.labels)
             metrics = selection_metrics(selection, stored, truth)
+            if self.noise_filter.estimator is not None:
+                metrics["filter/estimated_noise"] = self.noise_filter.noise_rate
             result = self.learner.update(batch)
             self.noise_filter.train_online(batch.queried_states, batch.queried_actions, batch.labels)
         else:
@@ -270,6 +300,7 @@ class Run:
             "learner/updates": self.updates,
             "learner/loss": stats.mean("learner/loss"),
             "learner/entropy": stats.mean("learner/entropy"),
+            "feedback/record_mismatches": getattr(self.channel.source, "mismatches", NAN),
         }
         for key in FILTER_METRICS:
             metrics[key] = stats.mean(key)
