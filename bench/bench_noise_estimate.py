@@ -63,7 +63,8 @@ def at_step(rows: list[dict], step: int, key: str) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the grid (cached) and print the table."""
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--steps", type=int, default=15_000)
     parser.add_argument("--seeds", default="0,1,2")
@@ -82,8 +83,8 @@ def main(argv: list[str] | None = None) -> int:
             r_est, r_true = est[-1]["eval/return_mean"], true[-1]["eval/return_mean"]
             a = classifier_accuracy(noise, seed)
             summary.setdefault(noise, []).append((p500 - noise, r_est, r_true))
-            lines.append(f"| {noise:.1f} | {seed} | {a:.3f} | {p500:.3f} | {p500 - noise:+.3f} | {p_end:.3f} | "
-                         f"{r_est:.1f} | {r_true:.1f} |")
+            lines.append(f"| {noise:.1f} | {seed} | {a:.3f} | {p500:.3f} | {p500 - noise:+.3f} | "
+                         f"{p_end:.3f} | {r_est:.1f} | {r_true:.1f} |")
     lines += ["", "| p | mean error at 500 labels | mean abs error | mean final return, estimated p | "
               "mean final return, true p |", "|---|---|---|---|---|"]
     for noise, values in summary.items():
