@@ -59,8 +59,12 @@ def parse_config(argv: list[str] | None) -> tuple[RunConfig, argparse.Namespace]
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--out", default=None, help="JSON-lines file (default: stdout)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--teacher-record", default=None, metavar="DIR",
+                        help="replay a teaching record (python -m candere.teach) as the teacher; "
+                        "the teaching run's config and steps are the defaults")
+    record_config = _record_defaults(parser, argv)
     args = parser.parse_args(argv)
-    values = {"domain": args.domain, "algorithm": args.algorithm, "noise": args.noise,
+    values = {**record_config, "domain": args.domain, "algorithm": args.algorithm, "noise": args.noise,
               "steps": args.steps, "seed": args.seed, "budget": args.budget}
     if args.pretrain_size is not None:
         values["pretrain_size"] = args.pretrain_size
@@ -75,9 +79,34 @@ def parse_config(argv: list[str] | None) -> tuple[RunConfig, argparse.Namespace]
         values[key] = _json_value(value)
     try:
         config = RunConfig.from_dict(values)
+        if config.teacher_record is not None:  # a record of another domain is refused here, with why
+            from candere.domains import get_domain
+            from candere.teachers.record import RecordedTeacher
+
+            RecordedTeacher.load(config.teacher_record, get_domain(config.domain))
     except (ValueError, TypeError) as error:
         parser.error(str(error))
     return config, args
+
+
+def _record_defaults(parser: argparse.ArgumentParser, argv: list[str] | None) -> dict:
+    """With ``--teacher-record DIR``: the record's config (its options become the parser's
+    defaults, so the command line overrides them); else ``{}``."""
+    known, _ = parser.parse_known_args(argv)
+    if known.teacher_record is None:
+        return {}
+    from candere.teachers.record import RecordError, replay_defaults
+
+    try:
+        config = replay_defaults(known.teacher_record)
+    except RecordError as error:
+        parser.error(str(error))
+    defaults = {key: config[key] for key in ("domain", "algorithm", "noise", "steps", "seed", "budget",
+                                              "pretrain_size", "actor_hidden", "eval_every") if key in config}
+    if "actor_hidden" in defaults:
+        defaults["actor_hidden"] = tuple(defaults["actor_hidden"])
+    parser.set_defaults(**defaults)
+    return config
 
 
 def _clean(metrics: dict) -> dict:

@@ -6,6 +6,9 @@
 #                  (default: torch==2.13.0, the CPU build; a GPU machine sets its own,
 #                  e.g. CANDERE_TORCH="torch==2.5.1" with its CUDA index configured in pip)
 # Re-running is cheap: the package is reinstalled only when pyproject.toml changes.
+# The browser test of the teaching page needs Debian's chromium (/usr/bin/chromium): as root it
+# is installed with apt-get when missing (Playwright drives it; `playwright install` cannot
+# download browsers here).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 venv=${CANDERE_VENV:-.venv}
@@ -17,6 +20,10 @@ fi
 stamp="$venv/.candere-installed"
 want=$(sha256sum pyproject.toml | cut -d' ' -f1)
 if [[ ! -f "$stamp" || "$(cat "$stamp")" != "$want" ]]; then
-  "$py" -m pip install -q -e ".[test,cluster]"
+  "$py" -m pip install -q -e ".[test,cluster,teach]"
   echo "$want" > "$stamp"
+fi
+if [[ ! -x /usr/bin/chromium && $(id -u) == 0 ]] && command -v apt-get >/dev/null; then
+  (apt-get install -y -q chromium >/dev/null 2>&1 || { apt-get update -q >/dev/null && apt-get install -y -q chromium >/dev/null; }) \
+    || echo "setup.sh: could not install chromium; the browser test will be skipped" >&2
 fi
