@@ -103,6 +103,8 @@ def main(argv: list[str] | None = None) -> int:
     server.startup = startup
     try:
         server.run()
+    except KeyboardInterrupt:  # uvicorn shuts down on Ctrl-C, then re-raises it
+        pass
     finally:
         session.stop()
         human = session.human

@@ -62,6 +62,10 @@ def create_app(session: TeachingSession) -> Starlette:
     human = session.human
     page = page_html()
 
+    def refuse(refused: TeachError) -> JSONResponse:
+        human.count_refusal()
+        return error(refused.status, str(refused))
+
     async def index(request: Request) -> HTMLResponse:
         return HTMLResponse(page)
 
@@ -69,7 +73,7 @@ def create_app(session: TeachingSession) -> Starlette:
         try:
             return JSONResponse({"token": human.connect()})
         except TeachError as refused:
-            return error(refused.status, str(refused))
+            return refuse(refused)
 
     async def state(request: Request) -> JSONResponse:
         token = request.query_params.get("token")
@@ -77,7 +81,7 @@ def create_app(session: TeachingSession) -> Starlette:
             if token is not None:
                 human.heartbeat(token)
         except TeachError as refused:
-            return error(refused.status, str(refused))
+            return refuse(refused)
         return JSONResponse(session.status())
 
     async def feedback(request: Request) -> JSONResponse:
@@ -85,7 +89,7 @@ def create_app(session: TeachingSession) -> Starlette:
             data = await json_object(request, "token", "step", "label")
             step = human.press(data["token"], data["step"], data["label"])
         except TeachError as refused:
-            return error(refused.status, str(refused))
+            return refuse(refused)
         return JSONResponse({"step": step, "label": data["label"]})
 
     async def control(request: Request) -> JSONResponse:
@@ -93,7 +97,7 @@ def create_app(session: TeachingSession) -> Starlette:
             data = await json_object(request, "token", "action")
             human.control(data["token"], data["action"], data.get("speed"))
         except TeachError as refused:
-            return error(refused.status, str(refused))
+            return refuse(refused)
         return JSONResponse({"paused": human.paused, "speed": human.speed})
 
     async def leave(request: Request) -> JSONResponse:
@@ -101,7 +105,7 @@ def create_app(session: TeachingSession) -> Starlette:
             data = await json_object(request, "token")
             human.leave(data["token"])
         except TeachError as refused:
-            return error(refused.status, str(refused))
+            return refuse(refused)
         return JSONResponse({"paused": True})
 
     return Starlette(routes=[

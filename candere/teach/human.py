@@ -151,17 +151,20 @@ class HumanTeacher:
         self._expire_session()
         valid = isinstance(token, str) and self._token is not None
         if not valid or not secrets.compare_digest(token, self._token):
-            self.refused += 1
             raise TeachError(403, "this page is not the run's teacher (connect first, or another "
                                   "page has taken over after this one was closed)")
         self._last_seen = self.clock()
+
+    def count_refusal(self) -> None:
+        """One more refused request (shown on the page)."""
+        with self._cond:
+            self.refused += 1
 
     def connect(self) -> str:
         """Become the run's teacher; a token for later requests. Refused while another page is."""
         with self._cond:
             self._expire_session()
             if self._token is not None:
-                self.refused += 1
                 raise TeachError(409, "another teacher is already connected to this run; "
                                       "close that page first (one teacher per run)")
             self._token, self._last_seen = secrets.token_urlsafe(16), self.clock()
@@ -184,24 +187,18 @@ class HumanTeacher:
         with self._cond:
             self._check_token(token)
             if label not in (-1, 1) or isinstance(label, bool):
-                self.refused += 1
                 raise TeachError(400, f"label must be -1 or +1, got {label!r}")
             if isinstance(step, bool) or not isinstance(step, int):
-                self.refused += 1
                 raise TeachError(400, f"step must be an integer, got {step!r}")
             shown = self.shown
             if shown is None or self.stopped:
-                self.refused += 1
                 raise TeachError(409, "no step is shown (the run has not started or has ended)")
             if step != shown.step:
-                self.refused += 1
                 raise TeachError(409, f"step {step} is not the step shown (the run is at step {shown.step}); "
                                       "a label is only for the step on the page")
             if not shown.accepting:
-                self.refused += 1
                 raise TeachError(409, "the feedback budget is spent; no more labels are taken")
             if self._pending is not None or self._labelled_step == step:
-                self.refused += 1
                 raise TeachError(409, f"step {step} already has a label; one label per step")
             self._pending, self._labelled_step = (int(label), time.time()), step
             self._cond.notify_all()
