@@ -6,8 +6,10 @@ request that does not fit the run's state, e.g. a second teacher or a step alrea
 
 - ``GET /``: the page;
 - ``POST /api/connect``: become the run's teacher, ``{"token": ...}``;
-- ``GET /api/state?token=...``: what the page shows (with the token, also the heartbeat
-  that keeps the seat; without, a read-only view);
+- ``GET /api/state?token=...&after=STEP``: what the page shows (with the token, also the
+  heartbeat that keeps the seat; without, a read-only view); with ``after``, a long poll that
+  answers as soon as the step shown is another one or anything changed (at most
+  :data:`LONG_POLL` seconds), so the page shows a new step without a polling delay;
 - ``POST /api/feedback`` ``{"token", "step", "label"}``: the person's +1 / -1 about ``step``;
 - ``POST /api/control`` ``{"token", "action": "pause" | "resume" | "step" | "speed", "speed"}``;
 - ``POST /api/leave`` ``{"token"}``: the page is closing (the run pauses).
@@ -18,6 +20,7 @@ from __future__ import annotations
 import json
 from importlib import resources
 
+import anyio.to_thread
 from starlette.applications import Starlette
 from starlette.requests import Request
 from starlette.responses import HTMLResponse, JSONResponse
@@ -28,6 +31,8 @@ from candere.teach.session import TeachingSession
 
 MAX_BODY = 4096
 """Largest request body accepted, in bytes."""
+LONG_POLL = 0.5
+"""Longest wait of a long poll of ``/api/state``, in seconds."""
 
 
 def error(status: int, message: str) -> JSONResponse:
@@ -76,8 +81,12 @@ def create_app(session: TeachingSession) -> Starlette:
             return refuse(refused)
 
     async def state(request: Request) -> JSONResponse:
-        token = request.query_params.get("token")
+        token, after = request.query_params.get("token"), request.query_params.get("after")
         try:
+            if after is not None:
+                if not after.lstrip("-").isdigit():
+                    raise TeachError(400, f"after must be a step number, got {after!r}")
+                await anyio.to_thread.run_sync(human.wait_for_news, int(after), LONG_POLL)
             if token is not None:
                 human.heartbeat(token)
         except TeachError as refused:

@@ -222,6 +222,14 @@ class HumanTeacher:
                 raise TeachError(400, f"unknown control {action!r}; known: pause, resume, step, speed")
             self._cond.notify_all()
 
+    def wait_for_news(self, after_step: int | None, timeout: float) -> None:
+        """Block until the step shown is not ``after_step`` or anything else changed, at most
+        ``timeout`` seconds (the page's long poll: it learns of a new step at once)."""
+        with self._cond:
+            shown = self.shown
+            if shown is not None and shown.step == after_step and not self.stopped:
+                self._cond.wait(timeout)
+
     def status(self) -> dict:
         """What the page shows of the teacher: the step, pause, speed, and agreement so far."""
         with self._cond:

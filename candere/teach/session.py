@@ -107,7 +107,8 @@ class TeachingSession:
             "remaining": None if remaining is None else remaining,
             "buffer": len(run.buffer), "updates": run.updates,
             "estimated_noise": run.noise_filter.noise_rate
-            if run.noise_filter is not None and run.noise_filter.estimator is not None else None,
+            if run.noise_filter is not None and run.noise_filter.estimator is not None
+            and run.noise_filter.estimator.seen else None,
             "finished": self.finished, "error": None if self.error is None else repr(self.error),
             "record": str(self.out), "steps_planned": self.config.steps,
         }
