@@ -8,7 +8,9 @@ once told the true p. Each run's JSON lines go to ``OUT/<p>_<seed>_<mode>.jsonl`
 file is complete is not rerun). Then prints a Markdown table: the classifier's
 cross-validated accuracy a, the estimate at 500 labels (the report at step 5000, i.e. the
 mean over the updates of labels 401-500) and its error, the final estimate, and the final
-greedy return of both runs.
+greedy return of both runs. "Accuracy on visited pairs" is the truth-based metric
+``filter/classifier_accuracy`` of the same report (metrics only): the accuracy the formula
+would need, beside the ``a`` it is given.
 """
 
 from __future__ import annotations
@@ -71,8 +73,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     seeds = [int(s) for s in args.seeds.split(",")]
-    lines = ["| p | seed | a (CV) | estimate at 500 labels | error | estimate at end | "
-             "final return, estimated p | final return, true p |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| p | seed | a (CV, pretraining box) | accuracy on visited pairs at 500 labels | "
+             "estimate at 500 labels | error | estimate at end | final return, estimated p | "
+             "final return, true p |", "|---|---|---|---|---|---|---|---|---|"]
     summary: dict[float, list[tuple[float, float, float]]] = {}
     for noise in RATES:
         for seed in seeds:
@@ -83,8 +86,9 @@ def main(argv: list[str] | None = None) -> int:
             r_est, r_true = est[-1]["eval/return_mean"], true[-1]["eval/return_mean"]
             a = classifier_accuracy(noise, seed)
             summary.setdefault(noise, []).append((p500 - noise, r_est, r_true))
-            lines.append(f"| {noise:.1f} | {seed} | {a:.3f} | {p500:.3f} | {p500 - noise:+.3f} | "
-                         f"{p_end:.3f} | {r_est:.1f} | {r_true:.1f} |")
+            visited = at_step(est, 5000, "filter/classifier_accuracy")
+            lines.append(f"| {noise:.1f} | {seed} | {a:.3f} | {visited:.3f} | {p500:.3f} | "
+                         f"{p500 - noise:+.3f} | {p_end:.3f} | {r_est:.1f} | {r_true:.1f} |")
     lines += ["", "| p | mean error at 500 labels | mean abs error | mean final return, estimated p | "
               "mean final return, true p |", "|---|---|---|---|---|"]
     for noise, values in summary.items():
