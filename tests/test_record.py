@@ -199,3 +199,33 @@ def test_run_cli_replays_with_the_record_config_and_refuses_another_domain(taugh
     with pytest.raises(SystemExit):
         parse_config(["--teacher-record", str(tmp_path / "missing")])
     assert "is not a teaching record: record.json is missing" in capsys.readouterr().err
+
+
+class LyingExpert:
+    """An expert reference that answers at random: only metrics may depend on it."""
+
+    domain = "cartpole"
+
+    def __init__(self, seed: int):
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, obs):
+        return int(self.rng.integers(2))
+
+    def action_probabilities(self, obs):
+        return np.array([0.5, 0.5])
+
+
+def test_the_expert_reference_of_a_source_is_never_learnt_from(taught):
+    from candere.teachers import Teacher
+
+    config, _, _, directory = taught
+    # deep_coach without a pretraining set: the expert labels nothing but the reference
+    config = RunConfig.from_dict({**config.to_dict(), "teacher_record": str(directory),
+                                  "algorithm": "deep_coach", "pretrain_size": 0})
+    honest = Run(config, teacher=Teacher.load("cartpole"))
+    lied_to = Run(config, teacher=LyingExpert(3))
+    a, b = honest.advance(TAUGHT_STEPS), lied_to.advance(TAUGHT_STEPS)
+    assert_same_parameters(honest, lied_to)
+    assert a["learner/loss"] == b["learner/loss"]
+    assert a["feedback/wrong_share"] != b["feedback/wrong_share"]  # the metric does read it

@@ -9,6 +9,7 @@ the record with ``python -m candere.run --teacher-record`` reproduces the run's 
 from __future__ import annotations
 
 import json
+import time
 
 import numpy as np
 import pytest
@@ -51,6 +52,13 @@ def test_keys_in_the_page_become_exactly_the_labels_the_run_learns_from(tmp_path
         page.wait_for_function(f"document.getElementById('k_step').textContent === '{LAST_STEP}'")
         shown_labels = page.text_content("#k_labels")
         shown_budget = page.text_content("#k_budget")
+        page.keyboard.press(" ")  # resume, then close the page: the run pauses
+        page.wait_for_function("!state.paused")
+        page.close()
+        deadline = time.monotonic() + 10
+        while not (session.human.paused and not session.human.status()["connected"]):
+            assert time.monotonic() < deadline, "closing the page did not pause the run"
+            time.sleep(0.02)
         browser.close()
     session.stop()
 
