@@ -45,8 +45,12 @@ def run_once(out: Path, noise: float, seed: int, mode: str, steps: int) -> list[
 
 def classifier_accuracy(noise: float, seed: int) -> float:
     """The cross-validated accuracy a the estimating run's filter uses (rebuilt, no steps taken)."""
+    import torch
+
     from candere.config import RunConfig
     from candere.run import Run
+
+    torch.set_num_threads(1)
 
     config = RunConfig.from_dict({"domain": "cartpole", "algorithm": "candere_coach", "noise": noise,
                                   "seed": seed, "actor_hidden": (64, 64), "batch_size": 64,

@@ -74,6 +74,7 @@ def parse(argv: list[str] | None) -> tuple[RunConfig, argparse.Namespace]:
 def main(argv: list[str] | None = None) -> int:
     """Serve the teaching page until Ctrl-C; returns the exit code."""
     config, args = parse(argv)
+    import torch
     import uvicorn
 
     from candere.teach.app import create_app
@@ -81,6 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     from candere.teach.session import TeachingSession
     from candere.teachers.record import RecordError
 
+    torch.set_num_threads(1)  # as python -m candere.run: more threads only contend on a small machine
     try:
         session = TeachingSession(config, args.out, speed=args.speed)
     except (RecordError, TeachError) as error:
