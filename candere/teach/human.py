@@ -55,7 +55,7 @@ class Shown:
     """False once the budget is spent."""
 
 
-def check_speed(speed) -> float:
+def check_speed(speed: object) -> float:
     """``speed`` (steps per second) as a float in [MIN_SPEED, MAX_SPEED]."""
     if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not MIN_SPEED <= speed <= MAX_SPEED:
         raise TeachError(400, f"speed must be a number of steps per second in [{MIN_SPEED}, {MAX_SPEED}], "
@@ -147,7 +147,7 @@ class HumanTeacher:
         if self._token is not None and self.clock() - self._last_seen > self.heartbeat_timeout:
             self._token, self.paused = None, True
 
-    def _check_token(self, token) -> None:
+    def _check_token(self, token: object) -> None:
         self._expire_session()
         valid = isinstance(token, str) and self._token is not None
         if not valid or not secrets.compare_digest(token, self._token):
@@ -170,19 +170,19 @@ class HumanTeacher:
             self._token, self._last_seen = secrets.token_urlsafe(16), self.clock()
             return self._token
 
-    def leave(self, token) -> None:
+    def leave(self, token: object) -> None:
         """The page closed: the seat is free and the run pauses."""
         with self._cond:
             self._check_token(token)
             self._token, self.paused = None, True
             self._cond.notify_all()
 
-    def heartbeat(self, token) -> None:
+    def heartbeat(self, token: object) -> None:
         """The page is still open."""
         with self._cond:
             self._check_token(token)
 
-    def press(self, token, step, label) -> int:
+    def press(self, token: object, step: object, label: object) -> int:
         """The person's +1 / -1 about ``step``, which must be the step shown; returns the step."""
         with self._cond:
             self._check_token(token)
@@ -204,7 +204,7 @@ class HumanTeacher:
             self._cond.notify_all()
             return step
 
-    def control(self, token, action: str, speed=None) -> None:
+    def control(self, token: object, action: object, speed: object = None) -> None:
         """``pause``, ``resume``, ``step`` (one step while paused) or ``speed`` (steps per second)."""
         with self._cond:
             self._check_token(token)
