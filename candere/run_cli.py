@@ -150,6 +150,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="JSON-lines file in an existing folder (default: stdout)")
     parser.add_argument("--no-progress", action="store_true",
                         help="no progress bar on stderr (default: shown)")
+    parser.add_argument("--teacher-record", default=None, metavar="DIR",
+                        help="replay a teaching record (python -m candere.teach) as the teacher; "
+                        "the teaching run's config and steps are the defaults")
     return parser
 
 
@@ -159,8 +162,9 @@ def parse_config(argv: list[str] | None) -> tuple[RunConfig, argparse.Namespace]
     Bad input exits with code 2 and one line on stderr (:class:`candere.cli.OneLineParser`).
     """
     parser = build_parser()
+    record_config = _record_defaults(parser, argv)
     args = parser.parse_args(argv)
-    values = {"domain": args.domain, "algorithm": args.algorithm, "noise": args.noise,
+    values = {**record_config, "domain": args.domain, "algorithm": args.algorithm, "noise": args.noise,
               "steps": args.steps, "seed": args.seed, "budget": args.budget}
     if args.pretrain_size is not None:
         values["pretrain_size"] = args.pretrain_size
@@ -175,6 +179,11 @@ def parse_config(argv: list[str] | None) -> tuple[RunConfig, argparse.Namespace]
         values[key] = _json_value(value)
     try:
         config = RunConfig.from_dict(values)
+        if config.teacher_record is not None:  # a record of another domain is refused here, with why
+            from candere.domains import get_domain
+            from candere.teachers.record import RecordedTeacher
+
+            RecordedTeacher.load(config.teacher_record, get_domain(config.domain))
     except (ValueError, TypeError) as error:
         parser.error(str(error))
     if args.out is not None:
@@ -199,6 +208,26 @@ def run_header(config: RunConfig, argv: list[str]) -> dict:
 def is_header(row: dict) -> bool:
     """Whether a parsed JSON line is a run header (:func:`run_header`), not a report."""
     return isinstance(row.get("config"), dict) and "env/steps" not in row
+
+
+def _record_defaults(parser: argparse.ArgumentParser, argv: list[str] | None) -> dict:
+    """With ``--teacher-record DIR``: the record's config (its options become the parser's
+    defaults, so the command line overrides them); else ``{}``."""
+    known, _ = parser.parse_known_args(argv)
+    if known.teacher_record is None:
+        return {}
+    from candere.teachers.record import RecordError, replay_defaults
+
+    try:
+        config = replay_defaults(known.teacher_record)
+    except RecordError as error:
+        parser.error(str(error))
+    defaults = {key: config[key] for key in ("domain", "algorithm", "noise", "steps", "seed", "budget",
+                                              "pretrain_size", "actor_hidden", "eval_every") if key in config}
+    if "actor_hidden" in defaults:
+        defaults["actor_hidden"] = tuple(defaults["actor_hidden"])
+    parser.set_defaults(**defaults)
+    return config
 
 
 def _clean(metrics: dict) -> dict:

@@ -9,6 +9,9 @@
 #   CANDERE_TORCH_INDEX  a pip index for the torch install only, e.g.
 #                  https://download.pytorch.org/whl/cpu for the CPU build on any Linux machine
 # Re-running is cheap: the package is reinstalled only when pyproject.toml changes.
+# The browser test of the teaching page needs Debian's chromium (/usr/bin/chromium): as root it
+# is installed with apt-get when missing (Playwright drives it; `playwright install` cannot
+# download browsers here).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 venv=${CANDERE_VENV:-.venv}
@@ -21,6 +24,10 @@ fi
 stamp="$venv/.candere-installed"
 want=$(sha256sum pyproject.toml | cut -d' ' -f1)
 if [[ ! -f "$stamp" || "$(cat "$stamp")" != "$want" ]]; then
-  "$py" -m pip install -q -e ".[test,cluster]"
+  "$py" -m pip install -q -e ".[test,cluster,teach]"
   echo "$want" > "$stamp"
+fi
+if [[ ! -x /usr/bin/chromium && $(id -u) == 0 ]] && command -v apt-get >/dev/null; then
+  (apt-get install -y -q chromium >/dev/null 2>&1 || { apt-get update -q >/dev/null && apt-get install -y -q chromium >/dev/null; }) \
+    || echo "setup.sh: could not install chromium; the browser test will be skipped" >&2
 fi
