@@ -65,6 +65,14 @@ def smoke_experiments(trials: pd.DataFrame) -> list[str]:
     return sorted(name for name in used if re.search(r"-smoke(?:-|$)", name))
 
 
+def complete_trials(results) -> pd.DataFrame:
+    """The rows of ``results.wide`` whose trial ran every planned step (``last_step`` reached
+    the config's ``steps``): a grid still running must not count half-run seeds."""
+    trials = results.trials
+    done = trials[(trials["status"] == "used") & (trials["last_step"] >= trials["target_steps"])]
+    return results.wide[results.wide["trial_id"].isin(done["trial_id"])]
+
+
 def run_analysis(paths: Sequence[str], out_dir: str | Path,
                  settings: Settings | None = None) -> dict[str, object]:
     """Write figures, summary (``summary.md``, ``summary.tex``), tables (CSV) and
@@ -89,10 +97,8 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
     figures = draw_all(curves, out_dir, settings.stat, settings.formats, labels=labels,
                        dpi=settings.dpi, y_range=settings.y_range,
                        note=SMOKE_NOTE if smoke else None)
-    study = write_reading_study(results.wide, out_dir, settings.last_frac, settings.alpha,
-                                settings.n_resamples, settings.seed, ALGORITHM_COLORS)
-    if study:
-        figures["reading_study"] = study
+    study = write_reading_study(complete_trials(results), out_dir, settings.last_frac,
+                                settings.alpha, settings.n_resamples, settings.seed, ALGORITHM_COLORS)
     found = coverage(results.trials)
     results.long.to_csv(out_dir / "tidy.csv.gz", index=False)
     curves.to_csv(out_dir / "curves.csv", index=False)
@@ -105,10 +111,11 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
         summary_markdown=summary_markdown(table),
         comparisons_markdown=comparisons_markdown(comparisons), figures=figures,
         warnings=results.warnings, settings=asdict(settings),
-        notes=[f"{SMOKE_NOTE} ({', '.join(smoke)})"] if smoke else [],
+        notes=([f"{SMOKE_NOTE} ({', '.join(smoke)})"] if smoke else [])
+        + ([f"Reading study (variants other than the defaults): {study[0].name}"] if study else []),
     ), out_dir)
     return {"report": report, "figures": figures, "warnings": results.warnings,
-            "claims": claims, "summary": table, "smoke": smoke}
+            "claims": claims, "summary": table, "smoke": smoke, "reading_study": study}
 
 
 def claims_overview(claims: pd.DataFrame) -> str:

@@ -127,7 +127,7 @@ def plot_reading_study(scores: pd.DataFrame, colors: dict[str, str] | None = Non
     fig, axes = plt.subplots(1, max(1, len(noises)), figsize=(6.0 * max(1, len(noises)),
                                                              0.45 * len(variants) + 1.6),
                              sharey=True, squeeze=False)
-    offsets = np.linspace(-0.3, 0.3, max(1, len(algorithms)))
+    offsets = np.linspace(-0.25, 0.25, len(algorithms)) if len(algorithms) > 1 else np.zeros(1)
     for ax, noise in zip(axes[0], noises, strict=False):
         panel = scores[np.isclose(scores["noise"], noise)]
         for offset, algorithm in zip(offsets, algorithms, strict=True):
@@ -140,7 +140,7 @@ def plot_reading_study(scores: pd.DataFrame, colors: dict[str, str] | None = Non
                         ms=4, capsize=2, label=ALGORITHM_LABELS.get(algorithm, algorithm),
                         color=(colors or {}).get(algorithm))
         ax.set_yticks(np.arange(len(variants)), variants)
-        ax.invert_yaxis()
+        ax.set_ylim(len(variants) - 0.5, -0.5)  # first variant on top, each row's band whole
         ax.set_xlim(0, 1000)
         ax.set_xlabel(f"{metric} return (CartPole, max 1000), mean and 95 % CI over seeds")
         ax.set_title(f"CartPole, {noise:.0%} noise, N = 30, budget 1000")
