@@ -69,3 +69,17 @@ def test_nothing_is_written_for_results_of_the_defaults_only(tmp_path):
     assert [p.name for p in written] == ["reading_study.md", "reading_study_scores.csv",
                                          "reading_study_claims.csv", "reading_study.png"]
     assert "| online_off | 30% | CANDERE-COACH | 4 | 915 [" in written[0].read_text()
+
+
+def test_only_trials_that_ran_every_step_enter_the_study():
+    from types import SimpleNamespace
+
+    from analysis.pipeline import complete_trials
+
+    wide = frame(levels())
+    ids = sorted(wide["trial_id"].unique())
+    trials = pd.DataFrame({"trial_id": ids, "status": "used", "last_step": 10_000, "target_steps": 10_000})
+    trials.loc[0, "last_step"] = 4_000  # still running
+    trials.loc[1, "status"] = "duplicate seed"
+    kept = complete_trials(SimpleNamespace(wide=wide, trials=trials))
+    assert set(kept["trial_id"]) == set(ids[2:])
