@@ -11,8 +11,9 @@ import pandas as pd
 
 from analysis.aggregate import aggregate_curves, coverage, final_performance
 from analysis.claims import ClaimData, check_claims, paper_claims
-from analysis.figures import draw_all, labels_with_results
+from analysis.figures import ALGORITHM_COLORS, draw_all, labels_with_results
 from analysis.load import load_results
+from analysis.reading_study import write_reading_study
 from analysis.report import ReportInputs, write_report
 from analysis.summary import (
     comparisons_markdown,
@@ -88,6 +89,10 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
     figures = draw_all(curves, out_dir, settings.stat, settings.formats, labels=labels,
                        dpi=settings.dpi, y_range=settings.y_range,
                        note=SMOKE_NOTE if smoke else None)
+    study = write_reading_study(results.wide, out_dir, settings.last_frac, settings.alpha,
+                                settings.n_resamples, settings.seed, ALGORITHM_COLORS)
+    if study:
+        figures["reading_study"] = study
     found = coverage(results.trials)
     results.long.to_csv(out_dir / "tidy.csv.gz", index=False)
     curves.to_csv(out_dir / "curves.csv", index=False)
