@@ -22,6 +22,7 @@ from analysis.aggregate import CURVE_COLUMNS
 from analysis.figures import draw_all, labels_with_results, resolve_labels
 from candere.cli import HelpFormatter, OneLineParser, plain
 from tune_configs.figures import CONDITION_KEYS
+from tune_configs.variants import DEFAULT_VARIANT
 
 PROG = "python -m analysis.redraw"
 
@@ -33,6 +34,8 @@ def read_curves(path: str | Path) -> pd.DataFrame:
         curves = pd.read_csv(path)
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as error:
         raise ValueError(f"{path}: not readable as CSV ({error})") from None
+    if "variant" in CONDITION_KEYS and "variant" not in curves.columns:
+        curves["variant"] = DEFAULT_VARIANT  # written before variants existed: the defaults ran
     missing = [c for c in (*CONDITION_KEYS, "metric", *CURVE_COLUMNS) if c not in curves.columns]
     if missing:
         raise ValueError(f"{path}: not a curves.csv of python -m analysis (no column(s) "

@@ -1,5 +1,5 @@
-"""What the command lines share: one-line errors with exit code 2, and the provenance of an
-output file (package version, git commit).
+"""What the command lines share: one-line errors with exit code 2, plain help text, and the
+package version for an output file's header.
 
 A newcomer's bad input must end in one line on stderr that names the value and what is
 allowed, with exit code 2, before anything is created: :class:`OneLineParser` makes
@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import re
-import subprocess
 import sys
 from pathlib import Path
 from typing import NoReturn
@@ -77,18 +76,3 @@ def package_version() -> str | None:
         return version("candere")
     except PackageNotFoundError:
         return None
-
-
-def git_commit() -> dict[str, object]:
-    """``{"commit": <hex or None>, "dirty": <bool or None>}`` of the checkout this package runs
-    from (``None`` when it is not a git checkout, e.g. a wheel install, or git is missing)."""
-    root = Path(__file__).resolve().parent.parent
-    try:
-        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
-                                text=True, timeout=10, check=True).stdout.strip()
-        status = subprocess.run(["git", "-C", str(root), "status", "--porcelain",
-                                 "--untracked-files=no"], capture_output=True, text=True,
-                                timeout=10, check=True).stdout
-    except (OSError, subprocess.SubprocessError):
-        return {"commit": None, "dirty": None}
-    return {"commit": commit or None, "dirty": bool(status.strip()) if commit else None}

@@ -24,7 +24,6 @@ from candere.cli import (
     OneLineParser,
     bad_input,
     check_output_file,
-    git_commit,
     package_version,
 )
 from candere.config import DOMAIN_DEFAULT, DOMAIN_HYPERPARAMETERS, RunConfig
@@ -39,7 +38,7 @@ slow down once updates start, and again as the network learns)."""
 EPILOG = f"""\
 output:
   JSON lines on --out (or stdout). The first line is the run's header:
-    {{"config": {{...every RunConfig field, defaults resolved...}}, "commit": ..., "dirty": ...,
+    {{"config": {{...every RunConfig field, defaults resolved...}}, "commit": ...,
      "candere_version": ..., "command": ...}}
   then one line per --eval-every steps with the metrics of candere/metrics.py
   (env/steps, eval/return_mean, feedback/used, ...; NaN is written as null).
@@ -189,10 +188,15 @@ def run_header(config: RunConfig, argv: list[str]) -> dict:
     """The first JSON line of a run's output: what produced the file.
 
     ``config``: every field of the resolved :class:`RunConfig` (``budget: null`` is
-    unlimited); ``commit`` / ``dirty``: the git checkout (``null`` outside one);
+    unlimited); ``commit``: the git commit of the code (:func:`candere.provenance.source_commit`,
+    ``+dirty`` when tracked files differ from it; ``null`` outside a git checkout);
     ``candere_version``; ``command``: the command line as typed.
     """
-    return {"config": config.resolved().to_dict(), **git_commit(),
+    from candere.provenance import UNKNOWN_COMMIT, source_commit
+
+    commit = source_commit()
+    return {"config": config.resolved().to_dict(),
+            "commit": None if commit == UNKNOWN_COMMIT else commit,
             "candere_version": package_version(), "command": " ".join([PROG, shlex.join(argv)])}
 
 

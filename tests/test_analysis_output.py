@@ -29,6 +29,7 @@ from analysis.redraw import read_curves
 from analysis.synthetic import write_experiment_files, write_trial
 from candere.metrics import METRICS
 from tune_configs.figures import FIGURES, NOISES
+from tune_configs.variants import DEFAULT_VARIANT
 
 STEPS = (100, 200, 300)
 
@@ -65,6 +66,7 @@ def _curves(values: dict[float, float], n_seeds: int = 1, domain: str = "cartpol
             band = math.nan if n_seeds < 2 else 0.0
             rows.append({"domain": domain, "algorithm": "deep_coach", "noise": noise,
                          "budget": budget, "pretrain_size": 0, "pretrain_noise": 0.0,
+                         "variant": DEFAULT_VARIANT,
                          "metric": "eval/return_mean", "step": step, "n_seeds": n_seeds,
                          "mean": value, "mean_low": value - band, "mean_high": value + band,
                          "iqm": value, "iqm_low": value - band, "iqm_high": value + band})
@@ -214,6 +216,9 @@ def test_redraw_from_curves_csv_draws_the_same_curves(tmp_path, capsys):
     _, axes = FIGURE_FUNCTIONS["fig:exp1"](curves)
     top = next(line for line in axes[0].get_lines() if line.get_label().startswith("0% "))
     assert list(top.get_ydata()) == [500.5] * 3  # the mean of seeds 0 and 1
+    old = tmp_path / "old_curves.csv"  # written before the variant key existed (docs/results)
+    pd.read_csv(out / "curves.csv").drop(columns="variant").to_csv(old, index=False)
+    assert read_curves(old)["variant"].eq(DEFAULT_VARIANT).all()
     (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
     with pytest.raises(SystemExit) as exit_info:
         redraw_main([str(tmp_path / "bad.csv"), "--out", str(tmp_path / "x")])

@@ -90,7 +90,7 @@ def test_first_json_line_is_the_config_header(tmp_path):
                                           "actor_hidden": [16], "batch_size": 8, "eval_episodes": 1,
                                           "classifier_pretrain_epochs": 2}).resolved()
     assert header["config"]["budget"] == 1000 and header["config"]["pretrain_size"] == 30
-    assert header["commit"] is None or re.fullmatch(r"[0-9a-f]{40}", header["commit"])
+    assert header["commit"] is None or re.fullmatch(r"[0-9a-f]{40}(\+dirty)?", header["commit"])
     assert header["candere_version"] and header["command"].startswith("python -m candere.run --steps 400")
     assert [row["env/steps"] for row in reports] == [200, 400]
     table = summarise([out])  # analysis.run_logs reads the header apart (seed 3 from it)
