@@ -81,6 +81,13 @@ def build_learner(config: RunConfig, domain, input_dim: int | None = None):
     )
 
 
+def unfiltered_metrics(labels: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    """The filter metrics of a batch that no filter touched (metrics only)."""
+    pure = float(np.mean(labels == truth))
+    return {"filter/pure_ratio": pure, "filter/raw_pure_ratio": pure, "filter/kept_share": 1.0,
+            "filter/positive_share": float(np.mean(labels > 0)), **class_pure_ratios(labels, truth)}
+
+
 def _identity(obs: np.ndarray) -> np.ndarray:
     return obs
 
@@ -181,9 +188,16 @@ class Run:
         self.window: deque = deque(maxlen=self.config.window)
 
     def _env_step(self) -> None:
-        obs = self.obs
-        learner_obs = self.encode(obs)
+        learner_obs = self.encode(self.obs)
         action, log_prob = self.learner.act(learner_obs, self.rngs["policy"])
+        if self._record_step(learner_obs, action, log_prob):
+            self._update(learner_obs)
+
+    def _record_step(self, learner_obs: np.ndarray, action: int, log_prob: float) -> bool:
+        """Everything of an environment step after the agent has chosen ``action``: the window,
+        the feedback channel, the buffer, the environment, the episode counters. Returns whether
+        a minibatch update is due (shared with :class:`candere.batched.BatchedRun`)."""
+        obs = self.obs
         self.window.append((learner_obs, action, log_prob))
         feedback = self.channel.step(obs, action)
         if feedback is not None:
@@ -200,15 +214,17 @@ class Run:
             self.episodes += 1
             self._stats.add({"train/episode_return_mean": self.episode_return})
             self._start_episode()
-        if len(self.buffer) >= self.config.min_buffer:
-            self._update(learner_obs)
+        return len(self.buffer) >= self.config.min_buffer
+
+    def _sample_batch(self):
+        """The next minibatch of the buffer and its ground truth (for metrics only)."""
+        index = self.buffer.sample_indices(self.config.batch_size, self.rngs["sample"])
+        return self.buffer.batch(index), self.buffer.truth(index)
 
     def _update(self, current_obs: np.ndarray) -> None:
         """One minibatch update; ``current_obs`` is the learner input of the state just acted on
         (Deep COACH's entropy bonus at the current state)."""
-        index = self.buffer.sample_indices(self.config.batch_size, self.rngs["sample"])
-        batch = self.buffer.batch(index)
-        truth = self.buffer.truth(index)  # metrics only: never passed to filter or learner
+        batch, truth = self._sample_batch()  # truth: metrics only, never passed to filter or learner
         if self.noise_filter is not None:
             stored = batch.labels
             selection = self.noise_filter.select(batch.queried_states, batch.queried_actions, stored)
@@ -217,14 +233,14 @@ class Run:
             result = self.learner.update(batch, current_obs)
             self.noise_filter.train_online(batch.queried_states, batch.queried_actions, batch.labels)
         else:
-            pure = float(np.mean(batch.labels == truth))
-            metrics = {"filter/pure_ratio": pure, "filter/raw_pure_ratio": pure, "filter/kept_share": 1.0,
-                       "filter/positive_share": float(np.mean(batch.labels > 0)),
-                       **class_pure_ratios(batch.labels, truth)}
+            metrics = unfiltered_metrics(batch.labels, truth)
             result = self.learner.update(batch, current_obs)
+        self._count_update(metrics, result["loss"], result.get("entropy", NAN))
+
+    def _count_update(self, metrics: dict, loss: float, entropy: float) -> None:
         self.updates += 1
-        metrics["learner/loss"] = result["loss"]
-        metrics["learner/entropy"] = result.get("entropy", NAN)
+        metrics["learner/loss"] = float(loss)
+        metrics["learner/entropy"] = float(entropy)
         self._stats.add(metrics)
 
     # --- evaluation ------------------------------------------------------------------------

@@ -33,3 +33,15 @@ class ThresholdTeacher:
 def threshold_teacher() -> ThresholdTeacher:
     """A deterministic teacher that needs no trained model."""
     return ThresholdTeacher()
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _one_torch_thread():
+    """One torch thread, as every run of the package uses (trials set theirs to their CPU
+    share): on a shared 2-core machine two intra-op threads made small updates ~15x slower."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

@@ -80,7 +80,11 @@ class WindowLearner(ABC):
 
         Inverse-CDF sampling with one uniform draw of ``rng`` per row: ``(n,)`` int64.
         """
-        probs = self.action_probabilities(obs).astype(np.float64)
+        return self.sample_from_probabilities(self.action_probabilities(obs), rng)
+
+    def sample_from_probabilities(self, probs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """One action per row of pi(.|s) ``(n, n_actions)`` (as :meth:`sample`): ``(n,)`` int64."""
+        probs = probs.astype(np.float64)
         cumulative = np.cumsum(probs / probs.sum(axis=1, keepdims=True), axis=1)
         draws = rng.random(len(probs))[:, None]
         return np.minimum((draws >= cumulative).sum(axis=1), self.n_actions - 1).astype(np.int64)

@@ -77,7 +77,11 @@ class CoachLearner(WindowLearner):
 
     def act(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[int, float]:
         """Sample an action for one observation ``(obs_dim,)``; returns it and log pi(a|s)."""
-        probs = self.action_probabilities(obs[None])[0].astype(np.float64)
+        return self.act_from_probabilities(self.action_probabilities(obs[None])[0], rng)
+
+    def act_from_probabilities(self, probs: np.ndarray, rng: np.random.Generator) -> tuple[int, float]:
+        """Sample an action from pi(.|s) ``(n_actions,)``; returns it and log pi(a|s)."""
+        probs = probs.astype(np.float64)
         action = int(rng.choice(self.n_actions, p=probs / probs.sum()))
         return action, float(np.log(max(probs[action], 1e-30)))
 

@@ -57,14 +57,21 @@ class TamerLearner(WindowLearner):
 
     def action_probabilities(self, obs: np.ndarray) -> np.ndarray:
         """The epsilon-greedy policy on H for observations ``(n, obs_dim)``: ``(n, n_actions)``."""
-        values = self.values(obs)
+        return self.probabilities_from_values(self.values(obs))
+
+    def probabilities_from_values(self, values: np.ndarray) -> np.ndarray:
+        """The epsilon-greedy policy of H values ``(n, n_actions)``: ``(n, n_actions)``."""
         probs = np.full(values.shape, self.epsilon / self.n_actions)
         probs[np.arange(len(values)), values.argmax(axis=1)] += 1.0 - self.epsilon
         return probs
 
     def act(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[int, float]:
         """Epsilon-greedy action for one observation; returns it and its log-probability."""
-        greedy = int(self.values(obs[None])[0].argmax())
+        return self.act_from_values(self.values(obs[None])[0], rng)
+
+    def act_from_values(self, values: np.ndarray, rng: np.random.Generator) -> tuple[int, float]:
+        """Epsilon-greedy action on H(s, .) ``(n_actions,)``; returns it and its log-probability."""
+        greedy = int(values.argmax())
         explore = self.epsilon / self.n_actions
         if rng.random() < self.epsilon:
             action = int(rng.integers(self.n_actions))

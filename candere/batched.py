@@ -1,0 +1,279 @@
+"""S seeds of one condition advancing together, their networks as one stacked computation.
+
+A :class:`BatchedRun` holds S *lanes*, each a single-seed :class:`candere.run.Run` built
+exactly as it would be alone (its own environment, teacher channel, buffer, pretraining,
+filter settings and the per-seed random streams of ``candere.run._generators``), and
+replaces the lanes' networks by stacked ones (:mod:`candere.learners.stacked`):
+
+* acting: one batched forward for the S current observations, then each lane draws its
+  action from its own ``policy`` stream exactly as :meth:`CoachLearner.act` /
+  :meth:`TamerLearner.act` would;
+* everything that is not a network computation is the single-seed code, per lane
+  (:meth:`Run._record_step`: window, channel, buffer, environment, counters;
+  :meth:`Run._sample_batch`: each lane's minibatch indices from its own ``sample`` stream);
+* the noise filter: one batched classifier forward ranks every lane's minibatch; the
+  selection (stable argsort, ``B_c`` / ``B_n``) is the single-seed rule per lane; one
+  stacked Adam step trains every lane's classifier online;
+* the learner: one stacked loss (the sum of the lanes' losses, each normalised by its own
+  event count; padded window slots masked) and one optimiser step for all lanes;
+* evaluation: every lane's evaluation episodes in lockstep, one stacked forward per step;
+  sampled evaluation draws from each lane's own ``eval`` stream as the single run does.
+
+Seed ``k`` of a batch therefore makes the same random draws as seed ``k`` alone (episode
+seeds, feedback noise, minibatch indices, policy and evaluation draws); its floating-point
+trajectory can drift from the single run's because batched matrix multiplies sum in another
+order (so eventually an action or a filter ranking may differ). The lanes of one condition
+update at the same steps (same buffer schedule) and keep the same number of events (the
+filter's sizes depend on the batch size only), which the stacked update checks.
+
+The state of a batched run is the list of its lanes' single-seed states
+(:meth:`Run.state_dict` format, the stacked weights and optimiser states sliced per seed),
+so save / restore / continue is bit for bit. No Ray here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from candere.config import EVAL_POLICIES, RunConfig
+from candere.filter import Selection, selection_metrics, selection_sizes
+from candere.learners import CoachLearner
+from candere.learners.stacked import StackedClassifier, StackedCoach, StackedTamer
+from candere.metrics import EVAL_METRICS
+from candere.run import NAN, Run, unfiltered_metrics
+
+
+def resolve_device(device: str | None) -> torch.device:
+    """``"cpu"`` (default), ``"cuda"`` / ``"cuda:N"``, or ``"auto"`` (CUDA where present)."""
+    if device in (None, "", "cpu"):
+        return torch.device("cpu")
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    resolved = torch.device(device)
+    if resolved.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device {device!r}: CUDA is not available on this machine")
+    return resolved
+
+
+class BatchedRun:
+    """S seeds of ``config`` (its ``seed`` is replaced by each of ``seeds``) run as one.
+
+    Args:
+        config: the condition (every setting but the seed).
+        seeds: the lanes' seeds, distinct.
+        teacher: the scripted teacher shared by the lanes (default: the domain's expert).
+        device: where the stacked networks live: ``"cpu"`` (default), ``"cuda"``, ``"auto"``.
+    """
+
+    def __init__(self, config: RunConfig, seeds, teacher=None, device: str | None = "cpu"):
+        from candere.teachers import Teacher
+
+        seeds = [int(s) for s in seeds]
+        if not seeds or len(set(seeds)) != len(seeds):
+            raise ValueError(f"seeds must be distinct and at least one, got {seeds}")
+        self.seeds = seeds
+        base = config.resolved()
+        teacher = teacher if teacher is not None else Teacher.load(base.domain)
+        self.lanes = [Run(dataclasses.replace(base, seed=seed), teacher=teacher) for seed in seeds]
+        self.config = dataclasses.replace(self.lanes[0].config, seed=seeds[0])
+        self.device = resolve_device(device)
+        learners = [lane.learner for lane in self.lanes]
+        self.coach = isinstance(learners[0], CoachLearner)
+        self.learner = (StackedCoach if self.coach else StackedTamer)(learners, self.device)
+        filters = [lane.noise_filter for lane in self.lanes]
+        self.classifier = StackedClassifier(filters, self.device) if filters[0] is not None else None
+
+    @property
+    def steps(self) -> int:
+        """Environment steps taken (every lane takes the same)."""
+        return self.lanes[0].steps
+
+    # --- environment loop ------------------------------------------------------------------
+
+    def _outputs_to_policy(self, outputs: np.ndarray) -> np.ndarray:
+        """Behaviour-policy probabilities ``(S, n, A)`` from network outputs ``(S, n, A)``."""
+        if self.coach:
+            return torch.softmax(torch.as_tensor(outputs), dim=-1).numpy()
+        return np.stack([lane.learner.probabilities_from_values(out)
+                         for lane, out in zip(self.lanes, outputs, strict=True)])
+
+    def _env_step(self) -> None:
+        inputs = np.stack([lane.encode(lane.obs) for lane in self.lanes])  # (S, in)
+        outputs = self.learner.outputs(inputs[:, None])[:, 0]  # (S, A)
+        if self.coach:
+            probs = torch.softmax(torch.as_tensor(outputs), dim=-1).numpy()
+        due = []
+        for k, lane in enumerate(self.lanes):
+            if self.coach:
+                action, log_prob = lane.learner.act_from_probabilities(probs[k], lane.rngs["policy"])
+            else:
+                action, log_prob = lane.learner.act_from_values(outputs[k], lane.rngs["policy"])
+            due.append(lane._record_step(inputs[k], action, log_prob))
+        if any(due):
+            if not all(due):
+                raise RuntimeError("the lanes of a batched run must start updating at the same step")
+            self._update(inputs)
+
+    def _update(self, current_obs: np.ndarray) -> None:
+        """One minibatch update of every lane (see :meth:`Run._update`)."""
+        sampled = [lane._sample_batch() for lane in self.lanes]
+        batches = [batch for batch, _ in sampled]
+        truths = [truth for _, truth in sampled]
+        if self.classifier is not None:
+            stored = np.stack([batch.labels for batch in batches])  # (S, m)
+            losses, classes = self.classifier.losses(
+                np.stack([batch.queried_states for batch in batches]),
+                np.stack([batch.queried_actions for batch in batches]), stored)
+            predicted = np.where(classes == 1, 1, -1)
+            order = np.argsort(losses, axis=1, kind="stable")
+            filtered, metrics = [], []
+            for k, lane in enumerate(self.lanes):
+                noise_filter = lane.noise_filter
+                n_clean, n_flip = selection_sizes(stored.shape[1], noise_filter.noise_rate,
+                                                  noise_filter.relabel_rate)
+                if not noise_filter.relabel:
+                    n_flip = 0
+                clean, flipped = order[k, :n_clean], order[k, ::-1][:n_flip]
+                labels = np.concatenate([stored[k, clean], -stored[k, flipped]])
+                selection = Selection(clean, flipped, labels, predicted[k], losses[k])
+                filtered.append(batches[k].subset(selection.index).with_labels(labels))
+                metrics.append(selection_metrics(selection, stored[k], truths[k]))
+            result = self.learner.update(filtered, current_obs)
+            if self.lanes[0].noise_filter.online and len(filtered[0].labels) > 0:
+                self.classifier.train_online(
+                    np.stack([batch.queried_states for batch in filtered]),
+                    np.stack([batch.queried_actions for batch in filtered]),
+                    np.stack([batch.labels for batch in filtered]))
+        else:
+            metrics = [unfiltered_metrics(batch.labels, truth)
+                       for batch, truth in zip(batches, truths, strict=True)]
+            result = self.learner.update(batches, current_obs)
+        entropy = result.get("entropy")
+        for k, lane in enumerate(self.lanes):
+            lane._count_update(metrics[k], result["loss"][k], NAN if entropy is None else entropy[k])
+
+    # --- evaluation ------------------------------------------------------------------------
+
+    def _episode_returns(self, policy: str) -> list[np.ndarray]:
+        """Every lane's :meth:`Run._episode_returns`, all lanes' episodes in lockstep."""
+        lanes = self.lanes
+        envs = [[lane.domain.make_env() for _ in lane.eval_seeds] for lane in lanes]
+        obs = [np.stack([env.reset(seed=seed)[0] for env, seed in zip(lane_envs, lane.eval_seeds,
+                                                                         strict=True)])
+               for lane, lane_envs in zip(lanes, envs, strict=True)]
+        returns = [np.zeros(len(lane_envs)) for lane_envs in envs]
+        running = [np.ones(len(lane_envs), dtype=bool) for lane_envs in envs]
+        while any(r.any() for r in running):
+            inputs = np.stack([lane.encode(o) for lane, o in zip(lanes, obs, strict=True)])
+            outputs = self.learner.outputs(inputs)  # (S, E, A): every row, live or not
+            if policy != "greedy":
+                probs = self._outputs_to_policy(outputs)
+            for k, lane in enumerate(lanes):
+                live = np.flatnonzero(running[k])
+                if not len(live):
+                    continue
+                if policy == "greedy":
+                    actions = outputs[k, live].argmax(axis=-1)
+                else:
+                    actions = lane.learner.sample_from_probabilities(probs[k, live], lane.rngs["eval"])
+                for i, action in zip(live, actions, strict=True):
+                    obs[k][i], reward, terminated, truncated, _ = envs[k][i].step(int(action))
+                    returns[k][i] += float(reward)
+                    running[k][i] = not (terminated or truncated)
+        for lane_envs in envs:
+            for env in lane_envs:
+                env.close()
+        return returns
+
+    def evaluate(self) -> list[dict[str, float]]:
+        """Every lane's :meth:`Run.evaluate` (greedy and sampled), batched."""
+        by_policy = {policy: self._episode_returns(policy) for policy in EVAL_POLICIES}
+        out = []
+        for k, lane in enumerate(self.lanes):
+            returns = by_policy[lane.config.eval_policy][k]
+            success = lane.domain.success_return
+            lane.last_eval = {
+                "eval/return_mean": float(returns.mean()),
+                "eval/return_std": float(returns.std()),
+                "eval/success_rate": float(np.mean(returns >= success)) if success is not None else NAN,
+                "eval/greedy_return_mean": float(by_policy["greedy"][k].mean()),
+                "eval/sampled_return_mean": float(by_policy["sample"][k].mean()),
+            }
+            assert set(lane.last_eval) == set(EVAL_METRICS)
+            out.append(lane.last_eval)
+        return out
+
+    # --- reporting -------------------------------------------------------------------------
+
+    def advance(self, n_steps: int) -> list[dict[str, float]]:
+        """Take ``n_steps`` environment steps in every lane; each lane's metrics, in seed order
+        (the keys of :meth:`Run.advance`; ``time/steps_per_second`` is per seed)."""
+        if n_steps < 1:
+            raise ValueError(f"n_steps must be >= 1, got {n_steps}")
+        start = time.perf_counter()
+        for _ in range(n_steps):
+            self._env_step()
+            if self.steps % self.config.eval_every == 0:
+                self.evaluate()
+        elapsed = time.perf_counter() - start
+        reports = [lane._report(n_steps) for lane in self.lanes]
+        for report in reports:
+            report["time/steps_per_second"] = n_steps / elapsed if elapsed > 0 else NAN
+        return reports
+
+    # --- state -----------------------------------------------------------------------------
+
+    def sync_lanes(self) -> None:
+        """Write the stacked networks into the lanes' own networks."""
+        self.learner.sync_lanes()
+        if self.classifier is not None:
+            self.classifier.sync_lanes()
+
+    def state_dict(self) -> dict:
+        """``{"seeds", "lanes"}``: each lane's state in :meth:`Run.state_dict` format."""
+        self.sync_lanes()
+        learner_opt = self.learner.lane_states()
+        filter_opt = self.classifier.lane_states() if self.classifier is not None else None
+        lanes = []
+        for k, lane in enumerate(self.lanes):
+            state = lane.state_dict()
+            state["learner"] = {"network": {n: t.clone() for n, t in state["learner"]["network"].items()},
+                                "optimizer": learner_opt[k]}
+            if filter_opt is not None:
+                state["filter"] = {"classifier": {n: t.clone()
+                                                  for n, t in state["filter"]["classifier"].items()},
+                                   "optimizer": filter_opt[k]}
+            lanes.append(state)
+        return {"seeds": list(self.seeds), "lanes": lanes}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore what :meth:`state_dict` returned into a batched run of the same config and
+        seeds."""
+        if list(state["seeds"]) != self.seeds:
+            raise ValueError(f"the saved state holds seeds {state['seeds']}, this run {self.seeds}")
+        for lane, lane_state in zip(self.lanes, state["lanes"], strict=True):
+            lane.load_state_dict(lane_state)
+        self.learner.load_from_lanes([lane.learner.network for lane in self.lanes],
+                                     [lane.learner.optimizer.state_dict() for lane in self.lanes])
+        if self.classifier is not None:
+            self.classifier.load_from_lanes(
+                [lane.noise_filter.classifier.net for lane in self.lanes],
+                [lane.noise_filter.optimizer.state_dict() for lane in self.lanes])
+
+    def save(self, path: str | Path) -> None:
+        """Write :meth:`state_dict` to ``path`` (torch.save)."""
+        torch.save(self.state_dict(), Path(path))
+
+    def restore(self, path: str | Path) -> None:
+        """Load a file written by :meth:`save` (a file this package wrote: full unpickling)."""
+        self.load_state_dict(torch.load(Path(path), weights_only=False))
+
+    def close(self) -> None:
+        """Close the lanes' environments."""
+        for lane in self.lanes:
+            lane.env.close()

@@ -1,0 +1,315 @@
+"""The networks of S seeds as one stacked computation (batched matrix multiplies).
+
+A :class:`StackedMLP` holds the layers of S independent MLPs as tensors of shape
+``(S, out, in)`` (weights, ``nn.Linear``'s layout) and ``(S, out)`` (biases); its forward
+maps ``(S, n, in)`` to ``(S, n, out)`` with one ``torch.baddbmm`` per layer. One optimiser
+over the stacked tensors updates every seed independently when the loss is the sum of the
+seeds' losses: Adam and SGD are elementwise, so slice ``k`` of every parameter and of every
+optimiser state evolves exactly as seed ``k``'s own network would (up to float32 summation
+order inside the matrix multiplies). Each seed's loss is normalised by its own event count.
+
+Batches of different seeds hold the same number of events ``m`` (the buffer fills, the
+filter keeps and the budget runs out at the same steps for every seed of one condition),
+but their windows differ in how many slots are real (a window cut by an episode start is
+padded): the stacked losses run over every window slot and weight the padded ones by 0
+(masks, not ragged indexing).
+
+:class:`StackedCoach`, :class:`StackedTamer` and :class:`StackedClassifier` mirror
+:class:`candere.learners.CoachLearner`, :class:`candere.learners.TamerLearner` and the
+noise filter's classifier with its online training; each builds from the S single-seed
+objects (copying their weights) and writes its slices back (:meth:`copy_to`), so a batched
+run's state is the list of its seeds' single-seed states.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from candere.learners.base import build_optimizer
+
+
+def stack_lanes(arrays: list[np.ndarray], device: torch.device | str = "cpu",
+                dtype: torch.dtype | None = None) -> torch.Tensor:
+    """Stack per-seed arrays into one ``(S, ...)`` tensor on ``device``."""
+    tensor = torch.as_tensor(np.stack(arrays))
+    if dtype is not None:
+        tensor = tensor.to(dtype)
+    return tensor.to(device)
+
+
+class StackedMLP(nn.Module):
+    """S MLPs of the same sizes (ReLU between layers, none after the last), stacked.
+
+    Built from S ``nn.Sequential`` MLPs of :func:`candere.classifier.mlp` (their weights
+    are copied); :meth:`copy_to` writes slice ``k`` back into network ``k``.
+    """
+
+    def __init__(self, networks: list[nn.Sequential], device: torch.device | str = "cpu"):
+        super().__init__()
+        linears = [[m for m in net if isinstance(m, nn.Linear)] for net in networks]
+        self.n_lanes = len(networks)
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for layer in zip(*linears, strict=True):
+            self.weights.append(nn.Parameter(torch.stack([lin.weight.detach() for lin in layer]).to(device)))
+            self.biases.append(nn.Parameter(torch.stack([lin.bias.detach() for lin in layer]).to(device)))
+
+    def ordered_parameters(self) -> list[nn.Parameter]:
+        """Parameters in the order of a single MLP's ``parameters()``: w0, b0, w1, b1, ..."""
+        out = []
+        for weight, bias in zip(self.weights, self.biases, strict=True):
+            out += [weight, bias]
+        return out
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``(S, n, in)`` -> ``(S, n, out)``."""
+        last = len(self.weights) - 1
+        for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+            x = torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+            if i < last:
+                x = torch.relu(x)
+        return x
+
+    @torch.no_grad()
+    def copy_to(self, networks: list[nn.Sequential]) -> None:
+        """Write slice ``k`` of every layer into ``networks[k]`` (exact copies)."""
+        for k, net in enumerate(networks):
+            for param, stacked in zip(net.parameters(), self.ordered_parameters(), strict=True):
+                param.copy_(stacked[k].to(param.device))
+
+
+def split_optimizer_state(optimizer: torch.optim.Optimizer, params: list[nn.Parameter],
+                          n_lanes: int) -> list[dict]:
+    """Per-seed ``state_dict()`` of single-seed optimisers from a stacked optimiser.
+
+    A single optimiser's state dict names its parameters 0..P-1 in ``parameters()`` order;
+    the stacked parameters are in the same order. Tensors of a parameter's shape are sliced;
+    scalars (Adam's ``step``) are shared by every seed and copied.
+    """
+    full = optimizer.state_dict()
+    index = {id(p): i for i, p in enumerate(params)}
+    order = [index[id(p)] for group in optimizer.param_groups for p in group["params"]]
+    lanes = []
+    for k in range(n_lanes):
+        state = {}
+        for i in order:
+            if i not in full["state"]:
+                continue
+            shape = params[i].shape
+            state[i] = {name: (value[k].clone() if torch.is_tensor(value) and value.shape == shape
+                               else (value.clone() if torch.is_tensor(value) else value))
+                        for name, value in full["state"][i].items()}
+        lanes.append({"state": state, "param_groups": full["param_groups"]})
+    return lanes
+
+
+def merge_optimizer_states(states: list[dict], params: list[nn.Parameter]) -> dict:
+    """The stacked optimiser's state dict from per-seed single-seed state dicts (inverse of
+    :func:`split_optimizer_state`); every seed must have stepped equally often."""
+    first = states[0]
+    merged = {}
+    for i in first["state"]:
+        merged[i] = {}
+        for name, value in first["state"][i].items():
+            if torch.is_tensor(value) and value.shape == params[i].shape[1:]:
+                merged[i][name] = torch.stack([s["state"][i][name] for s in states]).to(params[i].device)
+            else:
+                for s in states[1:]:
+                    other = s["state"][i][name]
+                    if (torch.is_tensor(value) and not torch.equal(value, other)) or (
+                            not torch.is_tensor(value) and value != other):
+                        raise ValueError(f"optimiser state {name!r} differs across seeds")
+                merged[i][name] = value.clone() if torch.is_tensor(value) else value
+    return {"state": merged, "param_groups": first["param_groups"]}
+
+
+class _StackedNetwork:
+    """A stacked network with its optimiser (one step updates every seed)."""
+
+    def __init__(self, networks: list[nn.Sequential], optimizer: str, lr: float,
+                 device: torch.device | str, optimizer_factory=None):
+        self.device = torch.device(device)
+        self.network = StackedMLP(networks, self.device)
+        self.params = self.network.ordered_parameters()
+        factory = optimizer_factory or (lambda params: build_optimizer(optimizer, params, lr))
+        self.optimizer = factory(self.params)
+
+    def step_optimizer(self, total_loss: torch.Tensor) -> None:
+        self.optimizer.zero_grad()
+        total_loss.backward()
+        self.optimizer.step()
+
+    def lane_states(self) -> list[dict]:
+        """Per-seed optimiser state dicts."""
+        return split_optimizer_state(self.optimizer, self.params, self.network.n_lanes)
+
+    def load_lane_states(self, states: list[dict]) -> None:
+        """Load per-seed optimiser state dicts (as :meth:`lane_states` returns)."""
+        self.optimizer.load_state_dict(merge_optimizer_states(states, self.params))
+
+    @torch.no_grad()
+    def load_from_lanes(self, networks: list[nn.Sequential], optimizer_states: list[dict]) -> None:
+        """Copy S single-seed networks and optimiser states into the stacked ones."""
+        fresh = StackedMLP(networks, self.device)
+        for param, value in zip(self.params, fresh.ordered_parameters(), strict=True):
+            param.copy_(value)
+        self.load_lane_states(optimizer_states)
+
+
+class _StackedWindowLearner(_StackedNetwork):
+    """What the stacked COACH and TAMER learners share: the trace weights and the batch."""
+
+    def __init__(self, learners: list, device: torch.device | str = "cpu"):
+        first = learners[0]
+        opt = first.optimizer
+        lr = opt.param_groups[0]["lr"]
+        name = "adam" if isinstance(opt, torch.optim.Adam) else "sgd"
+        super().__init__([learner.network for learner in learners], name, lr, device)
+        self.learners = learners
+        self.n_actions = first.n_actions
+        self.trace_weights = first.trace_weights.to(self.device)
+        self.load_lane_states([learner.optimizer.state_dict() for learner in learners])
+
+    def batch_tensors(self, batches: list) -> dict[str, torch.Tensor]:
+        """Stacked ``(S, m * W, ...)`` tensors of S batches of ``m`` events each."""
+        m = len(batches[0].labels)
+        if any(len(b.labels) != m for b in batches):
+            raise ValueError("every seed's batch must hold the same number of events")
+        d = self.device
+        states = stack_lanes([b.states for b in batches], d)  # (S, m, W, in)
+        s, _, w, n_in = states.shape
+        mask = stack_lanes([b.mask for b in batches], d, torch.float32)  # (S, m, W)
+        labels = stack_lanes([b.labels for b in batches], d, torch.float32)  # (S, m)
+        weights = self.trace_weights[None, None, :] * mask * labels[:, :, None]
+        return {
+            "states": states.reshape(s, m * w, n_in),
+            "actions": stack_lanes([b.actions for b in batches], d).reshape(s, m * w),
+            "log_behaviour": stack_lanes([b.log_behaviour for b in batches], d).reshape(s, m * w),
+            "mask": mask.reshape(s, m * w),
+            "labels": labels[:, :, None].expand(s, m, w).reshape(s, m * w),
+            "trace": (self.trace_weights[None, None, :] * mask).reshape(s, m * w),
+            "signed": weights.reshape(s, m * w),
+            "events": torch.tensor(float(m), device=d),
+        }
+
+    @torch.no_grad()
+    def outputs(self, inputs: np.ndarray) -> np.ndarray:
+        """Network outputs for ``(S, n, in)`` inputs: ``(S, n, n_actions)`` float32 numpy."""
+        x = torch.as_tensor(inputs, dtype=torch.float32).to(self.device)
+        return self.network(x).cpu().numpy()
+
+    def sync_lanes(self) -> None:
+        """Write the stacked weights into each seed's own network (e.g. for evaluation)."""
+        self.network.copy_to([learner.network for learner in self.learners])
+
+
+class StackedCoach(_StackedWindowLearner):
+    """S Deep COACH learners (:class:`candere.learners.CoachLearner`) as one computation."""
+
+    def __init__(self, learners: list, device: torch.device | str = "cpu"):
+        super().__init__(learners, device)
+        self.entropy_coef = learners[0].entropy_coef
+        self.entropy_placement = learners[0].entropy_placement
+
+    @torch.no_grad()
+    def action_probabilities(self, inputs: np.ndarray) -> np.ndarray:
+        """pi(.|s) for ``(S, n, in)`` inputs: ``(S, n, n_actions)``."""
+        x = torch.as_tensor(inputs, dtype=torch.float32).to(self.device)
+        return torch.softmax(self.network(x), dim=-1).cpu().numpy()
+
+    def losses(self, batches: list, current_obs: np.ndarray | None = None
+               ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per-seed regularised COACH losses ``(S,)`` and the batch rows' mean entropies ``(S,)``
+        (as :meth:`candere.learners.CoachLearner.loss` per seed; ``current_obs`` ``(S, in)``)."""
+        t = self.batch_tensors(batches)
+        at_current = self.entropy_coef > 0.0 and self.entropy_placement == "current"
+        states = t["states"]
+        if at_current:
+            if current_obs is None:
+                raise ValueError("entropy_placement 'current' needs the current observations")
+            current = torch.as_tensor(np.asarray(current_obs, dtype=np.float32)).to(self.device)
+            states = torch.cat([states, current.reshape(len(batches), 1, -1)], dim=1)
+        log_probs_all = F.log_softmax(self.network(states), dim=-1)
+        if at_current:
+            log_probs_all, log_probs_current = log_probs_all[:, :-1], log_probs_all[:, -1]
+        log_probs = log_probs_all.gather(2, t["actions"][:, :, None]).squeeze(2)
+        ratios = torch.exp(log_probs - t["log_behaviour"])
+        losses = -(t["signed"] * ratios).sum(dim=1) / t["events"]
+        entropy_rows = -(log_probs_all.exp() * log_probs_all).sum(dim=2)
+        batch_entropy = (entropy_rows * t["mask"]).sum(dim=1) / t["mask"].sum(dim=1)
+        if at_current:
+            current_entropy = -(log_probs_current.exp() * log_probs_current).sum(dim=1)
+            losses = losses - self.entropy_coef * current_entropy
+        elif self.entropy_coef > 0.0:
+            losses = losses - self.entropy_coef * batch_entropy
+        return losses, batch_entropy.detach()
+
+    def update(self, batches: list, current_obs: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """One optimiser step for every seed; ``{"loss": (S,), "entropy": (S,)}``."""
+        losses, entropy = self.losses(batches, current_obs)
+        self.step_optimizer(losses.sum())
+        return {"loss": losses.detach().cpu().numpy(), "entropy": entropy.cpu().numpy()}
+
+
+class StackedTamer(_StackedWindowLearner):
+    """S Deep TAMER learners (:class:`candere.learners.TamerLearner`) as one computation."""
+
+    def __init__(self, learners: list, device: torch.device | str = "cpu"):
+        super().__init__(learners, device)
+        self.epsilon = learners[0].epsilon
+
+    def losses(self, batches: list) -> torch.Tensor:
+        """Per-seed credit-weighted squared errors ``(S,)``."""
+        t = self.batch_tensors(batches)
+        predicted = self.network(t["states"]).gather(2, t["actions"][:, :, None]).squeeze(2)
+        return (t["trace"] * (predicted - t["labels"]) ** 2).sum(dim=1) / t["events"]
+
+    def update(self, batches: list, current_obs: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """One optimiser step for every seed; ``{"loss": (S,)}``."""
+        losses = self.losses(batches)
+        self.step_optimizer(losses.sum())
+        return {"loss": losses.detach().cpu().numpy()}
+
+
+class StackedClassifier(_StackedNetwork):
+    """S noise filters' classifiers (:class:`candere.classifier.FeedbackClassifier`) with
+    their online Adam (:meth:`candere.filter.NoiseFilter.train_online`), stacked."""
+
+    def __init__(self, filters: list, device: torch.device | str = "cpu"):
+        first = filters[0]
+        lr = first.optimizer.param_groups[0]["lr"]
+        super().__init__([f.classifier.net for f in filters], "adam", lr, device)
+        self.filters = filters
+        self.n_actions = first.classifier.n_actions
+        self.load_lane_states([f.optimizer.state_dict() for f in filters])
+
+    def logits(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """``(S, m, 2)`` logits of ``(S, m, in)`` states and ``(S, m)`` actions."""
+        one_hot = F.one_hot(actions, self.n_actions).to(states.dtype)
+        return self.network(torch.cat([states, one_hot], dim=2))
+
+    @torch.no_grad()
+    def losses(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """Per-pair cross entropies ``(S, m)`` and predicted classes ``(S, m)`` (0: -1, 1: +1)."""
+        logits = self.logits(torch.as_tensor(states).to(self.device),
+                             torch.as_tensor(actions).to(self.device))
+        classes = (torch.as_tensor(labels).to(self.device) > 0).long()
+        ce = F.cross_entropy(logits.transpose(1, 2), classes, reduction="none")
+        return ce.cpu().numpy(), logits.argmax(dim=2).cpu().numpy()
+
+    def train_online(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray) -> np.ndarray:
+        """One Adam step of every seed's mean cross entropy on its filtered batch ``(S, k, ...)``;
+        returns the losses ``(S,)``."""
+        logits = self.logits(torch.as_tensor(states).to(self.device),
+                             torch.as_tensor(actions).to(self.device))
+        classes = (torch.as_tensor(labels).to(self.device) > 0).long()
+        losses = F.cross_entropy(logits.transpose(1, 2), classes, reduction="none").mean(dim=1)
+        self.step_optimizer(losses.sum())
+        return losses.detach().cpu().numpy()
+
+    def sync_lanes(self) -> None:
+        self.network.copy_to([f.classifier.net for f in self.filters])

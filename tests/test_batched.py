@@ -1,0 +1,256 @@
+"""Seed-batched runs: one stacked update equals the single-seed updates; seed k of a batch
+draws what seed k draws alone; save / restore / continue is bit for bit."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from candere.batched import BatchedRun, resolve_device
+from candere.buffer import FeedbackBatch
+from candere.classifier import FeedbackClassifier
+from candere.config import RunConfig
+from candere.filter import NoiseFilter
+from candere.learners import CoachLearner, TamerLearner
+from candere.learners.stacked import StackedClassifier, StackedCoach, StackedTamer
+from candere.metrics import METRICS
+from candere.run import Run
+
+SMALL = {"actor_hidden": (32,), "batch_size": 16, "eval_every": 200, "eval_episodes": 2,
+         "classifier_pretrain_epochs": 5, "pretrain_size": 10, "noise": 0.3}
+OBS, ACTIONS, WINDOW, EVENTS = 5, 3, 4, 12
+
+
+def random_batch(rng: np.random.Generator) -> FeedbackBatch:
+    """``EVENTS`` events whose windows are cut short at random (right-aligned masks)."""
+    lengths = rng.integers(1, WINDOW + 1, size=EVENTS)
+    mask = np.arange(WINDOW)[None, :] >= (WINDOW - lengths)[:, None]
+    states = rng.normal(size=(EVENTS, WINDOW, OBS)).astype(np.float32) * mask[..., None]
+    actions = rng.integers(ACTIONS, size=(EVENTS, WINDOW)) * mask
+    log_b = np.log(rng.uniform(0.2, 0.9, size=(EVENTS, WINDOW))).astype(np.float32) * mask
+    labels = rng.choice([-1, 1], size=EVENTS)
+    return FeedbackBatch(states, actions.astype(np.int64), log_b, mask, labels)
+
+
+def build_learners(kind: str, seeds, **settings) -> list:
+    learners = []
+    for seed in seeds:
+        torch.manual_seed(seed)
+        if kind == "coach":
+            learners.append(CoachLearner(OBS, ACTIONS, (16, 8), 1e-2, WINDOW, 0.5, **settings))
+        else:
+            learners.append(TamerLearner(OBS, ACTIONS, (16, 8), 1e-2, WINDOW, 0.5, **settings))
+    return learners
+
+
+def assert_close_parameters(stacked_params, singles, rtol=1e-5, atol=1e-6):
+    for i, stacked in enumerate(stacked_params):
+        for k, single in enumerate(singles):
+            reference = list(single.parameters())[i].detach()
+            torch.testing.assert_close(stacked[k].detach(), reference, rtol=rtol, atol=atol)
+
+
+LEARNER_CASES = [
+    ("coach", {}),
+    ("coach", {"optimizer": "sgd"}),
+    ("coach", {"entropy_coef": 1.5, "entropy_placement": "current"}),
+    ("coach", {"entropy_coef": 1.5, "entropy_placement": "batch"}),
+    ("coach", {"optimizer": "sgd", "entropy_coef": 1.5}),
+    ("tamer", {}),
+    ("tamer", {"optimizer": "sgd"}),
+]
+
+
+@pytest.mark.parametrize(("kind", "settings"), LEARNER_CASES)
+def test_stacked_update_equals_single_updates(kind, settings):
+    rng = np.random.default_rng(0)
+    seeds = [3, 4, 5]
+    singles = build_learners(kind, seeds, **settings)
+    stacked = (StackedCoach if kind == "coach" else StackedTamer)(copy.deepcopy(singles))
+    for _ in range(3):  # three steps: Adam's moments and step count matter from the second on
+        batches = [random_batch(rng) for _ in seeds]
+        current = rng.normal(size=(len(seeds), OBS)).astype(np.float32)
+        got = stacked.update(batches, current)
+        for k, learner in enumerate(singles):
+            expected = learner.update(batches[k], current[k])
+            assert got["loss"][k] == pytest.approx(expected["loss"], rel=1e-5, abs=1e-6)
+            if "entropy" in expected:
+                assert got["entropy"][k] == pytest.approx(expected["entropy"], rel=1e-5)
+        assert_close_parameters(stacked.params, [learner.network for learner in singles])
+    # the stacked optimiser's state, sliced per seed, is each single optimiser's state
+    for k, learner in enumerate(singles):
+        lane = stacked.lane_states()[k]
+        for i, state in learner.optimizer.state_dict()["state"].items():
+            for name, value in state.items():
+                torch.testing.assert_close(lane["state"][i][name], value, rtol=1e-5, atol=1e-7)
+
+
+@pytest.mark.parametrize("kind", ["coach", "tamer"])
+def test_stacked_acting_outputs_equal_single(kind):
+    singles = build_learners(kind, [1, 2])
+    stacked = (StackedCoach if kind == "coach" else StackedTamer)(singles)
+    obs = np.random.default_rng(1).normal(size=(2, 7, OBS)).astype(np.float32)
+    outputs = stacked.outputs(obs)
+    for k, learner in enumerate(singles):
+        expected = learner.network(torch.as_tensor(obs[k])).detach().numpy()
+        np.testing.assert_allclose(outputs[k], expected, rtol=1e-5, atol=1e-6)
+
+
+def test_stacked_classifier_equals_single_filters():
+    rng = np.random.default_rng(2)
+    filters = []
+    for seed in (0, 1, 2):
+        torch.manual_seed(seed)
+        filters.append(NoiseFilter(FeedbackClassifier(OBS, ACTIONS, (16, 16)), 0.3, 0.6))
+    stacked = StackedClassifier(copy.deepcopy(filters))
+    for _ in range(3):
+        states = rng.normal(size=(3, EVENTS, OBS)).astype(np.float32)
+        actions = rng.integers(ACTIONS, size=(3, EVENTS))
+        labels = rng.choice([-1, 1], size=(3, EVENTS))
+        losses, classes = stacked.losses(states, actions, labels)
+        online = stacked.train_online(states, actions, labels)
+        for k, noise_filter in enumerate(filters):
+            selection = noise_filter.select(states[k], actions[k], labels[k])
+            np.testing.assert_allclose(losses[k], selection.losses, rtol=1e-5, atol=1e-6)
+            np.testing.assert_array_equal(np.where(classes[k] == 1, 1, -1), selection.predicted)
+            assert online[k] == pytest.approx(noise_filter.train_online(states[k], actions[k], labels[k]),
+                                              rel=1e-5)
+        assert_close_parameters(stacked.params, [f.classifier.net for f in filters])
+
+
+class DrawRecorder:
+    """Records a run's random draws: episode seeds, noise flips, minibatch indices."""
+
+    def __init__(self, run: Run):
+        self.episodes, self.flips, self.indices = [run.episode_seed], [], []
+        channel_step, start, sample = run.channel.step, run._start_episode, run.buffer.sample_indices
+
+        def record_step(obs, action):
+            feedback = channel_step(obs, action)
+            if feedback is not None:
+                self.flips.append((feedback.step, feedback.noisy_label != feedback.true_label))
+            return feedback
+
+        def record_start():
+            start()
+            self.episodes.append(run.episode_seed)
+
+        def record_sample(batch_size, rng):
+            index = sample(batch_size, rng)
+            self.indices.append(index.copy())
+            return index
+
+        run.channel.step, run._start_episode, run.buffer.sample_indices = (
+            record_step, record_start, record_sample)
+
+
+@pytest.mark.parametrize("algorithm", ["candere_coach", "deep_tamer", "deep_coach_preload"])
+def test_seed_k_of_a_batch_draws_what_seed_k_draws_alone(algorithm):
+    config = RunConfig.from_dict({**SMALL, "algorithm": algorithm, "budget": 40})
+    seeds = [4, 9]
+    batched = BatchedRun(config, seeds)
+    recorders = [DrawRecorder(lane) for lane in batched.lanes]
+    batched.advance(600)
+    for seed, recorder in zip(seeds, recorders, strict=True):
+        alone = Run(RunConfig.from_dict({**SMALL, "algorithm": algorithm, "budget": 40, "seed": seed}))
+        expected = DrawRecorder(alone)
+        alone.advance(600)
+        assert recorder.flips == expected.flips and len(expected.flips) == 40
+        assert len(recorder.indices) == len(expected.indices) > 0
+        for got, want in zip(recorder.indices, expected.indices, strict=True):
+            np.testing.assert_array_equal(got, want)
+        # episode seeds: the batched lane's sequence is a prefix of the single run's or vice
+        # versa (trajectories, hence episode lengths, may differ in floating point)
+        n = min(len(recorder.episodes), len(expected.episodes))
+        assert n > 1 and recorder.episodes[:n] == expected.episodes[:n]
+        assert batched.lanes[seeds.index(seed)].eval_seeds == alone.eval_seeds
+
+
+@pytest.mark.parametrize(
+    ("domain", "algorithm", "extra"),
+    [("cartpole", "candere_coach", {}), ("cartpole", "candere_tamer_no_ar", {}),
+     ("cartpole", "deep_coach", {"entropy_coef": 1.5, "actor_optimizer": "sgd"}),
+     ("cartpole", "candere_coach_no_ar_no_ot", {"entropy_placement": "batch", "entropy_coef": 0.5}),
+     ("lunarlander", "deep_tamer_preload", {}),
+     ("doorkey", "candere_coach", {"observation": "raw"})],
+)
+def test_batched_reports_every_seed_with_the_run_keys(domain, algorithm, extra):
+    config = RunConfig.from_dict({**SMALL, "domain": domain, "algorithm": algorithm, **extra})
+    batched = BatchedRun(config, [0, 1, 2])
+    reports = batched.advance(400)
+    assert len(reports) == 3
+    for report, lane in zip(reports, batched.lanes, strict=True):
+        assert set(report) == set(METRICS)
+        assert report["env/steps"] == 400 and report["learner/updates"] == lane.updates > 0
+        assert report["eval/return_mean"] == report["eval/return_mean"]  # evaluated at 200 and 400
+    assert reports[0]["learner/loss"] != reports[1]["learner/loss"]
+
+
+def test_batched_matches_single_runs_closely_at_first():
+    """Same draws and (within float32) the same networks: the first updates' losses agree."""
+    config = RunConfig.from_dict({**SMALL, "algorithm": "candere_coach", "eval_every": 10**6})
+    batched = BatchedRun(config, [0, 1])
+    got = batched.advance(200)
+    for k, seed in enumerate([0, 1]):
+        alone = Run(RunConfig.from_dict({**SMALL, "algorithm": "candere_coach",
+                                         "eval_every": 10**6, "seed": seed}))
+        expected = alone.advance(200)
+        assert got[k]["learner/updates"] == expected["learner/updates"] > 0
+        assert got[k]["learner/loss"] == pytest.approx(expected["learner/loss"], rel=1e-4)
+        assert got[k]["filter/kept_share"] == expected["filter/kept_share"]
+
+
+@pytest.mark.parametrize("algorithm", ["candere_coach", "deep_tamer_preload"])
+def test_batched_save_restore_continue_is_bit_for_bit(tmp_path, algorithm):
+    config = RunConfig.from_dict({**SMALL, "algorithm": algorithm})
+    seeds = [2, 7, 8]
+    straight = BatchedRun(config, seeds)
+    straight.advance(150)
+    expected = straight.advance(250)
+    interrupted = BatchedRun(config, seeds)
+    interrupted.advance(150)
+    interrupted.save(tmp_path / "batched.pt")
+    resumed = BatchedRun(config, seeds)
+    resumed.restore(tmp_path / "batched.pt")
+    got = resumed.advance(250)
+    for a, b in zip(straight.learner.params, resumed.learner.params, strict=True):
+        assert torch.equal(a, b)
+    if straight.classifier is not None:
+        for a, b in zip(straight.classifier.params, resumed.classifier.params, strict=True):
+            assert torch.equal(a, b)
+    for metrics in (*expected, *got):
+        metrics.pop("time/steps_per_second")
+    assert json.dumps(expected, sort_keys=True) == json.dumps(got, sort_keys=True)
+    with pytest.raises(ValueError, match="seeds"):
+        BatchedRun(config, [2, 7]).restore(tmp_path / "batched.pt")
+
+
+def test_a_lane_state_is_a_single_seed_run_state(tmp_path):
+    config = RunConfig.from_dict({**SMALL, "algorithm": "candere_coach"})
+    batched = BatchedRun(config, [0, 1])
+    batched.advance(120)
+    state = batched.state_dict()["lanes"][1]
+    alone = Run(RunConfig.from_dict({**SMALL, "algorithm": "candere_coach", "seed": 1}))
+    alone.load_state_dict(state)
+    for param, stacked in zip(alone.learner.network.parameters(), batched.learner.params, strict=True):
+        assert torch.equal(param, stacked[1])
+    assert alone.steps == 120
+
+
+def test_device_setting():
+    assert resolve_device("cpu") == torch.device("cpu")
+    assert resolve_device(None) == torch.device("cpu")
+    expected = "cuda" if torch.cuda.is_available() else "cpu"
+    assert resolve_device("auto").type == expected
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="CUDA"):
+            resolve_device("cuda")
+
+
+def test_seeds_must_be_distinct():
+    with pytest.raises(ValueError, match="distinct"):
+        BatchedRun(RunConfig.from_dict(SMALL), [1, 1])
