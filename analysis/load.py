@@ -35,6 +35,7 @@ import pandas as pd
 import pyarrow.fs as pafs
 
 from candere.metrics import METRICS
+from candere.orchestration.batching import LANE_SEEDS, LANES
 from tune_configs.figures import CONDITION_KEYS
 
 STEP = "env/steps"
@@ -201,12 +202,37 @@ def read_trial(fs: pafs.FileSystem, trial_dir: str) -> tuple[dict, pd.DataFrame,
     Returns ``(info, frame, warnings)``: ``info`` holds ``trial_id``, the condition keys,
     ``seed``, ``target_steps`` and ``status``; ``frame`` has one row per distinct
     ``training_iteration`` (last report kept), columns ``training_iteration`` and the metric
-    keys found (``env/steps`` in environment steps).
+    keys found (``env/steps`` in environment steps). A seed-batched trial is read as its
+    first seed; :func:`read_trials` reads every seed.
     """
+    return read_trials(fs, trial_dir)[0]
+
+
+def _lane_rows(rows: list[dict], seed: int, trial_id: str) -> list[dict]:
+    """One seed's rows of a seed-batched trial: its ``lanes/<seed>`` metrics, the row's
+    iteration, and the per-seed trial id ``<trial id>-seed<seed>``."""
+    out = []
+    for row in rows:
+        lanes = row.get(LANES)
+        lane = lanes.get(str(seed)) if isinstance(lanes, dict) else None
+        if not isinstance(lane, dict):
+            continue
+        lane_row = dict(lane)
+        if "training_iteration" in row:
+            lane_row["training_iteration"] = row["training_iteration"]
+        lane_row["trial_id"] = f"{trial_id}-seed{seed}"
+        out.append(lane_row)
+    return out
+
+
+def read_trials(fs: pafs.FileSystem, trial_dir: str) -> list[tuple[dict, pd.DataFrame, list[str]]]:
+    """Read one trial folder as one ``(info, frame, warnings)`` per seed it ran: one for a
+    single-seed trial, one per ``lane_seeds`` entry for a seed-batched trial (whose rows
+    hold every seed's metrics under ``lanes/<seed>``; each seed becomes a trial of its own
+    with trial id ``<trial id>-seed<seed>``, so the dedup rules apply per seed)."""
     warnings: list[str] = []
     result_path = posixpath.join(trial_dir, "result.json")
     params_path = posixpath.join(trial_dir, "params.json")
-    progress_path = posixpath.join(trial_dir, "progress.csv")
     present = {e.base_name for e in _list_dir(fs, trial_dir)}
 
     rows: list[dict] = []
@@ -222,6 +248,28 @@ def read_trial(fs: pafs.FileSystem, trial_dir: str) -> tuple[dict, pd.DataFrame,
     if config is None:
         config = next((r["config"] for r in rows if isinstance(r.get("config"), dict)), None)
 
+    seeds = config.get(LANE_SEEDS) if isinstance(config, dict) else None
+    if isinstance(seeds, list) and seeds:
+        trial_id = next((r["trial_id"] for r in rows if r.get("trial_id")), None)
+        if trial_id is None:
+            match = _TRIAL_ID_RE.search(posixpath.basename(trial_dir))
+            trial_id = match.group(1) if match else posixpath.basename(trial_dir)
+        out = []
+        for seed in seeds:
+            # progress.csv (off in this package's runs) holds no per-seed rows: not read
+            out.append(_trial_result(fs, trial_dir, _lane_rows(rows, seed, trial_id),
+                                     {**config, "seed": seed}, present - {"progress.csv"},
+                                     warnings if not out else []))
+        return out
+    return [_trial_result(fs, trial_dir, rows, config, present, warnings)]
+
+
+def _trial_result(fs: pafs.FileSystem, trial_dir: str, rows: list[dict], config: dict | None,
+                  present: set[str], warnings: list[str]) -> tuple[dict, pd.DataFrame, list[str]]:
+    """``(info, frame, warnings)`` of one seed's rows and config (see :func:`read_trial`)."""
+    result_path = posixpath.join(trial_dir, "result.json")
+    params_path = posixpath.join(trial_dir, "params.json")
+    progress_path = posixpath.join(trial_dir, "progress.csv")
     frame = pd.DataFrame()
     if rows:
         frame = _trial_frame(rows)
@@ -304,13 +352,13 @@ def load_results(paths: str | Sequence[str], max_depth: int = 3) -> Results:
             warnings.append(f"{path}: no trial folders (params.json / result.json) found")
             continue
         for trial_dir in trial_dirs:
-            info, frame, bad = read_trial(fs, trial_dir)
-            info["experiment"] = _experiment_name(trial_dir, root)
-            warnings.extend(bad)
-            info["rows"] = len(frame)
-            info["last_step"] = float(frame[STEP].max()) if len(frame) else math.nan
-            infos.append(info)
-            frames.append(frame)
+            for info, frame, bad in read_trials(fs, trial_dir):
+                info["experiment"] = _experiment_name(trial_dir, root)
+                warnings.extend(bad)
+                info["rows"] = len(frame)
+                info["last_step"] = float(frame[STEP].max()) if len(frame) else math.nan
+                infos.append(info)
+                frames.append(frame)
 
     trials = pd.DataFrame(infos)
     if trials.empty or not (trials["status"] == "used").any():

@@ -23,9 +23,11 @@ from ray import tune
 
 from candere.config import RunConfig
 
-ORCHESTRATION_KEYS = ("report_every",)
+ORCHESTRATION_KEYS = ("report_every", "lane_seeds", "device")
 """Tune config keys that are not run settings: ``report_every`` = environment steps per
-Tune iteration (default: the run's ``eval_every``)."""
+Tune iteration (default: the run's ``eval_every``); ``lane_seeds`` = the seeds of a batched
+trial (:mod:`candere.orchestration.batching`; the first equals ``seed``); ``device`` = where
+the (stacked) networks live, ``cpu`` (default), ``cuda`` or ``auto``."""
 
 CHECKPOINT_FILE = "run.pt"
 
@@ -41,6 +43,16 @@ def split_config(config: dict) -> tuple[RunConfig, dict]:
     report_every = orchestration.setdefault("report_every", run_config.eval_every)
     if int(report_every) != report_every or report_every < 1:
         raise ValueError(f"report_every must be an integer >= 1, got {report_every}")
+    seeds = orchestration.get("lane_seeds")
+    if seeds is not None:
+        if (not isinstance(seeds, (list, tuple)) or not seeds
+                or any(int(s) != s or s < 0 for s in seeds) or len(set(seeds)) != len(seeds)
+                or seeds[0] != run_config.seed):
+            raise ValueError(f"lane_seeds must be distinct integers >= 0 starting with the "
+                             f"trial's seed {run_config.seed}, got {seeds}")
+    device = orchestration.setdefault("device", "cpu")
+    if device not in ("cpu", "cuda", "auto") and not str(device).startswith("cuda:"):
+        raise ValueError(f"device must be cpu, cuda, cuda:N or auto, got {device!r}")
     return run_config, orchestration
 
 
@@ -80,16 +92,35 @@ class CandereTrainable(tune.Trainable):
         self._build(config)
 
     def _build(self, config: dict) -> None:
+        from candere.batched import BatchedRun
         from candere.run import Run
 
         self.run_config, orchestration = split_config(config)
         self.report_every = int(orchestration["report_every"])
-        self.run = Run(self.run_config, teacher=cached_teacher(self.run_config.domain))
+        teacher = cached_teacher(self.run_config.domain)
+        seeds = orchestration.get("lane_seeds")
+        device = orchestration["device"]
+        if seeds is not None or device != "cpu":
+            self.run = BatchedRun(self.run_config, seeds or [self.run_config.seed], teacher, device)
+        else:
+            self.run = Run(self.run_config, teacher=teacher)
 
     def step(self) -> dict:
-        """Advance by ``report_every`` steps (less at the end); metrics plus ``done``."""
-        n = min(self.report_every, self.run_config.steps - self.run.steps)
-        metrics = self.run.advance(max(n, 1))
+        """Advance by ``report_every`` steps (less at the end); metrics plus ``done``.
+
+        A batched trial reports ``env/steps``, ``done`` and each seed's metrics under
+        ``lanes/<seed>`` (:data:`candere.orchestration.batching.LANES`)."""
+        from candere.batched import BatchedRun
+        from candere.orchestration.batching import LANES
+
+        n = max(min(self.report_every, self.run_config.steps - self.run.steps), 1)
+        if isinstance(self.run, BatchedRun):
+            reports = self.run.advance(n)
+            metrics = {"env/steps": self.run.steps,
+                       LANES: {str(seed): report for seed, report in zip(self.run.seeds, reports,
+                                                                         strict=True)}}
+        else:
+            metrics = self.run.advance(n)
         metrics["done"] = self.run.steps >= self.run_config.steps
         return metrics
 
@@ -112,4 +143,7 @@ class CandereTrainable(tune.Trainable):
         """Close the run's environment."""
         run = getattr(self, "run", None)
         if run is not None:
-            run.env.close()
+            if hasattr(run, "close"):
+                run.close()
+            else:
+                run.env.close()

@@ -24,6 +24,7 @@ import logging
 import os
 import sys
 
+from candere.orchestration.batching import group_seeds
 from candere.orchestration.cluster import ClusterError, connect
 from candere.orchestration.cost import grid_cpu_hours
 from candere.orchestration.storage import StorageError, check_writable, experiment_name
@@ -54,6 +55,14 @@ def build_parser() -> argparse.ArgumentParser:
                         help="at most this many trials at once (default: as many as CPUs allow)")
     parser.add_argument("--cpus-per-trial", type=int, default=1,
                         help="CPUs (and torch threads) per trial (default 1)")
+    parser.add_argument("--seeds-per-trial", type=int, default=None, metavar="S",
+                        help="run up to S seeds of a condition as one batched trial (results "
+                        "stay per seed); default: the preset's (smoke 1, local 10, paper 1)")
+    parser.add_argument("--device", default=None, choices=["cpu", "cuda", "auto"],
+                        help="where a trial's networks live (default cpu; cuda when "
+                        "--gpus-per-trial is set)")
+    parser.add_argument("--gpus-per-trial", type=float, default=0.0,
+                        help="GPUs (a fraction shares a card, e.g. 0.25) per trial (default 0)")
     parser.add_argument("--max-failures", type=int, default=2,
                         help="retries of a failing trial from its last checkpoint (default 2)")
     parser.add_argument("--no-reuse-actors", action="store_true",
@@ -186,11 +195,13 @@ def list_grids(out=None) -> None:
     for grid in grids().values():
         cells = []
         for preset in presets().values():
-            trials = grid.trials(preset)
+            trials = group_seeds(grid.trials(preset), preset.seeds_per_trial)
             cells.append(f"{len(trials):>13} {grid_cpu_hours(trials):>8.2f}")
         print(f"{grid.name:28} {len(grid.conditions):>5} " + " ".join(cells), file=out)
-    print("CPU-hours: measured cost model (candere/orchestration/cost.py), one thread per "
-          "trial; wall time on N cores is about CPU-hours / N.", file=out)
+    print("trials: as the preset groups seeds (--seeds-per-trial; smoke 1, local 10, paper 1). "
+          "CPU-hours: measured cost model (candere/orchestration/cost.py), one thread per "
+          "trial, seed-batched trials at their measured cost; wall time on N cores is about "
+          "CPU-hours / N.", file=out)
 
 
 def _print_outcome(outcome, out=None) -> None:
@@ -233,6 +244,15 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
         if not trials:
             raise InputError(f"--only {' '.join(args.only)} leaves none of the "
                              f"{grid.name} trials")
+    per_trial = args.seeds_per_trial if args.seeds_per_trial is not None else preset.seeds_per_trial
+    if per_trial < 1:
+        raise InputError(f"--seeds-per-trial must be >= 1, got {per_trial}")
+    if args.gpus_per_trial < 0:
+        raise InputError(f"--gpus-per-trial must be >= 0, got {args.gpus_per_trial}")
+    device = args.device or ("cuda" if args.gpus_per_trial > 0 else "cpu")
+    trials = group_seeds(trials, per_trial)
+    if device != "cpu":
+        trials = [{**config, "device": device} for config in trials]
     if args.dry_run:
         for config in trials:
             print(json.dumps(config))
@@ -258,16 +278,19 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
     if not args.verbose:
         logging.getLogger("ray").setLevel(logging.ERROR)
     print(f"{name}: {len(trials)} trials on {where}", file=sys.stderr)
-    if args.max_concurrent is not None and _can_resume(args.storage, name):
+    given = [f"--{option.replace('_', '-')} {getattr(args, option)}"
+             for option in ("max_concurrent", "seeds_per_trial", "device")
+             if getattr(args, option) is not None]
+    if given and _can_resume(args.storage, name):
         # Tune restores an experiment with the settings it started with (by design).
         print(f"warning: {name} is resumed with the settings it was started with; "
-              f"--max-concurrent {args.max_concurrent} applies to new experiments only",
-              file=sys.stderr)
+              f"{', '.join(given)} applies to new experiments only", file=sys.stderr)
     spec = ExperimentSpec(
         name=name, trials=trials, storage=args.storage,
         checkpoint_every=preset.checkpoint_every, keep_checkpoints=preset.keep_checkpoints,
         max_concurrent=args.max_concurrent, cpus_per_trial=args.cpus_per_trial,
         max_failures=args.max_failures, reuse_actors=not args.no_reuse_actors,
+        gpus_per_trial=args.gpus_per_trial,
     )
     if trainable is not None:
         spec.trainable = trainable

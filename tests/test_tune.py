@@ -209,7 +209,7 @@ def test_cluster_yaml_installs_the_package_and_keeps_the_dashboard_local():
 def test_only_selects_the_matching_trials_of_a_grid(capsys):
     full = get_grid("cartpole_figures").trials(get_preset("local"))
     assert cli.main(["cartpole_figures", "--only", "algorithm=deep_coach_preload",
-                     "--only", "noise=0.3,0.4", "--dry-run"]) == 0
+                     "--only", "noise=0.3,0.4", "--seeds-per-trial", "1", "--dry-run"]) == 0
     chosen = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
     expected = [c for c in full if c["algorithm"] == "deep_coach_preload" and c["noise"] in (0.3, 0.4)]
     assert chosen == expected and 0 < len(chosen) < len(full)
@@ -235,7 +235,8 @@ def test_bad_only_exits_2(capsys, value, message):
 
 
 def test_seeds_replace_the_presets_and_name_their_own_experiment(capsys):
-    assert cli.main(["fig:exp1", "--preset", "local", "--seeds", "3-5", "--dry-run"]) == 0
+    assert cli.main(["fig:exp1", "--preset", "local", "--seeds", "3-5", "--seeds-per-trial", "1",
+                     "--dry-run"]) == 0
     seeds = [json.loads(line)["seed"] for line in capsys.readouterr().out.strip().splitlines()]
     assert sorted(set(seeds)) == [3, 4, 5] and len(seeds) == 10 * 3
     assert cli.parse_seeds("0,4,7") == (0, 4, 7)

@@ -213,7 +213,7 @@ def test_ctrl_c_reports_unfinished_trials_and_the_same_command_resumes_them():
     name = "fig_exp1-local-seeds0-1-only-budget=inf-noise=0"
     command = [sys.executable, "-m", "candere.tune", "fig:exp1", "--preset", "local",
                "--seeds", "0-1", "--only", "noise=0", "--only", "budget=inf",
-               "--storage", storage, "--ray-temp-dir", f"{base}/ray"]
+               "--seeds-per-trial", "1", "--storage", storage, "--ray-temp-dir", f"{base}/ray"]
     experiment = Path(storage, name)
     sids = []
     try:

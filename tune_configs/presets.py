@@ -41,6 +41,12 @@ class Preset:
     """Checkpoints kept per trial; ``None`` keeps all."""
     report_every: int | None = None
     """Environment steps per Tune iteration; ``None``: the run's ``eval_every``."""
+    seeds_per_trial: int = 1
+    """Seeds of a condition run as one batched trial (``--seeds-per-trial``), chosen by
+    measurement (``bench/bench_seed_batch.py``, docs/performance.md): at the local preset's
+    2x64 actor a 10-seed batch costs about 3x one seed per step; at the paper width a step
+    is arithmetic-bound on a CPU and batching gains little, while one seed per trial spreads
+    over a cluster's CPUs."""
 
     def override(self, name: str, description: str, *, run: dict | None = None,
                  per_domain: dict | None = None, **changes) -> Preset:
@@ -99,6 +105,7 @@ def presets() -> dict[str, Preset]:
         per_domain={"cartpole": {"steps": 15_000}, "doorkey": {"steps": 20_000},
                     "lunarlander": {"steps": 30_000}},
         keep_checkpoints=4,
+        seeds_per_trial=10,
     )
     smoke = paper.override(
         "smoke",

@@ -24,6 +24,16 @@ TEACHER_LOAD_SECONDS = {"cartpole": 0.5, "doorkey": 1.2, "lunarlander": 7.5}
 """Loading a PPO expert, once per worker process and domain (reused across trials)."""
 ITERATION_OVERHEAD_SECONDS = 0.03
 """Tune's cost per iteration: result processing and a small checkpoint."""
+BATCH_MARGINAL: dict[int, float] = {16: 0.2, 64: 0.23, 256: 0.6, 1024: 0.95}
+"""Seed batching (``lane_seeds``): each seed beyond the first adds this share of a single
+seed's step cost, per actor width (``bench/bench_seed_batch.py``, docs/performance.md): small
+actors are overhead-bound and batch well, the paper width is arithmetic-bound on a CPU."""
+
+
+def batch_factor(width: int, seeds: int) -> float:
+    """Cost of one step of ``seeds`` batched seeds, in single-seed steps (1 for one seed)."""
+    nearest = min(BATCH_MARGINAL, key=lambda w: abs(math.log2(w) - math.log2(max(1, width))))
+    return 1.0 + BATCH_MARGINAL[nearest] * (max(1, seeds) - 1)
 
 
 def ms_per_step(domain: str, width: int) -> float:
@@ -34,12 +44,15 @@ def ms_per_step(domain: str, width: int) -> float:
 
 
 def trial_seconds(config: dict) -> float:
-    """Estimated CPU-seconds of one trial config (flat Tune config)."""
+    """Estimated CPU-seconds of one trial config (flat Tune config; a seed-batched trial
+    at :func:`batch_factor` times a single seed's step cost)."""
     width = int(max(config.get("actor_hidden", [1024])))
     steps = int(config.get("steps", 30_000))
     per_iteration = int(config.get("report_every", config.get("eval_every", 1000)))
     iterations = math.ceil(steps / per_iteration)
-    return (SETUP_SECONDS + steps * ms_per_step(config["domain"], width) / 1000.0
+    seeds = len(config.get("lane_seeds") or [0])
+    return (SETUP_SECONDS * seeds
+            + steps * ms_per_step(config["domain"], width) * batch_factor(width, seeds) / 1000.0
             + iterations * ITERATION_OVERHEAD_SECONDS)
 
 

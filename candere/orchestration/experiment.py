@@ -42,6 +42,8 @@ class ExperimentSpec:
     cpus_per_trial: int = 1
     max_failures: int = 2
     reuse_actors: bool = True
+    gpus_per_trial: float = 0.0
+    """GPUs per trial (a fraction lets several trials share one card)."""
     trainable: type = CandereTrainable
     progress_interval: float = 30.0
 
@@ -92,7 +94,10 @@ def trial_dirname(trial) -> str:
 
 
 def _tuner(spec: ExperimentSpec) -> tuple[tune.Tuner, bool, list[str]]:
-    trainable = tune.with_resources(spec.trainable, {"cpu": spec.cpus_per_trial})
+    resources = {"cpu": spec.cpus_per_trial}
+    if spec.gpus_per_trial:
+        resources["gpu"] = spec.gpus_per_trial
+    trainable = tune.with_resources(spec.trainable, resources)
     if tune.Tuner.can_restore(spec.path):
         known = known_trial_ids(spec.storage, spec.name) or set()
         orphans = move_orphans(spec.storage, spec.name, known)

@@ -1,0 +1,121 @@
+"""Seed batching: env steps per second per seed for S = 1, 2, 5, 10 seeds run as one.
+
+    python bench/bench_seed_batch.py [--sizes 1,2,5,10] [--steps 300] [--paper-steps 4]
+
+One torch thread. For each setting (the local preset's CartPole CANDERE-COACH and Deep COACH,
+2x64 actor, batch 64; and the paper width, 2x1024, batch 256) and each S, a
+:class:`candere.batched.BatchedRun` of S seeds first fills its buffers until updates start,
+then times ``--steps`` environment steps of every seed, each with one minibatch update
+(evaluation off). S = 1 is the batched code with one lane; the single-seed
+:class:`candere.run.Run` is timed beside it. Sizes are timed in alternating rounds (median
+of ``--rounds``) so that a change in the machine's load hits all of them alike.
+
+The floor is the FLOPs of one seed's actor update (forward and backward of the filtered
+batch's window rows) divided by this machine's single-thread matrix-multiply rate, measured
+in the same run on the update's layer shapes. Targets (issue 14): at the local preset a
+10-seed batch costs at most 2.5x a single seed per step; at the paper width the per-seed
+cost is within 1.3x of the floor.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+
+import torch
+
+sys.path.insert(0, os.path.dirname(__file__))
+from bench_coach_step import layer_shapes, matmul_rate, update_flops  # noqa: E402
+
+from candere.batched import BatchedRun  # noqa: E402
+from candere.config import RunConfig  # noqa: E402
+from candere.filter import selection_sizes  # noqa: E402
+from candere.run import Run  # noqa: E402
+
+SETTINGS = {
+    "local candere_coach": {"algorithm": "candere_coach", "actor_hidden": (64, 64), "batch_size": 64},
+    "local deep_coach": {"algorithm": "deep_coach", "actor_hidden": (64, 64), "batch_size": 64},
+    "paper candere_coach": {"algorithm": "candere_coach", "actor_hidden": (1024, 1024), "batch_size": 256},
+}
+
+
+def config_of(settings: dict) -> RunConfig:
+    return RunConfig.from_dict({"noise": 0.3, "eval_every": 10**9, "steps": 10**6, **settings})
+
+
+def ready(run) -> None:
+    """Advance until updates start, then 3 warm-up steps."""
+    lane = run.lanes[0] if isinstance(run, BatchedRun) else run
+    while lane.updates == 0:
+        run.advance(10)
+    run.advance(3)
+
+
+def seconds_per_step(run, steps: int) -> float:
+    start = time.perf_counter()
+    run.advance(steps)
+    return (time.perf_counter() - start) / steps
+
+
+def floor_seconds(settings: dict, rate_cache: dict) -> float:
+    config = config_of(settings).resolved()
+    m = config.batch_size
+    if settings["algorithm"].startswith("candere"):
+        n_clean, n_flip = selection_sizes(m, config.noise, config.relabel_rate)
+        m = n_clean + n_flip
+    rows = m * config.window
+    shapes = layer_shapes(4, tuple(config.actor_hidden), 2)
+    key = (rows, tuple(shapes))
+    if key not in rate_cache:
+        rate_cache[key] = matmul_rate(rows, shapes)
+    return update_flops(rows, shapes) / rate_cache[key]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--sizes", default="1,2,5,10")
+    parser.add_argument("--steps", type=int, default=300, help="timed steps at the local preset")
+    parser.add_argument("--paper-steps", type=int, default=4, help="timed steps at the paper width")
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--only", default=None, help="comma-separated setting names")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    sizes = [int(s) for s in args.sizes.split(",")]
+    names = list(SETTINGS) if args.only is None else [n.strip() for n in args.only.split(",")]
+    print(f"load average at start: {os.getloadavg()[0]:.1f} (2 cores)")
+    rate_cache: dict = {}
+    for name in names:
+        settings = SETTINGS[name]
+        steps = args.paper_steps if name.startswith("paper") else args.steps
+        config = config_of(settings)
+        runs = {"single Run": Run(config)}
+        for size in sizes:
+            runs[f"S={size}"] = BatchedRun(config, range(size))
+        for run in runs.values():
+            ready(run)
+        times: dict[str, list[float]] = {key: [] for key in runs}
+        for _ in range(args.rounds):
+            for key, run in runs.items():
+                times[key].append(seconds_per_step(run, steps))
+        floor = floor_seconds(settings, rate_cache)
+        single = statistics.median(times["S=1"]) if "S=1" in times else None
+        print(f"\n{name} (actor {settings['actor_hidden']}, batch {settings['batch_size']}), "
+              f"median of {args.rounds} rounds of {steps} steps; floor {floor * 1e3:.2f} ms per seed-step")
+        print(f"  {'':11} {'ms/step':>9} {'ms/seed-step':>13} {'steps/s/seed':>13} {'x S=1 step':>11} "
+              f"{'x floor/seed':>12}")
+        for key, values in times.items():
+            median = statistics.median(values)
+            lanes = 1 if key == "single Run" else int(key[2:])
+            per_seed = median / lanes
+            relative = f"{median / single:11.2f}" if single else f"{'':11}"
+            print(f"  {key:11} {median * 1e3:9.2f} {per_seed * 1e3:13.3f} {1 / per_seed:13.1f} "
+                  f"{relative} {per_seed / floor:12.2f}")
+        print(f"  load average now: {os.getloadavg()[0]:.1f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,171 @@
+"""Seed-batched trials: grouping, the trainable, per-seed results on disk and in analysis,
+the cost model, and a batched grid killed and resumed by Tune."""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+from analysis.load import load_results
+from candere import tune as cli
+from candere.orchestration.batching import LANES, group_seeds, trial_seeds
+from candere.orchestration.cost import batch_factor, trial_seconds
+from candere.orchestration.storage import trial_folder_name
+from candere.trainable import CandereTrainable, split_config
+from tune_configs.figures import CONDITION_KEYS
+from tune_configs.grids import get_grid
+from tune_configs.presets import get_preset
+
+
+def test_group_seeds_chunks_each_condition_in_order():
+    trials = [{"a": a, "seed": s} for a in (1, 2) for s in range(5)]
+    grouped = group_seeds(trials, 2)
+    assert grouped == [{"a": 1, "seed": 0, "lane_seeds": [0, 1]}, {"a": 1, "seed": 2, "lane_seeds": [2, 3]},
+                       {"a": 1, "seed": 4}, {"a": 2, "seed": 0, "lane_seeds": [0, 1]},
+                       {"a": 2, "seed": 2, "lane_seeds": [2, 3]}, {"a": 2, "seed": 4}]
+    assert group_seeds(trials, 1) == trials
+    assert [trial_seeds(t) for t in group_seeds(trials, 10)] == [list(range(5))] * 2
+    with pytest.raises(ValueError, match=">= 1"):
+        group_seeds(trials, 0)
+
+
+def test_dry_run_groups_seeds_by_the_presets_default_or_the_option(capsys):
+    assert get_preset("local").seeds_per_trial == 10 and get_preset("smoke").seeds_per_trial == 1
+    assert cli.main(["fig:exp1", "--preset", "local", "--dry-run"]) == 0
+    lines = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
+    assert len(lines) == 10 and all(t["lane_seeds"] == [0, 1, 2] and t["seed"] == 0 for t in lines)
+    assert cli.main(["fig:exp1", "--preset", "local", "--seeds", "0-9", "--seeds-per-trial", "4",
+                     "--dry-run"]) == 0
+    lines = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
+    assert [trial_seeds(t) for t in lines[:3]] == [[0, 1, 2, 3], [4, 5, 6, 7], [8, 9]]
+    assert cli.main(["fig:exp1", "--preset", "smoke", "--gpus-per-trial", "0.25", "--dry-run"]) == 0
+    lines = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
+    assert all(t["device"] == "cuda" for t in lines)
+    assert cli.main(["fig:exp1", "--seeds-per-trial", "0", "--dry-run"]) == 2
+
+
+def test_split_config_checks_lane_seeds_and_device():
+    trial = get_grid("fig:exp1").trials(get_preset("smoke"))[0]
+    _, orchestration = split_config({**trial, "lane_seeds": [0, 3]})
+    assert orchestration["lane_seeds"] == [0, 3] and orchestration["device"] == "cpu"
+    for bad in ([3, 0], [0, 0], []):
+        with pytest.raises(ValueError, match="lane_seeds"):
+            split_config({**trial, "lane_seeds": bad})
+    with pytest.raises(ValueError, match="device"):
+        split_config({**trial, "device": "tpu"})
+
+
+def test_batched_trainable_reports_every_seed_and_restores_exactly(tmp_path):
+    config = {**get_grid("fig:ablation_ot_n30").trials(get_preset("smoke"))[1], "lane_seeds": [0, 1, 2]}
+    trainable = CandereTrainable(config=config)
+    results = [trainable.step() for _ in range(3)]
+    assert [r["env/steps"] for r in results] == [100, 200, 300]
+    assert [r["done"] for r in results] == [False, False, True]
+    assert set(results[0][LANES]) == {"0", "1", "2"}
+    assert results[-1][LANES]["1"]["env/steps"] == 300
+
+    straight = CandereTrainable(config=config)
+    straight.step()
+    straight.save_checkpoint(str(tmp_path))
+    expected = straight.step()
+    resumed = CandereTrainable(config=config)
+    resumed.load_checkpoint(str(tmp_path))
+    again = resumed.step()
+    for seed in ("0", "1", "2"):
+        for key in ("time/steps_per_second",):
+            expected[LANES][seed].pop(key)
+            again[LANES][seed].pop(key)
+    assert json.dumps(expected, sort_keys=True) == json.dumps(again, sort_keys=True)
+    assert trainable.reset_config(get_grid("fig:ablation_ot_n30").trials(get_preset("smoke"))[1])
+    assert "learner/loss" in trainable.step()  # back to a single-seed trial
+
+
+def _write_trial(folder: Path, trial_id: str, config: dict, rows: list[dict]) -> None:
+    trial = folder / trial_folder_name(trial_id, config)
+    trial.mkdir(parents=True)
+    (trial / "params.json").write_text(json.dumps(config))
+    (trial / "result.json").write_text("".join(
+        json.dumps({**row, "training_iteration": i + 1, "trial_id": trial_id}) + "\n"
+        for i, row in enumerate(rows)))
+
+
+def test_analysis_splits_a_batched_trial_into_per_seed_trials(tmp_path):
+    config = {**get_grid("fig:ablation_ot_n30").trials(get_preset("smoke"))[1], "lane_seeds": [0, 1]}
+    trainable = CandereTrainable(config=config)
+    rows = [trainable.step() for _ in range(3)]
+    _write_trial(tmp_path / "exp-batched", "aaaaa_00000", config, rows)
+    # the same condition's seed 1 run alone in another experiment, to fewer steps: counted once
+    single = {k: v for k, v in config.items() if k != "lane_seeds"} | {"seed": 1}
+    alone = CandereTrainable(config=single)
+    _write_trial(tmp_path / "exp-single", "bbbbb_00000", single, [alone.step()])
+    results = load_results(str(tmp_path))
+    used = results.trials[results.trials["status"] == "used"]
+    assert sorted(used["seed"]) == [0, 1]
+    assert set(used["trial_id"]) == {"aaaaa_00000-seed0", "aaaaa_00000-seed1"}
+    assert (results.trials["status"] == "duplicate seed").sum() == 1
+    wide = results.wide
+    for seed in (0, 1):
+        lane = wide[wide["seed"] == seed]
+        assert list(lane["step"]) == [100, 200, 300]
+        assert list(lane["learner/loss"]) == [r[LANES][str(seed)]["learner/loss"] for r in rows]
+    assert set(results.long["metric"]) >= {"eval/return_mean", "learner/loss"}
+
+
+def test_cost_model_knows_batched_trials():
+    trial = get_grid("fig:exp1").trials(get_preset("local"))[0]
+    batched = {**trial, "lane_seeds": list(range(10))}
+    assert trial_seconds(trial) < trial_seconds(batched) < 10 * trial_seconds(trial)
+    assert batch_factor(64, 1) == 1.0 and batch_factor(64, 10) < batch_factor(1024, 10) < 10
+
+
+def test_sigkill_of_a_batched_grid_then_resume_reports_every_seeds_iterations_once():
+    from tests.test_tune_ray import _start_and_await_results, kill_sessions
+
+    base = tempfile.mkdtemp(prefix="rb", dir="/tmp")
+    storage = f"{base}/results"
+    command = [sys.executable, "-m", "candere.tune", "fig:exp1", "--preset", "smoke",
+               "--seeds", "0-1", "--seeds-per-trial", "2", "--storage", storage,
+               "--ray-temp-dir", f"{base}/ray"]
+    experiment = Path(storage, "fig_exp1-smoke-seeds0-1")
+    sids: list[int] = []
+    try:
+        first = _start_and_await_results(command, experiment, 3, sids, quiet=True)
+        os.kill(first.pid, signal.SIGKILL)
+        first.wait()
+        kill_sessions([first.pid])
+        assert glob.glob(f"{experiment}/experiment_state-*.json"), "killed before a snapshot"
+        second = subprocess.Popen(command, start_new_session=True, cwd=Path(__file__).parents[1],
+                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        sids.append(second.pid)
+        output, _ = second.communicate(timeout=400)
+        assert second.returncode == 0, output
+        assert "resumed" in output and "10 trials finished, 0 errored" in output
+        found = []
+        for trial in experiment.iterdir():
+            if not (trial / "params.json").exists() or trial.name.startswith("."):
+                continue
+            params = json.loads((trial / "params.json").read_text())
+            assert params["lane_seeds"] == [0, 1]
+            rows = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
+            assert [r["training_iteration"] for r in rows] == [1, 2, 3], trial.name
+            for row in rows:
+                assert sorted(row[LANES]) == ["0", "1"]
+            found.append(json.dumps({k: params[k] for k in CONDITION_KEYS}, sort_keys=True))
+        assert len(found) == len(set(found)) == 10
+        results = load_results(str(experiment))
+        used = results.trials[results.trials["status"] == "used"]
+        assert len(used) == 20 and sorted(set(used["seed"])) == [0, 1]
+        steps = results.wide.groupby(["trial_id"])["step"].apply(list)
+        assert all(value == [100, 200, 300] for value in steps)
+    finally:
+        kill_sessions(sids)
+        shutil.rmtree(base, ignore_errors=True)
