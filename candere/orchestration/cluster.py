@@ -2,16 +2,25 @@
 
 ``address=None`` starts a local Ray with every CPU of the machine, no dashboard, and Ray's
 start-up banner and worker output silenced (unless ``RAY_ADDRESS`` is set, as it is inside
-``ray job submit``: then that cluster is used). ``"auto"`` or ``host:port`` (or
-``ray://host:port``) connects to a running cluster; an address that does not answer is a
-:class:`ClusterError` raised quickly, before anything runs.
+``ray job submit``: then that cluster is used). The local Ray is *lean* (:func:`lean_ray`):
+no autoscaler monitor, no log monitor when quiet, the API server and dashboard agent in
+Ray's minimal mode (the modules of a ``pip install ray`` without ``[default]``: no metrics
+reporter polling every process), no metrics collection and no pre-started idle worker;
+``ray.init(include_dashboard=False)`` alone still starts those (docs/performance.md).
+``"auto"`` or ``host:port`` (or ``ray://host:port``) connects to a running cluster; an
+address that does not answer is a :class:`ClusterError` raised quickly, before anything runs.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import socket
+
+LEAN_SYSTEM_CONFIG = {"enable_metrics_collection": False, "enable_worker_prestart": False,
+                      "prestart_worker_first_driver": False}
+"""Ray settings of the lean local instance: no metrics, no idle worker started ahead."""
 
 
 class ClusterError(RuntimeError):
@@ -43,7 +52,43 @@ def check_reachable(address: str, timeout: float = 3.0) -> None:
                            f"--address out to run on this machine") from None
 
 
-def connect(address: str | None, temp_dir: str | None = None, quiet: bool = True) -> str:
+@contextlib.contextmanager
+def lean_ray(quiet: bool = True):
+    """While active, a local ``ray.init`` starts no autoscaler monitor, no log monitor (if
+    ``quiet``: worker output is not shown anyway) and the dashboard processes in minimal mode.
+
+    ``ray.init`` has no options for these, so the parameters it builds
+    (``ray._private.parameter.RayParams``) get ``no_monitor`` / ``include_log_monitor``
+    defaults, and Ray's check for the dashboard's optional dependencies answers "missing" as
+    in a minimal install. Both are private Ray APIs: if they are not there (another Ray
+    version), Ray starts as it would without this."""
+    try:
+        from ray._private import parameter, utils
+    except ImportError:  # pragma: no cover - other Ray layouts
+        yield
+        return
+    original_init = parameter.RayParams.__init__
+    original_check = getattr(utils, "get_dashboard_dependency_error", None)
+
+    def init(self, *args, **kwargs):
+        kwargs.setdefault("no_monitor", True)
+        if quiet:
+            kwargs.setdefault("include_log_monitor", False)
+        original_init(self, *args, **kwargs)
+
+    parameter.RayParams.__init__ = init
+    if original_check is not None:
+        utils.get_dashboard_dependency_error = lambda: ImportError("candere: lean local Ray")
+    try:
+        yield
+    finally:
+        parameter.RayParams.__init__ = original_init
+        if original_check is not None:
+            utils.get_dashboard_dependency_error = original_check
+
+
+def connect(address: str | None, temp_dir: str | None = None, quiet: bool = True,
+            lean: bool = True) -> str:
     """Start or join Ray; returns a short description of where trials run."""
     import ray
 
@@ -54,8 +99,10 @@ def connect(address: str | None, temp_dir: str | None = None, quiet: bool = True
         address = os.environ["RAY_ADDRESS"]
     if address is None:
         try:
-            ray.init(num_cpus=os.cpu_count(), include_dashboard=False, logging_level=level,
-                     log_to_driver=not quiet, _temp_dir=temp_dir)
+            with lean_ray(quiet) if lean else contextlib.nullcontext():
+                ray.init(num_cpus=os.cpu_count(), include_dashboard=False, logging_level=level,
+                         log_to_driver=not quiet, _temp_dir=temp_dir,
+                         _system_config=dict(LEAN_SYSTEM_CONFIG) if lean else None)
         except Exception as error:  # noqa: BLE001 - any start-up failure is reported the same
             raise ClusterError(f"could not start a local Ray instance: {error}") from None
         return f"a local Ray instance with {os.cpu_count()} CPUs"
