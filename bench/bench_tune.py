@@ -2,6 +2,7 @@
 
     python bench/bench_tune.py            # all three measurements, about 4 minutes on 2 cores
     python bench/bench_tune.py --cost     # also re-measure the cost model's ms per step
+    python bench/bench_tune.py --concurrency-only [--full-ray]   # measurement 3 only
 
 1. wall time of the smoke grid ``fig:exp1`` (10 trials) with and without actor reuse;
 2. Tune's overhead per iteration against the same run in a plain loop, at the local preset's
@@ -108,16 +109,48 @@ def bench_overhead(storage: str, iterations: int = 8) -> None:
           f" whole iteration against the plain loop: {100 * (tuned_mean - plain_mean) / plain_mean:+.1f}%")
 
 
+def ray_cpu_seconds() -> dict[str, float]:
+    """CPU seconds used so far by this driver and by the other processes of the local Ray
+    (those that share the driver's parent-child tree: Ray's daemons and workers), by kind."""
+    tick = os.sysconf("SC_CLK_TCK")
+    children: dict[int, list[int]] = {}
+    stats: dict[int, tuple[float, str]] = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            fields = open(f"/proc/{entry}/stat").read().rsplit(")", 1)[1].split()
+            cmd = open(f"/proc/{entry}/cmdline").read().replace("\0", " ").strip()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(entry))
+        stats[int(entry)] = ((int(fields[11]) + int(fields[12])) / tick, cmd)
+    totals = {"driver": stats.get(os.getpid(), (0.0, ""))[0], "trial workers": 0.0, "ray daemons": 0.0}
+    stack = list(children.get(os.getpid(), []))
+    while stack:
+        pid = stack.pop()
+        stack.extend(children.get(pid, []))
+        seconds, cmd = stats.get(pid, (0.0, ""))
+        kind = "trial workers" if cmd.startswith("ray::") and "Agent" not in cmd else "ray daemons"
+        totals[kind] += seconds
+    return totals
+
+
 def bench_concurrency(storage: str, n_trials: int = 4, steps: int = 4000) -> None:
-    """Env steps per second with 1 and 2 concurrent trials."""
+    """Env steps per second with 1 and 2 concurrent trials; CPU share of the driver and of
+    Ray's daemons during each."""
     trials = [local_trial(steps, seed) for seed in range(n_trials)]
     rates = {}
     for concurrent in (1, 2):
+        before = ray_cpu_seconds()
         wall = _run(trials, storage, f"concurrency-{concurrent}", max_concurrent=concurrent,
                     keep_checkpoints=2)
+        after = ray_cpu_seconds()
         rates[concurrent] = n_trials * steps / wall
+        shares = ", ".join(f"{kind} {100 * (after[kind] - before[kind]) / wall:.1f}%"
+                           for kind in after)
         print(f"{n_trials} local-preset trials x {steps} steps, max_concurrent={concurrent}: "
-              f"{wall:.1f} s wall, {rates[concurrent]:.0f} env steps/s")
+              f"{wall:.1f} s wall, {rates[concurrent]:.0f} env steps/s; CPU (of one core): {shares}")
     print(f"speed-up with 2 concurrent trials: {rates[2] / rates[1]:.2f}x")
 
 
@@ -143,15 +176,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--cost", action="store_true", help="also re-measure the cost model")
+    parser.add_argument("--concurrency-only", action="store_true",
+                        help="only the 1-vs-2 concurrent trials measurement")
+    parser.add_argument("--full-ray", action="store_true",
+                        help="start the local Ray with all its processes (not lean), to compare")
     args = parser.parse_args()
     print("load average at start: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
     if args.cost:
         bench_cost()
     with tempfile.TemporaryDirectory(prefix="bt", dir="/tmp") as base:
-        connect(None, temp_dir=f"{base}/ray")
+        connect(None, temp_dir=f"{base}/ray", lean=not args.full_ray)
+        print("local Ray:", "full (all processes)" if args.full_ray else "lean (cluster.lean_ray)")
         try:
-            bench_actor_reuse(f"{base}/results")
-            bench_overhead(f"{base}/results")
+            if not args.concurrency_only:
+                bench_actor_reuse(f"{base}/results")
+                bench_overhead(f"{base}/results")
             bench_concurrency(f"{base}/results")
         finally:
             ray.shutdown()
