@@ -41,11 +41,11 @@ import numpy as np
 import torch
 
 from candere.config import EVAL_POLICIES, RunConfig
-from candere.filter import Selection, selection_metrics, selection_sizes
+from candere.filter import lanes_selection_metrics, selection_sizes
 from candere.learners import CoachLearner
 from candere.learners.stacked import StackedClassifier, StackedCoach, StackedTamer
 from candere.metrics import EVAL_METRICS
-from candere.run import NAN, Run, unfiltered_metrics
+from candere.run import NAN, Run, lanes_unfiltered_metrics
 
 
 def resolve_device(device: str | None) -> torch.device:
@@ -131,18 +131,16 @@ class BatchedRun:
                 np.stack([batch.queried_actions for batch in batches]), stored)
             predicted = np.where(classes == 1, 1, -1)
             order = np.argsort(losses, axis=1, kind="stable")
-            filtered, metrics = [], []
-            for k, lane in enumerate(self.lanes):
-                noise_filter = lane.noise_filter
-                n_clean, n_flip = selection_sizes(stored.shape[1], noise_filter.noise_rate,
-                                                  noise_filter.relabel_rate)
-                if not noise_filter.relabel:
-                    n_flip = 0
-                clean, flipped = order[k, :n_clean], order[k, ::-1][:n_flip]
-                labels = np.concatenate([stored[k, clean], -stored[k, flipped]])
-                selection = Selection(clean, flipped, labels, predicted[k], losses[k])
-                filtered.append(batches[k].subset(selection.index).with_labels(labels))
-                metrics.append(selection_metrics(selection, stored[k], truths[k]))
+            sizes = {self._selection_sizes(lane.noise_filter, stored.shape[1]) for lane in self.lanes}
+            if len(sizes) != 1:
+                raise RuntimeError(f"the lanes' filters keep different batch sizes {sizes}")
+            n_clean, n_flip = sizes.pop()
+            rows = np.arange(len(self.lanes))[:, None]
+            clean, flipped = order[:, :n_clean], order[:, ::-1][:, :n_flip]
+            labels = np.concatenate([stored[rows, clean], -stored[rows, flipped]], axis=1)
+            index = np.concatenate([clean, flipped], axis=1)
+            filtered = [batch.subset(index[k]).with_labels(labels[k]) for k, batch in enumerate(batches)]
+            metrics = lanes_selection_metrics(clean, flipped, labels, predicted, stored, np.stack(truths))
             result = self.learner.update(filtered, current_obs)
             if self.lanes[0].noise_filter.online and len(filtered[0].labels) > 0:
                 self.classifier.train_online(
@@ -150,12 +148,18 @@ class BatchedRun:
                     np.stack([batch.queried_actions for batch in filtered]),
                     np.stack([batch.labels for batch in filtered]))
         else:
-            metrics = [unfiltered_metrics(batch.labels, truth)
-                       for batch, truth in zip(batches, truths, strict=True)]
+            metrics = lanes_unfiltered_metrics(np.stack([batch.labels for batch in batches]),
+                                               np.stack(truths))
             result = self.learner.update(batches, current_obs)
         entropy = result.get("entropy")
         for k, lane in enumerate(self.lanes):
             lane._count_update(metrics[k], result["loss"][k], NAN if entropy is None else entropy[k])
+
+    @staticmethod
+    def _selection_sizes(noise_filter, batch_size: int) -> tuple[int, int]:
+        """``(|B_c|, |B_n|)`` of :meth:`NoiseFilter.select` for a batch of ``batch_size``."""
+        n_clean, n_flip = selection_sizes(batch_size, noise_filter.noise_rate, noise_filter.relabel_rate)
+        return n_clean, (n_flip if noise_filter.relabel else 0)
 
     # --- evaluation ------------------------------------------------------------------------
 

@@ -156,3 +156,48 @@ def selection_metrics(selection: Selection, stored: np.ndarray, truth: np.ndarra
         "filter/positive_share": float(np.mean(selection.labels > 0))
         if len(selection.labels) else float("nan"),
     }
+
+
+def _rows_mean(values: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Row sums of a 0/1 array divided by ``counts`` (NaN where a count is 0), as float64:
+    equal to ``np.mean`` of each row's selected entries (integer sums are exact)."""
+    sums = values.sum(axis=1, dtype=np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
+
+
+def lanes_class_pure_ratios(labels: np.ndarray, truth: np.ndarray) -> dict[str, np.ndarray]:
+    """:func:`class_pure_ratios` of S batches at once (``(S, k)`` each): ``(S,)`` per key."""
+    out = {}
+    for key, value in (("filter/pure_ratio_true_positive", 1), ("filter/pure_ratio_true_negative", -1)):
+        members = truth == value
+        out[key] = _rows_mean(members & (labels == value), members.sum(axis=1))
+    return out
+
+
+def lanes_selection_metrics(clean: np.ndarray, flipped: np.ndarray, labels: np.ndarray,
+                            predicted: np.ndarray, stored: np.ndarray, truth: np.ndarray
+                            ) -> list[dict]:
+    """:func:`selection_metrics` of S selections of equal sizes at once (one dict per lane,
+    the same values): ``clean`` ``(S, n_c)``, ``flipped`` ``(S, n_f)``, ``labels`` ``(S, k)``
+    (the filtered labels), ``predicted`` / ``stored`` / ``truth`` ``(S, m)``."""
+    s, m = stored.shape
+    rows = np.arange(s)[:, None]
+    index = np.concatenate([clean, flipped], axis=1)
+    wrong = stored != truth
+    filtered_truth = truth[rows, index]
+    k, n_flipped = index.shape[1], flipped.shape[1]
+    n_wrong = wrong.sum(axis=1)
+    full = np.full(s, k)
+    flipped_wrong = wrong[rows, flipped]
+    columns = {
+        "filter/pure_ratio": _rows_mean(labels == filtered_truth, full),
+        **lanes_class_pure_ratios(labels, filtered_truth),
+        "filter/raw_pure_ratio": _rows_mean(~wrong, np.full(s, m)),
+        "filter/kept_share": np.full(s, k / m),
+        "filter/flip_precision": _rows_mean(flipped_wrong, np.full(s, n_flipped)),
+        "filter/flip_recall": _rows_mean(flipped_wrong, n_wrong),
+        "filter/classifier_accuracy": _rows_mean(predicted == truth, np.full(s, m)),
+        "filter/positive_share": _rows_mean(labels > 0, full),
+    }
+    return [{key: float(values[lane]) for key, values in columns.items()} for lane in range(s)]

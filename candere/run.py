@@ -28,7 +28,7 @@ from candere.config import EVAL_POLICIES, RunConfig
 from candere.datasets import build_pretraining_dataset
 from candere.domains import get_domain
 from candere.feedback import FeedbackChannel
-from candere.filter import NoiseFilter, class_pure_ratios, selection_metrics
+from candere.filter import NoiseFilter, class_pure_ratios, lanes_class_pure_ratios, selection_metrics
 from candere.learners import CoachLearner, TamerLearner
 from candere.metrics import EVAL_METRICS, FILTER_METRICS
 from candere.noise import (
@@ -86,6 +86,17 @@ def unfiltered_metrics(labels: np.ndarray, truth: np.ndarray) -> dict[str, float
     pure = float(np.mean(labels == truth))
     return {"filter/pure_ratio": pure, "filter/raw_pure_ratio": pure, "filter/kept_share": 1.0,
             "filter/positive_share": float(np.mean(labels > 0)), **class_pure_ratios(labels, truth)}
+
+
+def lanes_unfiltered_metrics(labels: np.ndarray, truth: np.ndarray) -> list[dict[str, float]]:
+    """:func:`unfiltered_metrics` of S batches at once (``(S, m)`` each), one dict per lane."""
+    s, m = labels.shape
+    pure = (labels == truth).sum(axis=1, dtype=np.float64) / m
+    positive = (labels > 0).sum(axis=1, dtype=np.float64) / m
+    classes = lanes_class_pure_ratios(labels, truth)
+    return [{"filter/pure_ratio": float(pure[k]), "filter/raw_pure_ratio": float(pure[k]),
+             "filter/kept_share": 1.0, "filter/positive_share": float(positive[k]),
+             **{key: float(values[k]) for key, values in classes.items()}} for k in range(s)]
 
 
 def _identity(obs: np.ndarray) -> np.ndarray:

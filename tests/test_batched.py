@@ -254,3 +254,30 @@ def test_device_setting():
 def test_seeds_must_be_distinct():
     with pytest.raises(ValueError, match="distinct"):
         BatchedRun(RunConfig.from_dict(SMALL), [1, 1])
+
+
+@pytest.mark.parametrize("n_flip", [0, 3])
+def test_lane_metrics_equal_the_single_seed_metrics_exactly(n_flip):
+    from candere.filter import Selection, lanes_selection_metrics, selection_metrics
+    from candere.run import lanes_unfiltered_metrics, unfiltered_metrics
+
+    rng = np.random.default_rng(5)
+    s, m, n_clean = 4, 12, 7
+    stored = rng.choice([-1, 1], size=(s, m))
+    truth = np.where(rng.random((s, m)) < 0.3, -stored, stored)
+    truth[0] = 1  # a lane without true negatives: NaN class ratio
+    stored[1] = truth[1]  # a lane without wrong labels: NaN flip recall
+    predicted = rng.choice([-1, 1], size=(s, m))
+    order = np.argsort(rng.random((s, m)), axis=1)
+    clean, flipped = order[:, :n_clean], order[:, ::-1][:, :n_flip]
+    rows = np.arange(s)[:, None]
+    labels = np.concatenate([stored[rows, clean], -stored[rows, flipped]], axis=1)
+    got = lanes_selection_metrics(clean, flipped, labels, predicted, stored, truth)
+    for k in range(s):
+        selection = Selection(clean[k], flipped[k], labels[k], predicted[k], np.zeros(m))
+        expected = selection_metrics(selection, stored[k], truth[k])
+        assert json.dumps(got[k], sort_keys=True) == json.dumps(expected, sort_keys=True)
+    unfiltered = lanes_unfiltered_metrics(stored, truth)
+    for k in range(s):
+        assert json.dumps(unfiltered[k], sort_keys=True) == json.dumps(
+            unfiltered_metrics(stored[k], truth[k]), sort_keys=True)

@@ -99,8 +99,10 @@ def split_optimizer_state(optimizer: torch.optim.Optimizer, params: list[nn.Para
             if i not in full["state"]:
                 continue
             shape = params[i].shape
-            state[i] = {name: (value[k].clone() if torch.is_tensor(value) and value.shape == shape
-                               else (value.clone() if torch.is_tensor(value) else value))
+            # CPU copies: a lane's state is a single-seed CPU run's state, whatever the device
+            state[i] = {name: (value[k].detach().cpu().clone()
+                               if torch.is_tensor(value) and value.shape == shape
+                               else (value.detach().cpu().clone() if torch.is_tensor(value) else value))
                         for name, value in full["state"][i].items()}
         lanes.append({"state": state, "param_groups": full["param_groups"]})
     return lanes
