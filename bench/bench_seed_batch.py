@@ -74,6 +74,27 @@ def floor_seconds(settings: dict, rate_cache: dict) -> float:
     return update_flops(rows, shapes) / rate_cache[key]
 
 
+def whole_trial(seeds: int, algorithm: str) -> None:
+    """Wall time of one local-preset CartPole trial (15k steps, evaluation every 1000 steps as
+    in the grid) of ``seeds`` batched seeds, beside the same seeds run one after the other."""
+    from tune_configs.presets import get_preset
+
+    settings = get_preset("local").run_settings("cartpole")
+    config = RunConfig.from_dict({"algorithm": algorithm, "noise": 0.3, **settings})
+    start = time.perf_counter()
+    batched = BatchedRun(config, range(seeds))
+    batched.advance(config.steps)
+    together = time.perf_counter() - start
+    start = time.perf_counter()
+    alone = Run(config)
+    alone.advance(config.steps)
+    single = time.perf_counter() - start
+    print(f"\nwhole local-preset trial, CartPole {algorithm}, {config.steps} steps, evaluation "
+          f"every {config.eval_every}: 1 seed {single:.0f} s; {seeds} seeds batched {together:.0f} s "
+          f"= {together / single:.2f}x one seed ({seeds * single / together:.2f}x throughput per seed)"
+          f"; load average now {os.getloadavg()[0]:.1f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -82,8 +103,15 @@ def main() -> None:
     parser.add_argument("--paper-steps", type=int, default=4, help="timed steps at the paper width")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--only", default=None, help="comma-separated setting names")
+    parser.add_argument("--whole-trial", type=int, default=0, metavar="S",
+                        help="instead: time one whole local-preset trial of S batched seeds "
+                        "against one seed (evaluation included)")
+    parser.add_argument("--algorithm", default="candere_coach", help="for --whole-trial")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.whole_trial:
+        whole_trial(args.whole_trial, args.algorithm)
+        return
     sizes = [int(s) for s in args.sizes.split(",")]
     names = list(SETTINGS) if args.only is None else [n.strip() for n in args.only.split(",")]
     print(f"load average at start: {os.getloadavg()[0]:.1f} (2 cores)")
