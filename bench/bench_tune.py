@@ -109,9 +109,7 @@ def bench_overhead(storage: str, iterations: int = 8) -> None:
           f" whole iteration against the plain loop: {100 * (tuned_mean - plain_mean) / plain_mean:+.1f}%")
 
 
-def ray_cpu_seconds() -> dict[str, float]:
-    """CPU seconds used so far by this driver and by the other processes of the local Ray
-    (those that share the driver's parent-child tree: Ray's daemons and workers), by kind."""
+def _process_table() -> tuple[dict[int, list[int]], dict[int, tuple[float, str]]]:
     tick = os.sysconf("SC_CLK_TCK")
     children: dict[int, list[int]] = {}
     stats: dict[int, tuple[float, str]] = {}
@@ -125,15 +123,62 @@ def ray_cpu_seconds() -> dict[str, float]:
             continue
         children.setdefault(int(fields[1]), []).append(int(entry))
         stats[int(entry)] = ((int(fields[11]) + int(fields[12])) / tick, cmd)
-    totals = {"driver": stats.get(os.getpid(), (0.0, ""))[0], "trial workers": 0.0, "ray daemons": 0.0}
-    stack = list(children.get(os.getpid(), []))
-    while stack:
-        pid = stack.pop()
-        stack.extend(children.get(pid, []))
-        seconds, cmd = stats.get(pid, (0.0, ""))
-        kind = "trial workers" if cmd.startswith("ray::") and "Agent" not in cmd else "ray daemons"
-        totals[kind] += seconds
-    return totals
+    return children, stats
+
+
+class CpuSampler:
+    """CPU seconds used while active by this driver, the trial workers and Ray's other
+    processes (the driver's descendants), sampled every ``interval`` s so that processes
+    ending meanwhile still count (up to their last sample)."""
+
+    def __init__(self, interval: float = 0.5):
+        import threading
+
+        self.interval = interval
+        self.first: dict[int, float] = {}
+        self.last: dict[int, tuple[float, str]] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+
+    def _sample(self, initial: bool = False) -> None:
+        children, stats = _process_table()
+        pids, stack = [os.getpid()], list(children.get(os.getpid(), []))
+        while stack:
+            pid = stack.pop()
+            pids.append(pid)
+            stack.extend(children.get(pid, []))
+        for pid in pids:
+            if pid not in stats:
+                continue
+            if pid not in self.first:
+                self.first[pid] = stats[pid][0] if initial else 0.0
+            self.last[pid] = stats[pid]
+
+    def _loop(self) -> None:
+        while not self._stop.wait(self.interval):
+            self._sample()
+
+    def __enter__(self) -> CpuSampler:
+        self._sample(initial=True)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+        self._sample()
+
+    def totals(self) -> dict[str, float]:
+        out = {"driver": 0.0, "trial workers": 0.0, "ray daemons": 0.0}
+        for pid, (seconds, cmd) in self.last.items():
+            used = seconds - self.first.get(pid, 0.0)
+            if pid == os.getpid():
+                out["driver"] += used
+            elif cmd.startswith("ray::") and "Agent" not in cmd:
+                out["trial workers"] += used
+            else:
+                out["ray daemons"] += used
+        return out
 
 
 def bench_concurrency(storage: str, n_trials: int = 4, steps: int = 4000) -> None:
@@ -142,13 +187,12 @@ def bench_concurrency(storage: str, n_trials: int = 4, steps: int = 4000) -> Non
     trials = [local_trial(steps, seed) for seed in range(n_trials)]
     rates = {}
     for concurrent in (1, 2):
-        before = ray_cpu_seconds()
-        wall = _run(trials, storage, f"concurrency-{concurrent}", max_concurrent=concurrent,
-                    keep_checkpoints=2)
-        after = ray_cpu_seconds()
+        with CpuSampler() as sampler:
+            wall = _run(trials, storage, f"concurrency-{concurrent}", max_concurrent=concurrent,
+                        keep_checkpoints=2)
         rates[concurrent] = n_trials * steps / wall
-        shares = ", ".join(f"{kind} {100 * (after[kind] - before[kind]) / wall:.1f}%"
-                           for kind in after)
+        shares = ", ".join(f"{kind} {100 * seconds / wall:.1f}%"
+                           for kind, seconds in sampler.totals().items())
         print(f"{n_trials} local-preset trials x {steps} steps, max_concurrent={concurrent}: "
               f"{wall:.1f} s wall, {rates[concurrent]:.0f} env steps/s; CPU (of one core): {shares}")
     print(f"speed-up with 2 concurrent trials: {rates[2] / rates[1]:.2f}x")
