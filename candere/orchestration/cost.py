@@ -24,10 +24,11 @@ TEACHER_LOAD_SECONDS = {"cartpole": 0.5, "doorkey": 1.2, "lunarlander": 7.5}
 """Loading a PPO expert, once per worker process and domain (reused across trials)."""
 ITERATION_OVERHEAD_SECONDS = 0.03
 """Tune's cost per iteration: result processing and a small checkpoint."""
-BATCH_MARGINAL: dict[int, float] = {16: 0.2, 64: 0.23, 256: 0.6, 1024: 0.95}
+BATCH_MARGINAL: dict[int, float] = {16: 0.25, 64: 0.25, 256: 0.6, 1024: 0.97}
 """Seed batching (``lane_seeds``): each seed beyond the first adds this share of a single
-seed's step cost, per actor width (``bench/bench_seed_batch.py``, docs/performance.md): small
-actors are overhead-bound and batch well, the paper width is arithmetic-bound on a CPU."""
+seed's step cost, per actor width. Measured with ``bench/bench_seed_batch.py`` at 2x64
+(S=10: 3.1-3.5x one seed's step, so 0.23-0.28) and 2x1024 (9.8x, 0.97), under load
+(docs/performance.md); 2x16 and 2x256 are not measured (2x16 taken as 2x64, 2x256 between)."""
 
 
 def batch_factor(width: int, seeds: int) -> float:
