@@ -169,3 +169,29 @@ def test_sigkill_of_a_batched_grid_then_resume_reports_every_seeds_iterations_on
     finally:
         kill_sessions(sids)
         shutil.rmtree(base, ignore_errors=True)
+
+
+def test_gpus_per_trial_reaches_the_experiment_and_its_resources(monkeypatch, tmp_path):
+    import candere.orchestration.experiment as experiment
+
+    monkeypatch.setattr(cli, "connect", lambda *args, **kwargs: "a stand-in cluster")
+    seen = {}
+
+    def fake_run(spec):
+        seen["spec"] = spec
+        return experiment.Outcome(path=spec.path, resumed=False, finished=10, total=10)
+
+    monkeypatch.setattr(experiment, "run_experiment", fake_run)
+    assert cli.main(["fig:exp1", "--preset", "smoke", "--storage", str(tmp_path),
+                     "--gpus-per-trial", "0.25"]) == 0
+    spec = seen["spec"]
+    assert spec.gpus_per_trial == 0.25 and all(t["device"] == "cuda" for t in spec.trials)
+    captured = {}
+    monkeypatch.setattr(experiment.tune, "with_resources",
+                        lambda trainable, resources: captured.setdefault("resources", resources))
+    monkeypatch.setattr(experiment.tune.Tuner, "can_restore", lambda path: True)
+    monkeypatch.setattr(experiment, "known_trial_ids", lambda *args: set())
+    monkeypatch.setattr(experiment, "move_orphans", lambda *args: [])
+    monkeypatch.setattr(experiment.tune.Tuner, "restore", lambda *args, **kwargs: None)
+    experiment._tuner(spec)
+    assert captured["resources"] == {"cpu": 1, "gpu": 0.25}
