@@ -12,8 +12,10 @@ replaces the lanes' networks by stacked ones (:mod:`candere.learners.stacked`):
   (:meth:`Run._record_step`: window, channel, buffer, environment, counters;
   :meth:`Run._sample_batch`: each lane's minibatch indices from its own ``sample`` stream);
 * the noise filter: one batched classifier forward ranks every lane's minibatch; the
-  selection (stable argsort, ``B_c`` / ``B_n``) is the single-seed rule per lane; one
-  stacked Adam step trains every lane's classifier online;
+  selection is the single-seed rule (stable argsort, ``B_c`` / ``B_n``) applied to every
+  lane at once, and its metrics are computed for all lanes at once with exactly the
+  single-seed values (:func:`candere.filter.lanes_selection_metrics`); one stacked Adam
+  step trains every lane's classifier online;
 * the learner: one stacked loss (the sum of the lanes' losses, each normalised by its own
   event count; padded window slots masked) and one optimiser step for all lanes;
 * evaluation: every lane's evaluation episodes in lockstep, one stacked forward per step;
