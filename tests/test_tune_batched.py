@@ -148,7 +148,10 @@ def test_sigkill_of_a_batched_grid_then_resume_reports_every_seeds_iterations_on
         sids.append(second.pid)
         output, _ = second.communicate(timeout=400)
         assert second.returncode == 0, output
-        assert "resumed" in output and "10 trials finished, 0 errored" in output
+        # resumed; or, if the kill cut Tune's only experiment-state file short, started afresh
+        # with the killed run's trial folders moved to .orphans/
+        assert ("resumed" in output or "into .orphans/" in output), output
+        assert "10 trials finished, 0 errored" in output
         found = []
         for trial in experiment.iterdir():
             if not (trial / "params.json").exists() or trial.name.startswith("."):
@@ -195,3 +198,32 @@ def test_gpus_per_trial_reaches_the_experiment_and_its_resources(monkeypatch, tm
     monkeypatch.setattr(experiment.tune.Tuner, "restore", lambda *args, **kwargs: None)
     experiment._tuner(spec)
     assert captured["resources"] == {"cpu": 1, "gpu": 0.25}
+
+
+def test_a_state_file_cut_short_by_a_kill_is_set_aside(tmp_path):
+    from candere.orchestration.storage import known_trial_ids
+
+    folder = tmp_path / "exp"
+    folder.mkdir()
+    assert known_trial_ids(str(tmp_path), "exp") is None
+    older = {"trial_data": [[json.dumps({"trial_id": "aaaa"}), "{}"]]}
+    (folder / "experiment_state-2026-01-01_00-00-00.json").write_text(json.dumps(older))
+    (folder / "experiment_state-2026-01-02_00-00-00.json").write_text("")  # killed mid-write
+    assert known_trial_ids(str(tmp_path), "exp") == {"aaaa"}
+    assert (folder / "experiment_state-2026-01-02_00-00-00.json.corrupt").exists()
+    assert not (folder / "experiment_state-2026-01-02_00-00-00.json").exists()
+
+
+def test_an_unreadable_experiment_state_starts_the_experiment_afresh(monkeypatch, tmp_path):
+    import candere.orchestration.experiment as experiment
+
+    folder = tmp_path / "exp"
+    (folder / "aaaa_cartpole_seed0").mkdir(parents=True)
+    (folder / "tuner.pkl").write_bytes(b"")
+    (folder / "experiment_state-2026-01-02_00-00-00.json").write_text('{"trial_da')
+    restored = []
+    monkeypatch.setattr(experiment.tune.Tuner, "restore", lambda *a, **k: restored.append(1))
+    spec = experiment.ExperimentSpec(name="exp", trials=[{"steps": 10}], storage=str(tmp_path))
+    tuner, resumed, orphans = experiment._tuner(spec)
+    assert not resumed and not restored and orphans == ["aaaa_cartpole_seed0"]
+    assert (folder / ".orphans" / "aaaa_cartpole_seed0").is_dir()

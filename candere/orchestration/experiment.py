@@ -98,12 +98,18 @@ def _tuner(spec: ExperimentSpec) -> tuple[tune.Tuner, bool, list[str]]:
     if spec.gpus_per_trial:
         resources["gpu"] = spec.gpus_per_trial
     trainable = tune.with_resources(spec.trainable, resources)
+    orphans: list[str] = []
     if tune.Tuner.can_restore(spec.path):
-        known = known_trial_ids(spec.storage, spec.name) or set()
-        orphans = move_orphans(spec.storage, spec.name, known)
-        tuner = tune.Tuner.restore(spec.path, trainable, resume_unfinished=True,
-                                   resume_errored=True)
-        return tuner, True, orphans
+        known = known_trial_ids(spec.storage, spec.name)
+        if known is not None:
+            orphans = move_orphans(spec.storage, spec.name, known)
+            tuner = tune.Tuner.restore(spec.path, trainable, resume_unfinished=True,
+                                       resume_errored=True)
+            return tuner, True, orphans
+        # Killed before Tune saved a readable experiment state (none yet, or the only one
+        # cut short mid-write): Tune cannot restore it, so the experiment starts afresh and
+        # the trial folders of the killed run go to .orphans/ (their trials run again).
+        orphans = move_orphans(spec.storage, spec.name, set())
     total_steps = sum(int(t.get("steps", 0)) for t in spec.trials)
     tuner = tune.Tuner(
         trainable,
@@ -130,7 +136,7 @@ def _tuner(spec: ExperimentSpec) -> tuple[tune.Tuner, bool, list[str]]:
             ),
         ),
     )
-    return tuner, False, []
+    return tuner, False, orphans
 
 
 def _last_line(text: str) -> str:

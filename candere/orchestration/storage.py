@@ -85,16 +85,28 @@ def trial_id_of_folder(folder: str) -> str:
 
 
 def known_trial_ids(storage: str, name: str) -> set[str] | None:
-    """Trial ids in the newest ``experiment_state-*.json`` of the experiment; ``None`` if none."""
+    """Trial ids in the newest readable ``experiment_state-*.json`` of the experiment;
+    ``None`` if there is none.
+
+    A state file cut short by a kill of the driver while Tune wrote it (empty or truncated
+    JSON) is renamed to ``<name>.corrupt``, so that neither this function nor Tune's restore
+    (which reads the newest state file) trips over it; the next older one is read instead."""
     fs, root = filesystem(storage)
     folder = posixpath.join(root, name)
     infos = fs.get_file_info(pafs.FileSelector(folder, allow_not_found=True))
     states = sorted(i.path for i in infos if i.base_name.startswith("experiment_state-")
                     and i.base_name.endswith(".json"))
-    if not states:
+    state = None
+    while states and state is None:
+        path = states.pop()
+        with fs.open_input_stream(path) as stream:
+            text = stream.read().decode(errors="replace")
+        try:
+            state = json.loads(text)
+        except json.JSONDecodeError:
+            fs.move(path, path + ".corrupt")
+    if not isinstance(state, dict):
         return None
-    with fs.open_input_stream(states[-1]) as stream:
-        state = json.loads(stream.read().decode())
     ids = set()
     for entry in state.get("trial_data", []):
         trial = json.loads(entry[0]) if isinstance(entry[0], str) else entry[0]
