@@ -2,6 +2,7 @@
 
     python bench/bench_tune.py            # all three measurements, about 4 minutes on 2 cores
     python bench/bench_tune.py --cost     # also re-measure the cost model's ms per step
+    python bench/bench_tune.py --concurrency-only [--full-ray]   # measurement 3 only
 
 1. wall time of the smoke grid ``fig:exp1`` (10 trials) with and without actor reuse;
 2. Tune's overhead per iteration against the same run in a plain loop, at the local preset's
@@ -108,16 +109,92 @@ def bench_overhead(storage: str, iterations: int = 8) -> None:
           f" whole iteration against the plain loop: {100 * (tuned_mean - plain_mean) / plain_mean:+.1f}%")
 
 
+def _process_table() -> tuple[dict[int, list[int]], dict[int, tuple[float, str]]]:
+    tick = os.sysconf("SC_CLK_TCK")
+    children: dict[int, list[int]] = {}
+    stats: dict[int, tuple[float, str]] = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            fields = open(f"/proc/{entry}/stat").read().rsplit(")", 1)[1].split()
+            cmd = open(f"/proc/{entry}/cmdline").read().replace("\0", " ").strip()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(entry))
+        stats[int(entry)] = ((int(fields[11]) + int(fields[12])) / tick, cmd)
+    return children, stats
+
+
+class CpuSampler:
+    """CPU seconds used while active by this driver, the trial workers and Ray's other
+    processes (the driver's descendants), sampled every ``interval`` s so that processes
+    ending meanwhile still count (up to their last sample)."""
+
+    def __init__(self, interval: float = 0.5):
+        import threading
+
+        self.interval = interval
+        self.first: dict[int, float] = {}
+        self.last: dict[int, tuple[float, str]] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+
+    def _sample(self, initial: bool = False) -> None:
+        children, stats = _process_table()
+        pids, stack = [os.getpid()], list(children.get(os.getpid(), []))
+        while stack:
+            pid = stack.pop()
+            pids.append(pid)
+            stack.extend(children.get(pid, []))
+        for pid in pids:
+            if pid not in stats:
+                continue
+            if pid not in self.first:
+                self.first[pid] = stats[pid][0] if initial else 0.0
+            self.last[pid] = stats[pid]
+
+    def _loop(self) -> None:
+        while not self._stop.wait(self.interval):
+            self._sample()
+
+    def __enter__(self) -> CpuSampler:
+        self._sample(initial=True)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+        self._sample()
+
+    def totals(self) -> dict[str, float]:
+        out = {"driver": 0.0, "trial workers": 0.0, "ray daemons": 0.0}
+        for pid, (seconds, cmd) in self.last.items():
+            used = seconds - self.first.get(pid, 0.0)
+            if pid == os.getpid():
+                out["driver"] += used
+            elif cmd.startswith("ray::") and "Agent" not in cmd:
+                out["trial workers"] += used
+            else:
+                out["ray daemons"] += used
+        return out
+
+
 def bench_concurrency(storage: str, n_trials: int = 4, steps: int = 4000) -> None:
-    """Env steps per second with 1 and 2 concurrent trials."""
+    """Env steps per second with 1 and 2 concurrent trials; CPU share of the driver and of
+    Ray's daemons during each."""
     trials = [local_trial(steps, seed) for seed in range(n_trials)]
     rates = {}
     for concurrent in (1, 2):
-        wall = _run(trials, storage, f"concurrency-{concurrent}", max_concurrent=concurrent,
-                    keep_checkpoints=2)
+        with CpuSampler() as sampler:
+            wall = _run(trials, storage, f"concurrency-{concurrent}", max_concurrent=concurrent,
+                        keep_checkpoints=2)
         rates[concurrent] = n_trials * steps / wall
+        shares = ", ".join(f"{kind} {100 * seconds / wall:.1f}%"
+                           for kind, seconds in sampler.totals().items())
         print(f"{n_trials} local-preset trials x {steps} steps, max_concurrent={concurrent}: "
-              f"{wall:.1f} s wall, {rates[concurrent]:.0f} env steps/s")
+              f"{wall:.1f} s wall, {rates[concurrent]:.0f} env steps/s; CPU (of one core): {shares}")
     print(f"speed-up with 2 concurrent trials: {rates[2] / rates[1]:.2f}x")
 
 
@@ -143,15 +220,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--cost", action="store_true", help="also re-measure the cost model")
+    parser.add_argument("--concurrency-only", action="store_true",
+                        help="only the 1-vs-2 concurrent trials measurement")
+    parser.add_argument("--full-ray", action="store_true",
+                        help="start the local Ray with all its processes (not lean), to compare")
     args = parser.parse_args()
     print("load average at start: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
     if args.cost:
         bench_cost()
     with tempfile.TemporaryDirectory(prefix="bt", dir="/tmp") as base:
-        connect(None, temp_dir=f"{base}/ray")
+        connect(None, temp_dir=f"{base}/ray", lean=not args.full_ray)
+        print("local Ray:", "full (all processes)" if args.full_ray else "lean (cluster.lean_ray)")
         try:
-            bench_actor_reuse(f"{base}/results")
-            bench_overhead(f"{base}/results")
+            if not args.concurrency_only:
+                bench_actor_reuse(f"{base}/results")
+                bench_overhead(f"{base}/results")
             bench_concurrency(f"{base}/results")
         finally:
             ray.shutdown()

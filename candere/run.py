@@ -29,7 +29,7 @@ from candere.config import ESTIMATE, EVAL_POLICIES, RunConfig
 from candere.datasets import build_pretraining_dataset
 from candere.domains import get_domain
 from candere.feedback import FeedbackChannel
-from candere.filter import NoiseFilter, class_pure_ratios, selection_metrics
+from candere.filter import NoiseFilter, class_pure_ratios, lanes_class_pure_ratios, selection_metrics
 from candere.learners import CoachLearner, TamerLearner
 from candere.metrics import EVAL_METRICS, FILTER_METRICS
 from candere.noise import (
@@ -81,6 +81,24 @@ def build_learner(config: RunConfig, domain, input_dim: int | None = None):
         input_dim, domain.n_actions, config.actor_hidden, config.actor_lr,
         config.window, config.trace_decay, config.tamer_epsilon, config.actor_optimizer,
     )
+
+
+def unfiltered_metrics(labels: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    """The filter metrics of a batch that no filter touched (metrics only)."""
+    pure = float(np.mean(labels == truth))
+    return {"filter/pure_ratio": pure, "filter/raw_pure_ratio": pure, "filter/kept_share": 1.0,
+            "filter/positive_share": float(np.mean(labels > 0)), **class_pure_ratios(labels, truth)}
+
+
+def lanes_unfiltered_metrics(labels: np.ndarray, truth: np.ndarray) -> list[dict[str, float]]:
+    """:func:`unfiltered_metrics` of S batches at once (``(S, m)`` each), one dict per lane."""
+    s, m = labels.shape
+    pure = (labels == truth).sum(axis=1, dtype=np.float64) / m
+    positive = (labels > 0).sum(axis=1, dtype=np.float64) / m
+    classes = lanes_class_pure_ratios(labels, truth)
+    return [{"filter/pure_ratio": float(pure[k]), "filter/raw_pure_ratio": float(pure[k]),
+             "filter/kept_share": 1.0, "filter/positive_share": float(positive[k]),
+             **{key: float(values[k]) for key, values in classes.items()}} for k in range(s)]
 
 
 def _identity(obs: np.ndarray) -> np.ndarray:
@@ -169,7 +187,7 @@ class Run:
                 )
                 assumed = config.assumed_noise if config.assumed_noise is not None else noise.mean_rate
                 if assumed == ESTIMATE:
-                    assumed = self._noise_estimator(dataset)
+                    assumed = self._noise_estimator(dataset, pair_inputs, learner_input.dim)
                 self.noise_filter = NoiseFilter(
                     classifier, assumed, config.relabel_rate, relabel=self.spec.relabel,
                     online=self.spec.online and config.classifier_online_data != "none",
@@ -187,15 +205,16 @@ class Run:
         self._stats = _WindowStats()
         self._start_episode()
 
-    def _noise_estimator(self, dataset) -> NoiseRateEstimator:
-        """The online noise-rate estimator, with the classifier recipe's cross-validated accuracy."""
+    def _noise_estimator(self, dataset, pair_inputs: np.ndarray, input_dim: int) -> NoiseRateEstimator:
+        """The online noise-rate estimator, with the classifier recipe's cross-validated accuracy
+        (on the pretraining pairs as the classifier sees them: ``pair_inputs`` ``(n, input_dim)``)."""
         config, domain = self.config, self.domain
         rng = self.rngs["estimate"]
         with torch.random.fork_rng():
             torch.manual_seed(int(rng.integers(2**63 - 1)))
             accuracy = cross_validated_accuracy(
-                lambda: FeedbackClassifier(domain.obs_dim, domain.n_actions, config.classifier_hidden),
-                dataset.states, dataset.actions, dataset.labels, rng,
+                lambda: FeedbackClassifier(input_dim, domain.n_actions, config.classifier_hidden),
+                pair_inputs, dataset.actions, dataset.labels, rng,
                 epochs=config.classifier_pretrain_epochs, lr=config.classifier_pretrain_lr,
                 batch_size=config.classifier_pretrain_batch, loss=config.pretrain_loss,
                 focal_gamma=config.focal_gamma,
@@ -212,9 +231,16 @@ class Run:
         self.window: deque = deque(maxlen=self.config.window)
 
     def _env_step(self) -> None:
-        obs = self.obs
-        learner_obs = self.encode(obs)
+        learner_obs = self.encode(self.obs)
         action, log_prob = self.learner.act(learner_obs, self.rngs["policy"])
+        if self._record_step(learner_obs, action, log_prob):
+            self._update(learner_obs)
+
+    def _record_step(self, learner_obs: np.ndarray, action: int, log_prob: float) -> bool:
+        """Everything of an environment step after the agent has chosen ``action``: the window,
+        the feedback channel, the buffer, the environment, the episode counters. Returns whether
+        a minibatch update is due (shared with :class:`candere.batched.BatchedRun`)."""
+        obs = self.obs
         self.window.append((learner_obs, action, log_prob))
         feedback = self.channel.step(obs, action)
         if feedback is not None:
@@ -224,7 +250,7 @@ class Run:
             self.labels_wrong += feedback.noisy_label != feedback.true_label
             self.labels_positive += feedback.noisy_label > 0
             if self.noise_filter is not None:
-                self.noise_filter.observe_labels(obs[None], np.array([action]),
+                self.noise_filter.observe_labels(learner_obs[None], np.array([action]),
                                                  np.array([feedback.noisy_label]))
         self.obs, reward, terminated, truncated, _ = self.env.step(action)
         self.episode_actions.append(action)
@@ -234,15 +260,17 @@ class Run:
             self.episodes += 1
             self._stats.add({"train/episode_return_mean": self.episode_return})
             self._start_episode()
-        if len(self.buffer) >= self.config.min_buffer:
-            self._update(learner_obs)
+        return len(self.buffer) >= self.config.min_buffer
+
+    def _sample_batch(self):
+        """The next minibatch of the buffer and its ground truth (for metrics only)."""
+        index = self.buffer.sample_indices(self.config.events_per_batch, self.rngs["sample"])
+        return self.buffer.batch(index), self.buffer.truth(index)
 
     def _update(self, current_obs: np.ndarray) -> None:
         """One minibatch update; ``current_obs`` is the learner input of the state just acted on
         (Deep COACH's entropy bonus at the current state)."""
-        index = self.buffer.sample_indices(self.config.events_per_batch, self.rngs["sample"])
-        batch = self.buffer.batch(index)
-        truth = self.buffer.truth(index)  # metrics only: never passed to filter or learner
+        batch, truth = self._sample_batch()  # truth: metrics only, never passed to filter or learner
         if self.noise_filter is not None:
             stored = batch.labels
             selection = self.noise_filter.select(batch.queried_states, batch.queried_actions, stored)
@@ -255,14 +283,14 @@ class Run:
                 batch.subset(np.arange(len(selection.clean)))  # B_c comes first in the batch
             self.noise_filter.train_online(online.queried_states, online.queried_actions, online.labels)
         else:
-            pure = float(np.mean(batch.labels == truth))
-            metrics = {"filter/pure_ratio": pure, "filter/raw_pure_ratio": pure, "filter/kept_share": 1.0,
-                       "filter/positive_share": float(np.mean(batch.labels > 0)),
-                       **class_pure_ratios(batch.labels, truth)}
+            metrics = unfiltered_metrics(batch.labels, truth)
             result = self.learner.update(batch, current_obs)
+        self._count_update(metrics, result["loss"], result.get("entropy", NAN))
+
+    def _count_update(self, metrics: dict, loss: float, entropy: float) -> None:
         self.updates += 1
-        metrics["learner/loss"] = result["loss"]
-        metrics["learner/entropy"] = result.get("entropy", NAN)
+        metrics["learner/loss"] = float(loss)
+        metrics["learner/entropy"] = float(entropy)
         self._stats.add(metrics)
 
     # --- evaluation ------------------------------------------------------------------------

@@ -24,6 +24,17 @@ TEACHER_LOAD_SECONDS = {"cartpole": 0.5, "doorkey": 1.2, "lunarlander": 7.5}
 """Loading a PPO expert, once per worker process and domain (reused across trials)."""
 ITERATION_OVERHEAD_SECONDS = 0.03
 """Tune's cost per iteration: result processing and a small checkpoint."""
+BATCH_MARGINAL: dict[int, float] = {16: 0.25, 64: 0.25, 256: 0.6, 1024: 0.97}
+"""Seed batching (``lane_seeds``): each seed beyond the first adds this share of a single
+seed's step cost, per actor width. Measured with ``bench/bench_seed_batch.py`` at 2x64
+(S=10: 3.1-3.5x one seed's step, so 0.23-0.28) and 2x1024 (9.8x, 0.97), under load
+(docs/performance.md); 2x16 and 2x256 are not measured (2x16 taken as 2x64, 2x256 between)."""
+
+
+def batch_factor(width: int, seeds: int) -> float:
+    """Cost of one step of ``seeds`` batched seeds, in single-seed steps (1 for one seed)."""
+    nearest = min(BATCH_MARGINAL, key=lambda w: abs(math.log2(w) - math.log2(max(1, width))))
+    return 1.0 + BATCH_MARGINAL[nearest] * (max(1, seeds) - 1)
 
 
 def ms_per_step(domain: str, width: int) -> float:
@@ -34,12 +45,15 @@ def ms_per_step(domain: str, width: int) -> float:
 
 
 def trial_seconds(config: dict) -> float:
-    """Estimated CPU-seconds of one trial config (flat Tune config)."""
+    """Estimated CPU-seconds of one trial config (flat Tune config; a seed-batched trial
+    at :func:`batch_factor` times a single seed's step cost)."""
     width = int(max(config.get("actor_hidden", [1024])))
     steps = int(config.get("steps", 30_000))
     per_iteration = int(config.get("report_every", config.get("eval_every", 1000)))
     iterations = math.ceil(steps / per_iteration)
-    return (SETUP_SECONDS + steps * ms_per_step(config["domain"], width) / 1000.0
+    seeds = len(config.get("lane_seeds") or [0])
+    return (SETUP_SECONDS * seeds
+            + steps * ms_per_step(config["domain"], width) * batch_factor(width, seeds) / 1000.0
             + iterations * ITERATION_OVERHEAD_SECONDS)
 
 

@@ -42,6 +42,8 @@ class ExperimentSpec:
     cpus_per_trial: int = 1
     max_failures: int = 2
     reuse_actors: bool = True
+    gpus_per_trial: float = 0.0
+    """GPUs per trial (a fraction lets several trials share one card)."""
     trainable: type = CandereTrainable
     progress_interval: float = 30.0
 
@@ -92,13 +94,22 @@ def trial_dirname(trial) -> str:
 
 
 def _tuner(spec: ExperimentSpec) -> tuple[tune.Tuner, bool, list[str]]:
-    trainable = tune.with_resources(spec.trainable, {"cpu": spec.cpus_per_trial})
+    resources = {"cpu": spec.cpus_per_trial}
+    if spec.gpus_per_trial:
+        resources["gpu"] = spec.gpus_per_trial
+    trainable = tune.with_resources(spec.trainable, resources)
+    orphans: list[str] = []
     if tune.Tuner.can_restore(spec.path):
-        known = known_trial_ids(spec.storage, spec.name) or set()
-        orphans = move_orphans(spec.storage, spec.name, known)
-        tuner = tune.Tuner.restore(spec.path, trainable, resume_unfinished=True,
-                                   resume_errored=True)
-        return tuner, True, orphans
+        known = known_trial_ids(spec.storage, spec.name)
+        if known is not None:
+            orphans = move_orphans(spec.storage, spec.name, known)
+            tuner = tune.Tuner.restore(spec.path, trainable, resume_unfinished=True,
+                                       resume_errored=True)
+            return tuner, True, orphans
+        # Killed before Tune saved a readable experiment state (none yet, or the only one
+        # cut short mid-write): Tune cannot restore it, so the experiment starts afresh and
+        # the trial folders of the killed run go to .orphans/ (their trials run again).
+        orphans = move_orphans(spec.storage, spec.name, set())
     total_steps = sum(int(t.get("steps", 0)) for t in spec.trials)
     tuner = tune.Tuner(
         trainable,
@@ -125,7 +136,7 @@ def _tuner(spec: ExperimentSpec) -> tuple[tune.Tuner, bool, list[str]]:
             ),
         ),
     )
-    return tuner, False, []
+    return tuner, False, orphans
 
 
 def _last_line(text: str) -> str:
