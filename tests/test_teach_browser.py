@@ -31,6 +31,7 @@ LAST_STEP = 13
 def test_keys_in_the_page_become_exactly_the_labels_the_run_learns_from(tmp_path, capsys):
     from playwright.sync_api import sync_playwright
 
+    from candere.run_cli import is_header
     from candere.run_cli import main as run_main
 
     record = tmp_path / "record"
@@ -78,7 +79,9 @@ def test_keys_in_the_page_become_exactly_the_labels_the_run_learns_from(tmp_path
     teaching_reports = [json.loads(line) for line in (record / REPORTS_FILE).read_text().splitlines()]
     replay_out = tmp_path / "replay.jsonl"
     assert run_main(["--teacher-record", str(record), "--no-progress", "--out", str(replay_out)]) == 0
-    replayed = [json.loads(line) for line in replay_out.read_text().splitlines()]
+    lines = [json.loads(line) for line in replay_out.read_text().splitlines()]
+    assert is_header(lines[0])  # the first line says what produced the file
+    replayed = [row for row in lines if not is_header(row)]
     for report in replayed:
         report.pop("time/steps_per_second")
         assert report.pop("feedback/record_mismatches") == 0
