@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-import torch
 
 from candere.classifier import FeedbackClassifier
 from candere.config import RunConfig
@@ -19,15 +18,6 @@ from candere.noise_estimate import (
 )
 from candere.run import Run
 from tests.test_run import SMALL, assert_restore_continues_exactly
-
-
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """One torch thread, as the CLI runs (two threads on a shared 2-core machine only contend)."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
 
 
 def synthetic_labels(p: float, accuracy: float, n: int, rng: np.random.Generator,

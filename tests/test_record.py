@@ -6,7 +6,6 @@ import json
 
 import numpy as np
 import pytest
-import torch
 
 from candere.config import RunConfig
 from candere.domains import get_domain
@@ -23,15 +22,6 @@ from candere.teachers.record import (
     read_events,
 )
 from tests.test_run import SMALL, assert_same_parameters
-
-
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """One torch thread, as the CLI runs (two threads on a shared 2-core machine only contend)."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
 
 
 class EveryThird:

@@ -11,7 +11,6 @@ import sys
 import time
 
 import pytest
-import torch
 
 from candere.teach.app import create_app
 from candere.teach.session import TeachingSession
@@ -20,15 +19,6 @@ from tests.teach_helpers import teach_config
 
 pytest.importorskip("httpx", reason="starlette's TestClient needs httpx (pip install -e '.[test]')")
 from starlette.testclient import TestClient  # noqa: E402
-
-
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """One torch thread, as the CLI runs (two threads on a shared 2-core machine only contend)."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
 
 
 @pytest.fixture
