@@ -111,6 +111,16 @@ def _json_value(text: str):
         return text
 
 
+def apply_set_options(parser: argparse.ArgumentParser, values: dict, items: list[str]) -> None:
+    """Put each ``--set KEY=VALUE`` into ``values`` (VALUE parsed as JSON when it can be);
+    a malformed item is a one-line parser error."""
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            parser.error(f"--set takes KEY=VALUE, got {item!r}")
+        values[key] = _json_value(value)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command line (every option's default is in its help)."""
     defaults = RunConfig()
@@ -171,11 +181,7 @@ def parse_config(argv: list[str] | None) -> tuple[RunConfig, argparse.Namespace]
         values["actor_hidden"] = args.actor_hidden
     if args.eval_every is not None:
         values["eval_every"] = args.eval_every
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep:
-            parser.error(f"--set takes KEY=VALUE, got {item!r}")
-        values[key] = _json_value(value)
+    apply_set_options(parser, values, args.set)
     try:
         config = RunConfig.from_dict(values)
         if config.teacher_record is not None:  # a record of another domain is refused here, with why

@@ -23,7 +23,7 @@ from pathlib import Path
 from candere.algorithms import ALGORITHMS
 from candere.config import DOMAIN_DEFAULT, ESTIMATE, RunConfig
 from candere.domains import domain_names
-from candere.run_cli import _budget, _json_value, _widths
+from candere.run_cli import _budget, _widths, apply_set_options
 
 TEACH_DEFAULTS = {"noise": 0.0, "assumed_noise": ESTIMATE, "actor_hidden": (64, 64), "batch_size": 64,
                   "steps": 100_000}
@@ -55,11 +55,7 @@ def parse(argv: list[str] | None) -> tuple[RunConfig, argparse.Namespace]:
               "budget": args.budget, "steps": args.steps}
     if args.actor_hidden is not None:
         values["actor_hidden"] = args.actor_hidden
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep:
-            parser.error(f"--set takes KEY=VALUE, got {item!r}")
-        values[key] = _json_value(value)
+    apply_set_options(parser, values, args.set)
     if values.get("teacher_record") is not None:
         parser.error("a teaching run has a person as teacher; teacher_record is for python -m candere.run")
     try:
