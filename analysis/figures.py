@@ -35,6 +35,7 @@ from matplotlib.figure import Figure as MplFigure
 from matplotlib.ticker import FuncFormatter
 
 from analysis.load import select_condition
+from candere.algorithms import ALGORITHM_COLORS
 from tune_configs.figures import (
     ALGORITHM_LABELS,
     FIGURES,
@@ -43,20 +44,6 @@ from tune_configs.figures import (
     Figure,
     Panel,
 )
-
-ALGORITHM_COLORS: dict[str, str] = {
-    # seaborn's "colorblind" palette (Okabe-Ito family) plus black, one colour per algorithm.
-    "candere_coach": "#0173b2",
-    "candere_coach_no_ar": "#029e73",
-    "candere_coach_no_ar_no_ot": "#cc78bc",
-    "deep_coach": "#d55e00",
-    "deep_coach_preload": "#de8f05",
-    "candere_tamer": "#56b4e9",
-    "candere_tamer_no_ar": "#ca9161",
-    "deep_tamer": "#949494",
-    "deep_tamer_preload": "#000000",
-}
-"""One fixed colour per algorithm (colour-blind-safe), the same in every figure."""
 
 ALGORITHM_LINESTYLES: dict[str, str] = {
     "deep_coach": "--", "deep_coach_preload": "-.", "deep_tamer": "--",

@@ -29,6 +29,7 @@ import pandas as pd
 from scipy import stats
 
 from analysis.load import select_condition
+from candere.domains import get_domain
 from tune_configs.figures import (
     ALGORITHM_LABELS,
     DOMAIN_LABELS,
@@ -40,23 +41,12 @@ from tune_configs.figures import (
 )
 
 SUMMARY_NOISES = (0.3, 0.4)
-_FALLBACK_SUCCESS = {"lunarlander": 200.0}
 
 
 def success_returns(domains: Sequence[str]) -> dict[str, float | None]:
-    """Each domain's success return from :func:`candere.domains.get_domain` (LunarLander
-    200); if the domain registry cannot be imported, the paper's value for LunarLander."""
-    try:
-        from candere.domains import get_domain
-    except ImportError:  # e.g. gymnasium missing where only results are analysed
-        return {d: _FALLBACK_SUCCESS.get(d) for d in domains}
-    out: dict[str, float | None] = {}
-    for domain in domains:
-        try:
-            out[domain] = get_domain(domain).success_return
-        except ValueError:
-            out[domain] = _FALLBACK_SUCCESS.get(domain)
-    return out
+    """Each domain's success return (:attr:`candere.domains.Domain.success_return`, LunarLander
+    200; ``None`` where the paper names none)."""
+    return {domain: get_domain(domain).success_return for domain in domains}
 
 
 def welch_greater(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:

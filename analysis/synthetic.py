@@ -18,16 +18,29 @@ from pathlib import Path
 
 import numpy as np
 
+from candere.domains import get_domain
 from candere.metrics import METRICS
-from tune_configs.figures import DOMAIN_DEFAULTS
+from tune_configs.figures import domain_defaults
 
-MAX_RETURN = {"cartpole": 1000.0, "doorkey": 1.0, "lunarlander": 280.0}
+_UNBOUNDED_TOP = {"lunarlander": 280.0}
+"""Made-up best return of the fake curves of a domain without a maximum return."""
 _BASE = {"cartpole": 10.0, "doorkey": 0.05, "lunarlander": -200.0}
-_SKILL = {
+"""Made-up return of the fake curves at step 0."""
+SKILL = {
     "candere_coach": 0.9, "candere_coach_no_ar": 0.7, "candere_coach_no_ar_no_ot": 0.6,
     "deep_coach": 0.35, "deep_coach_preload": 0.45, "candere_tamer": 0.85,
-    "candere_tamer_no_ar": 0.65, "deep_tamer": 0.3, "deep_tamer_preload": 0.4,
+    "candere_tamer_no_ar": 0.65, "candere_tamer_no_ar_no_ot": 0.55, "deep_tamer": 0.3,
+    "deep_tamer_preload": 0.4,
 }
+"""Made-up skill in (0, 1] of each algorithm of :data:`candere.algorithms.ALGORITHMS` (a test
+checks every algorithm has one): better algorithms' fake curves rise faster and higher."""
+
+
+def max_return(domain: str) -> float:
+    """Top of the fake return curves: the domain's maximum return (CartPole 1000, DoorKey 1),
+    else a made-up one (:data:`_UNBOUNDED_TOP`)."""
+    top = get_domain(domain).max_return
+    return float(top) if top is not None else _UNBOUNDED_TOP[domain]
 
 
 def plausible_curve(condition: dict, seed: int, steps: np.ndarray) -> dict[str, np.ndarray]:
@@ -38,13 +51,13 @@ def plausible_curve(condition: dict, seed: int, steps: np.ndarray) -> dict[str, 
     """
     rng = np.random.default_rng(zlib.crc32(f"{sorted(condition.items())}{seed}".encode()))
     domain = condition["domain"]
-    skill = _SKILL.get(condition["algorithm"], 0.5) * (1.0 - 1.2 * condition["noise"])
+    skill = SKILL[condition["algorithm"]] * (1.0 - 1.2 * condition["noise"])
     skill += 0.004 * condition.get("pretrain_size", 0) * (domain == "cartpole")
     if condition.get("budget") is None:
         skill += 0.3
     skill = float(np.clip(skill + rng.normal(0, 0.08), 0.02, 1.0))
     progress = 1.0 - np.exp(-4.0 * skill * steps / steps.max())
-    top, base = MAX_RETURN[domain], _BASE[domain]
+    top, base = max_return(domain), _BASE[domain]
     ret = base + (top - base) * skill * progress + rng.normal(0, 0.04 * (top - base), steps.size)
     noise = condition["noise"]
     trend = (0.15 if "no_ot" in condition["algorithm"] else -0.25) * steps / steps.max()
@@ -125,7 +138,7 @@ def write_synthetic_experiment(
                 row["env/steps"] = int(step)
                 row.update({k: float(v[i]) for k, v in values.items()})
                 rows.append(row)
-            config = {**DOMAIN_DEFAULTS.get(condition["domain"], {}), **condition, "seed": seed,
+            config = {**domain_defaults(condition["domain"]), **condition, "seed": seed,
                       "steps": int(max(steps)), "eval_every": int(steps[0])}
             folders.append(write_trial(experiment_dir, index, config, rows))
             index += 1

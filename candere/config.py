@@ -1,7 +1,7 @@
 """The configuration of one run: a frozen dataclass, built from a plain dict (Tune's config).
 
-Fields left at ``None`` take the per-domain value of the paper's appendix tables
-(:data:`DOMAIN_HYPERPARAMETERS`) when the run is built (:meth:`RunConfig.resolved`). A key
+Fields left at ``None`` take the per-domain value of the paper's appendix tables (the domain's
+:class:`candere.domains.DomainDefaults`) when the run is built (:meth:`RunConfig.resolved`). A key
 that is not a field, or a value out of range, fails here with a clear message, before any
 work starts.
 """
@@ -12,7 +12,7 @@ import dataclasses
 from dataclasses import dataclass, fields
 
 from candere.algorithms import get_algorithm
-from candere.domains import check_sampler, domain_names, get_domain
+from candere.domains import DomainDefaults, check_sampler, domain_names, get_domain
 from candere.feedback import check_budget
 from candere.noise import NOISE_KINDS
 
@@ -32,20 +32,10 @@ CLEAN_START_UNITS = ("pairs", "states")
 """How many clean labels Deep COACH starts with: N * |A| (pairs) or N (states)."""
 
 DOMAIN_HYPERPARAMETERS: dict[str, dict] = {
-    # Appendix "COACH Hyperparameters" tables. Pretraining sizes are the summary table's for
-    # DoorKey and LunarLander; CartPole's 30 is the size of the paper's budget study.
-    # entropy_coef and eval_policy are not in the paper's tables: docs/reading.md gives the
-    # measurements that chose them.
-    "cartpole": {"budget": 1000, "pretrain_size": 30, "classifier_online_lr": 0.01,
-                 "relabel_rate": 0.6, "pretrain_loss": "cross_entropy",
-                 "entropy_coef": 0.0, "eval_policy": "greedy"},
-    "doorkey": {"budget": 500, "pretrain_size": 12, "classifier_online_lr": 0.001,
-                "relabel_rate": 0.8, "pretrain_loss": "focal",
-                "entropy_coef": 0.3, "eval_policy": "sample"},
-    "lunarlander": {"budget": 5000, "pretrain_size": 150, "classifier_online_lr": 0.001,
-                    "relabel_rate": 0.6, "pretrain_loss": "focal",
-                    "entropy_coef": 0.0, "eval_policy": "greedy"},
+    name: dataclasses.asdict(get_domain(name).defaults) for name in domain_names()
 }
+"""``{domain: {field: value}}`` of the domains registered when this module is imported: a view
+of each :attr:`candere.domains.Domain.defaults` (their one home), e.g. for help texts."""
 
 DOMAIN_DEFAULT = "default"
 """``budget`` value meaning the domain's budget of the appendix tables (``None`` is unlimited)."""
@@ -250,15 +240,13 @@ class RunConfig:
 
     def resolved(self) -> RunConfig:
         """A copy with every ``None`` default replaced by the domain's or derived value."""
-        self.validate()
-        defaults = DOMAIN_HYPERPARAMETERS.get(self.domain, DOMAIN_HYPERPARAMETERS["cartpole"])
+        self.validate()  # an unknown domain fails here, naming the known ones
+        defaults = get_domain(self.domain).defaults
         changes = {}
-        if self.budget == DOMAIN_DEFAULT:
-            changes["budget"] = defaults["budget"]
-        for key in ("pretrain_size", "classifier_online_lr", "relabel_rate", "pretrain_loss",
-                    "entropy_coef", "eval_policy"):
-            if getattr(self, key) is None:
-                changes[key] = defaults[key]
+        for key in (f.name for f in fields(DomainDefaults)):
+            unset = DOMAIN_DEFAULT if key == "budget" else None
+            if getattr(self, key) == unset:
+                changes[key] = getattr(defaults, key)
         if self.min_buffer is None:
             changes["min_buffer"] = self.events_per_batch
         if self.observation is None:

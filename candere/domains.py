@@ -3,26 +3,33 @@
 A :class:`Domain` builds its environment with the wrappers the paper needs, so that every
 agent observation is a fixed-shape ``float32`` vector of ``obs_dim`` entries and the action
 space is ``Discrete(n_actions)``. It also carries the pretraining-state sampler of the paper's
-appendix ("Collecting the pretraining dataset").
+appendix ("Collecting the pretraining dataset") and every per-domain fact the rest of the
+package reads: its display label, its success and maximum returns, and the run defaults of the
+appendix tables (:class:`DomainDefaults`: budget, pretraining size, classifier settings). No
+other module keeps a per-domain table of these; ``docs/package_map.md`` lists who owns what.
 
 A user adds a domain by registering one function that returns a :class:`Domain`::
 
     @register_domain("mountaincar")
     def _mountaincar() -> Domain:
-        return Domain(name="mountaincar", make_env=lambda: gym.make("MountainCar-v0"), ...)
+        return Domain(name="mountaincar", label="Mountain Car",
+                      make_env=lambda: gym.make("MountainCar-v0"),
+                      defaults=DomainDefaults(budget=1000, pretrain_size=30, ...), ...)
+
+Reading a fact imports no environment library: gymnasium (and MiniGrid) are imported when an
+environment is built, so the analysis of stored results reads success returns and labels here.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
-import gymnasium as gym
 import numpy as np
 
 if TYPE_CHECKING:
-    from candere.teachers import Teacher
+    import gymnasium as gym
 
 
 APPENDIX_SAMPLER = "appendix"
@@ -53,12 +60,52 @@ class LearnerInput:
     """Builds the frozen encoder; ``None``: the identity (the raw observation)."""
 
 
+@runtime_checkable
+class Expert(Protocol):
+    """What the samplers need of a teacher: its action for an observation.
+
+    :class:`candere.teachers.Teacher` (the PPO expert) is one; so is any scripted policy.
+    Declared here, by its user, so that this module does not import the teachers (which
+    import torch and, for loading, this module).
+    """
+
+    def act(self, obs: np.ndarray) -> np.ndarray | int:
+        """The expert's action: an ``int`` for one observation ``(obs_dim,)``, ``(n,)`` ints
+        for a batch ``(n, obs_dim)``."""
+        ...
+
+
 class StateSampler(Protocol):
     """Draws ``n`` pretraining states, shape ``(n, obs_dim)`` float32, from one generator."""
 
     def __call__(
-        self, domain: Domain, n: int, rng: np.random.Generator, teacher: Teacher | None
+        self, domain: Domain, n: int, rng: np.random.Generator, teacher: Expert | None
     ) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class DomainDefaults:
+    """The domain's values of the :class:`candere.config.RunConfig` fields a run leaves unset.
+
+    Every field is named as the ``RunConfig`` field it fills (:meth:`RunConfig.resolved`), so
+    a field added here is resolved without further code. The values of the paper's three
+    domains and their sources are at their registrations below.
+    """
+
+    budget: int
+    """Labels the teacher gives (``RunConfig.budget="default"``), the appendix's COACH table."""
+    pretrain_size: int
+    """States in the pretraining dataset (each labelled for every action)."""
+    classifier_online_lr: float
+    """Adam learning rate of the classifier's online training."""
+    relabel_rate: float
+    """Active relabelling rate R'."""
+    pretrain_loss: str
+    """``cross_entropy`` or ``focal``."""
+    entropy_coef: float
+    """Deep COACH's entropy bonus beta."""
+    eval_policy: str
+    """``greedy`` or ``sample``: how ``eval/return_mean`` is measured."""
 
 
 @dataclass(frozen=True)
@@ -67,6 +114,8 @@ class Domain:
 
     name: str
     """Short registry name, e.g. ``"cartpole"``."""
+    label: str
+    """The paper's name of the domain, for figure titles and tables, e.g. ``"Cart Pole"``."""
     env_id: str
     """The Gymnasium id the environment is built from."""
     make_env: Callable[[], gym.Env]
@@ -77,6 +126,8 @@ class Domain:
     """Number of discrete actions."""
     state_sampler: StateSampler
     """The appendix's pretraining-state distribution."""
+    defaults: DomainDefaults
+    """The run settings a run of this domain takes unless it sets them."""
     success_return: float | None = None
     """Episode return the paper counts as success (LunarLander: 200), if it names one."""
     max_return: float | None = None
@@ -105,7 +156,7 @@ class Domain:
         return self.learner_inputs[name]
 
     def sample_pretrain_states(
-        self, n: int, rng: np.random.Generator, teacher: Teacher | None = None,
+        self, n: int, rng: np.random.Generator, teacher: Expert | None = None,
         sampler: str = APPENDIX_SAMPLER,
     ) -> np.ndarray:
         """``n`` states from the pretraining distribution, shape ``(n, obs_dim)`` float32.
@@ -157,7 +208,7 @@ def get_domain(name: str) -> Domain:
 
 
 def uniform_box_sampler(
-    domain: Domain, n: int, rng: np.random.Generator, teacher: Teacher | None
+    domain: Domain, n: int, rng: np.random.Generator, teacher: Expert | None
 ) -> np.ndarray:
     """Uniform states in the box ``domain.extra["state_low"] .. ["state_high"]``."""
     low = np.asarray(domain.extra["state_low"], dtype=np.float64)
@@ -172,7 +223,7 @@ MIXED_POLICY_POOL_FACTOR = 10
 
 
 def mixed_policy_sampler(
-    domain: Domain, n: int, rng: np.random.Generator, teacher: Teacher | None
+    domain: Domain, n: int, rng: np.random.Generator, teacher: Expert | None
 ) -> np.ndarray:
     """States visited by a policy taking the expert's action with probability 0.5.
 
@@ -219,6 +270,20 @@ def check_sampler(domain: Domain, sampler: str) -> None:
 
 
 # --- the paper's three domains --------------------------------------------------------------
+#
+# Run defaults: the appendix's "COACH Hyperparameters" tables (budget, classifier online
+# learning rate, relabelling rate, pretraining loss). Pretraining sizes are the summary
+# table's for DoorKey (12) and LunarLander (150); CartPole's 30 is the size of the paper's
+# budget study ("a noise-free budget of 30"). entropy_coef and eval_policy are not in the
+# paper's tables: docs/reading.md gives the measurements that chose them.
+
+
+def gym_make(env_id: str, **kwargs) -> gym.Env:
+    """``gymnasium.make(env_id, **kwargs)``, importing gymnasium only when an env is built."""
+    import gymnasium
+
+    return gymnasium.make(env_id, **kwargs)
+
 
 CARTPOLE_MAX_STEPS = 1000
 """The paper's CartPole returns reach 1000, so episodes are cut at 1000 steps (not v1's 500)."""
@@ -230,11 +295,15 @@ CARTPOLE_STATE_HIGH = (2.4, 2.4, 0.418, 0.418)
 def _cartpole() -> Domain:
     return Domain(
         name="cartpole",
+        label="Cart Pole",
         env_id="CartPole-v1",
-        make_env=lambda: gym.make("CartPole-v1", max_episode_steps=CARTPOLE_MAX_STEPS),
+        make_env=lambda: gym_make("CartPole-v1", max_episode_steps=CARTPOLE_MAX_STEPS),
         obs_dim=4,
         n_actions=2,
         state_sampler=uniform_box_sampler,
+        defaults=DomainDefaults(budget=1000, pretrain_size=30, classifier_online_lr=0.01,
+                                relabel_rate=0.6, pretrain_loss="cross_entropy",
+                                entropy_coef=0.0, eval_policy="greedy"),
         max_return=float(CARTPOLE_MAX_STEPS),
         sampler_description="uniform in the appendix's clipped box (position, velocity, "
         "angle, angular velocity) = +-(2.4, 2.4, 0.418, 0.418)",
@@ -246,41 +315,26 @@ def _cartpole() -> Domain:
 def _lunarlander() -> Domain:
     return Domain(
         name="lunarlander",
+        label="Lunar Lander",
         env_id="LunarLander-v3",
-        make_env=lambda: gym.make("LunarLander-v3"),
+        make_env=lambda: gym_make("LunarLander-v3"),
         obs_dim=8,
         n_actions=4,
         state_sampler=mixed_policy_sampler,
+        defaults=DomainDefaults(budget=5000, pretrain_size=150, classifier_online_lr=0.001,
+                                relabel_rate=0.6, pretrain_loss="focal",
+                                entropy_coef=0.0, eval_policy="greedy"),
         success_return=200.0,
         sampler_description="states of trajectories of a 50% expert / 50% random policy",
     )
 
 
-class FlatFullyObservableGrid(gym.ObservationWrapper):
-    """MiniGrid with the full grid encoding (object, colour, state per cell) as a float vector.
-
-    The agent's position and direction are part of the encoding (MiniGrid's
-    ``FullyObsWrapper``), so the vector is a complete, Markov description of the state.
-    Shape ``(width * height * 3,)``, values are MiniGrid's small integer codes (0..10).
-    """
-
-    def __init__(self, env: gym.Env):
-        from minigrid.wrappers import FullyObsWrapper, ImgObsWrapper
-
-        env = ImgObsWrapper(FullyObsWrapper(env))
-        super().__init__(env)
-        self.grid_shape = env.observation_space.shape
-        size = int(np.prod(self.grid_shape))
-        self.observation_space = gym.spaces.Box(0.0, 255.0, (size,), dtype=np.float32)
-
-    def observation(self, observation: np.ndarray) -> np.ndarray:
-        return np.asarray(observation, dtype=np.float32).reshape(-1)
-
-
 def _make_doorkey() -> gym.Env:
     import minigrid  # noqa: F401  (registers the MiniGrid environments)
 
-    return FlatFullyObservableGrid(gym.make("MiniGrid-DoorKey-5x5-v0"))
+    from candere.grid_observation import FlatFullyObservableGrid
+
+    return FlatFullyObservableGrid(gym_make("MiniGrid-DoorKey-5x5-v0"))
 
 
 DOORKEY_GRID_SHAPE = (5, 5, 3)
@@ -299,11 +353,15 @@ def _expert_features(expert: str, dim: int, description: str) -> LearnerInput:
 def _doorkey() -> Domain:
     return Domain(
         name="doorkey",
+        label="Door Key",
         env_id="MiniGrid-DoorKey-5x5-v0",
         make_env=_make_doorkey,
         obs_dim=int(np.prod(DOORKEY_GRID_SHAPE)),
         n_actions=7,
         state_sampler=mixed_policy_sampler,
+        defaults=DomainDefaults(budget=500, pretrain_size=12, classifier_online_lr=0.001,
+                                relabel_rate=0.8, pretrain_loss="focal",
+                                entropy_coef=0.3, eval_policy="sample"),
         max_return=1.0,
         sampler_description="states of trajectories of a 50% expert / 50% random policy",
         extra={"grid_shape": DOORKEY_GRID_SHAPE},

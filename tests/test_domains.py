@@ -10,6 +10,7 @@ from candere.domains import (
     CARTPOLE_STATE_HIGH,
     CARTPOLE_STATE_LOW,
     Domain,
+    DomainDefaults,
     domain_names,
     get_domain,
     register_domain,
@@ -81,8 +82,12 @@ def test_user_registers_a_domain_with_one_function():
 
     @register_domain(name)
     def _mountaincar() -> Domain:
-        return Domain(name=name, env_id="MountainCar-v0", make_env=lambda: gym.make("MountainCar-v0"),
+        return Domain(name=name, label="Mountain Car", env_id="MountainCar-v0",
+                      make_env=lambda: gym.make("MountainCar-v0"),
                       obs_dim=2, n_actions=3, state_sampler=uniform_box_sampler,
+                      defaults=DomainDefaults(budget=1000, pretrain_size=30, classifier_online_lr=0.001,
+                                              relabel_rate=0.6, pretrain_loss="focal",
+                                              entropy_coef=0.0, eval_policy="greedy"),
                       extra={"state_low": (-1.2, -0.07), "state_high": (0.6, 0.07)})
 
     assert name in domain_names()

@@ -9,6 +9,9 @@ results. Both read these definitions, so what is run and what is drawn cannot dr
 
 Where the paper leaves a setting unstated, the choice is named here and in
 ``docs/reading.md`` (e.g. the pretraining size of fig:all_plot).
+
+Per-domain and per-algorithm facts (budgets, default pretraining sizes, display names) are not
+kept here: they are read from :mod:`candere.domains` and :mod:`candere.algorithms`.
 """
 
 from __future__ import annotations
@@ -16,48 +19,32 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass, field
 
+from candere.algorithms import ALGORITHM_LABELS as ALGORITHM_LABELS  # re-exported for the analysis
+from candere.domains import domain_names, get_domain
 from tune_configs.variants import DEFAULT_VARIANT
 
 CONDITION_KEYS = ("domain", "algorithm", "noise", "budget", "pretrain_size", "pretrain_noise", "variant")
 """The keys of one condition. ``budget`` is ``None`` for unlimited feedback; ``variant`` names
 the reading of the paper (:data:`tune_configs.variants.VARIANTS`; the figures run ``default``)."""
 
-COACH_ALGORITHMS = (
-    "candere_coach",
-    "candere_coach_no_ar",
-    "candere_coach_no_ar_no_ot",
-    "deep_coach",
-    "deep_coach_preload",
-)
-TAMER_ALGORITHMS = ("candere_tamer", "candere_tamer_no_ar", "deep_tamer", "deep_tamer_preload")
-ALGORITHMS = COACH_ALGORITHMS + TAMER_ALGORITHMS
+DOMAIN_LABELS: dict[str, str] = {name: get_domain(name).label for name in domain_names()}
+"""``{domain: the paper's name}``, a view of :attr:`candere.domains.Domain.label`."""
 
-ALGORITHM_LABELS = {
-    "candere_coach": "CANDERE-COACH",
-    "candere_coach_no_ar": "CANDERE-COACH (w/o AR)",
-    "candere_coach_no_ar_no_ot": "CANDERE-COACH (w/o AR, w/o OT)",
-    "deep_coach": "Deep COACH",
-    "deep_coach_preload": "Deep COACH (Preload)",
-    "candere_tamer": "CANDERE-TAMER",
-    "candere_tamer_no_ar": "CANDERE-TAMER (w/o AR)",
-    "deep_tamer": "Deep TAMER",
-    "deep_tamer_preload": "Deep TAMER (Preload)",
-}
-"""The paper's names, for legends and tables."""
 
-DOMAIN_LABELS = {"cartpole": "Cart Pole", "doorkey": "Door Key", "lunarlander": "Lunar Lander"}
+def domain_defaults(domain: str) -> dict:
+    """The condition keys a panel takes from ``domain`` unless it fixes them: ``budget`` and
+    ``pretrain_size`` of :attr:`candere.domains.Domain.defaults` (the runs' defaults too)."""
+    defaults = get_domain(domain).defaults
+    return {"budget": defaults.budget, "pretrain_size": defaults.pretrain_size}
 
-DOMAIN_DEFAULTS: dict[str, dict] = {
-    # Budgets: the appendix's COACH tables. Pretraining sizes: the summary table's sizes for
-    # DoorKey (12) and LunarLander (150); CartPole uses 30, the size of the paper's budget
-    # study ("a noise-free budget of 30"), where a figure does not vary it.
-    "cartpole": {"budget": 1000, "pretrain_size": 30},
-    "doorkey": {"budget": 500, "pretrain_size": 12},
-    "lunarlander": {"budget": 5000, "pretrain_size": 150},
-}
+
+DOMAIN_DEFAULTS: dict[str, dict] = {name: domain_defaults(name) for name in domain_names()}
+"""``{domain: {"budget": ..., "pretrain_size": ...}}``, a view of :func:`domain_defaults`."""
 
 MAIN_COMPARISON = ("candere_coach", "candere_coach_no_ar", "deep_coach", "deep_coach_preload")
 """The four curves of fig:all_plot and fig:n20."""
+TAMER_COMPARISON = ("candere_tamer", "candere_tamer_no_ar", "deep_tamer", "deep_tamer_preload")
+"""The four curves of fig:candere_tamaer."""
 
 RETURN = "eval/return_mean"
 PURE_RATIO = "filter/pure_ratio"
@@ -69,7 +56,7 @@ class Panel:
 
     title: str
     fixed: dict
-    """Condition keys held fixed; the rest come from :data:`DOMAIN_DEFAULTS` and ``hue``."""
+    """Condition keys held fixed; the rest come from :func:`domain_defaults` and ``hue``."""
     hue: str
     """The condition key that differs between curves."""
     hue_values: tuple
@@ -81,8 +68,7 @@ class Panel:
         for value in self.hue_values:
             condition = {"noise": 0.0, "pretrain_noise": 0.0, "variant": DEFAULT_VARIANT,
                          **self.fixed, self.hue: value}
-            defaults = DOMAIN_DEFAULTS[condition["domain"]]
-            for key, default in defaults.items():
+            for key, default in domain_defaults(condition["domain"]).items():
                 condition.setdefault(key, default)
             out.append({key: condition[key] for key in CONDITION_KEYS})
         return out
@@ -214,7 +200,7 @@ _add(Figure(
 _add(Figure(
     "fig:candere_tamaer",
     "Performance comparison of CANDERE-TAMER in Cart Pole.",
-    tuple(_comparison("cartpole", n, TAMER_ALGORITHMS) for n in (0.3, 0.4)),
+    tuple(_comparison("cartpole", n, TAMER_COMPARISON) for n in (0.3, 0.4)),
 ))
 _add(Figure(
     "fig:exp2",
@@ -274,7 +260,10 @@ _add(Figure(
     ),
 ))
 
-SUMMARY_PRETRAIN_SIZES = {"cartpole": (20, 25, 30, 35, 40), "doorkey": (12,), "lunarlander": (150,)}
+SUMMARY_PRETRAIN_SIZES = {"cartpole": (20, 25, 30, 35, 40),
+                          **{d: (domain_defaults(d)["pretrain_size"],) for d in ("doorkey", "lunarlander")}}
+"""The sizes of tab:summary's rows: CartPole's five; DoorKey and LunarLander are tested at the
+one size the table names for them (12 and 150), which is their default pretraining size."""
 SUMMARY_VARIANTS = ("candere_coach_no_ar_no_ot", "candere_coach_no_ar", "candere_coach")
 SUMMARY_BASELINES = ("deep_coach", "deep_coach_preload")
 

@@ -42,7 +42,9 @@ class Teacher:
     """Deterministic PPO expert of one domain; gives the optimal action for observations.
 
     Build it with :meth:`load`. ``act`` and ``action_probabilities`` take one observation of
-    shape ``(obs_dim,)`` or a batch ``(n, obs_dim)``.
+    shape ``(obs_dim,)`` or a batch ``(n, obs_dim)``. It is a :class:`candere.domains.Expert`,
+    the protocol the pretraining-state samplers roll out (so ``candere.domains`` needs no
+    import of this module).
     """
 
     def __init__(self, domain: str, model) -> None:
