@@ -140,7 +140,8 @@ def resolve_trials(name: str, preset_name: str, seeds: tuple[int, ...] | None = 
     except ValueError as error:
         raise InputError(str(error)) from None
     preset = dataclasses.replace(preset, seeds=seeds if seeds is not None else grid.seeds_at(preset))
-    trials = grid.trials(preset)
+    # Explicitly: a grid with seeds of its own (reading_study) would otherwise run those.
+    trials = grid.trials(preset, preset.seeds)
     for number, config in enumerate(trials):
         try:
             split_config(config)

@@ -298,3 +298,15 @@ def test_max_concurrent_on_a_resume_warns_that_it_does_not_apply(monkeypatch, ca
                      "--max-concurrent", "1"])
     assert code == 0 and seen["spec"].max_concurrent == 1
     assert "--max-concurrent 1 applies to new experiments only" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("grid_name", [READING_STUDY, "fig:all_plot"])
+def test_seeds_option_replaces_the_grids_own_seeds_and_the_presets(grid_name):
+    """``--seeds 100-109`` must run seeds 100-109, also for a grid that names its own seeds
+    (reading_study's 0-9): the held-out seeds of docs/reading_study.md."""
+    held_out = tuple(range(100, 110))
+    _, preset, trials = cli.resolve_trials(grid_name, "local", held_out)
+    assert preset.seeds == held_out
+    assert sorted({t["seed"] for t in trials}) == list(held_out)
+    grouped = cli.group_seeds(trials, 10)
+    assert {tuple(t["lane_seeds"]) for t in grouped} == {held_out}
