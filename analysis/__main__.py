@@ -11,6 +11,7 @@ from pathlib import Path
 
 from analysis.load import NoResultsError
 from analysis.pipeline import Settings, claims_overview, run_analysis
+from analysis.scores import FINAL_FRAC
 from candere.cli import HelpFormatter, OneLineParser
 
 PROG = "python -m analysis"
@@ -38,8 +39,8 @@ def build_parser() -> OneLineParser:
                         "reports per seed before averaging (default 1 = off)")
     parser.add_argument("--stat", choices=("mean", "iqm"), default="mean",
                         help="figure line statistic (default mean)")
-    parser.add_argument("--last-frac", type=float, default=0.1, help="final window: last "
-                        "fraction of each seed's steps, in (0, 1] (default 0.1)")
+    parser.add_argument("--last-frac", type=float, default=FINAL_FRAC, help="final window: "
+                        f"last fraction of each seed's steps, in (0, 1] (default {FINAL_FRAC:g})")
     parser.add_argument("--alpha", type=float, default=0.05, help="test level, in (0, 1) "
                         "(default 0.05)")
     parser.add_argument("--n-resamples", type=int, default=2000, help="bootstrap resamples "

@@ -3,81 +3,32 @@
 Curves: per condition (the keys of :data:`tune_configs.figures.CONDITION_KEYS`) and per
 ``step`` (environment steps; seeds are aligned on equal ``step`` values, so a step reported by
 only some seeds has fewer seeds), the mean and the interquartile mean (IQM, the mean of the
-middle 50%: ``scipy.stats.trim_mean(x, 0.25)``, as rliable defines it) over seeds, each with a
-95% percentile-bootstrap confidence interval from :func:`scipy.stats.bootstrap` with a fixed
-seed. One seed gives CI = NaN; constant data gives CI = the point.
+middle 50%) over seeds, each with a 95% percentile-bootstrap confidence interval
+(:func:`analysis.stats.bootstrap_ci`, a fixed seed). One seed gives CI = NaN; constant data
+gives CI = the point.
 
 Smoothing is **off by default** (``smooth=1``); ``smooth=k`` replaces each trial's metric by
 the trailing rolling mean over its last ``k`` reports (``min_periods=1``) before the
 statistics across seeds.
 
-Final performance: per trial, the mean of a metric over the reports whose step lies in the
-last ``last_frac`` (default 10%) of that trial's own steps.
+Per-seed scores (final, area, ...) are in :mod:`analysis.scores`, the bootstrap and the tests
+in :mod:`analysis.stats`.
 """
 
 from __future__ import annotations
 
 import math
-import warnings as _warnings
 from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
-from analysis.load import ID_COLUMNS
+from analysis.stats import bootstrap_ci
 from tune_configs.figures import CONDITION_KEYS
 
 CURVE_COLUMNS = ("step", "n_seeds", "mean", "mean_low", "mean_high", "iqm", "iqm_low",
                  "iqm_high")
 """Columns of :func:`aggregate_curves` besides the condition keys and ``metric``."""
-
-
-def iqm(values: np.ndarray, axis: int = -1) -> np.ndarray | float:
-    """Interquartile mean along ``axis``: ``trim_mean(values, 0.25)`` (cuts ``floor(n/4)``
-    values at each end; for n < 4 this is the plain mean)."""
-    return stats.trim_mean(values, 0.25, axis=axis)
-
-
-def _mean(values: np.ndarray, axis: int = -1) -> np.ndarray:
-    return np.mean(values, axis=axis)
-
-
-def bootstrap_ci(
-    samples: np.ndarray,
-    statistic: str = "mean",
-    confidence: float = 0.95,
-    n_resamples: int = 2000,
-    seed: int = 0,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Point estimate and percentile-bootstrap CI of each row of ``samples``.
-
-    ``samples``: shape ``(k, n)``, k independent rows of n seeds each (no NaN).
-    ``statistic``: ``"mean"`` or ``"iqm"``. Returns ``(point, low, high)``, each shape ``(k,)``.
-    Rows with n < 2 get a NaN interval; constant rows get the point as both bounds.
-    """
-    samples = np.asarray(samples, dtype=float)
-    function = {"mean": _mean, "iqm": iqm}[statistic]
-    point = np.asarray(function(samples, axis=-1), dtype=float).reshape(samples.shape[0])
-    low = np.full_like(point, math.nan)
-    high = np.full_like(point, math.nan)
-    if samples.shape[0] == 0 or samples.shape[1] < 2:
-        return point, low, high
-    constant = np.all(samples == samples[:, :1], axis=1)
-    low[constant] = point[constant]
-    high[constant] = point[constant]
-    varying = ~constant
-    if varying.any():
-        with _warnings.catch_warnings():
-            _warnings.simplefilter("ignore")
-            result = stats.bootstrap(
-                (samples[varying],), function, n_resamples=n_resamples,
-                confidence_level=confidence, method="percentile", axis=-1, vectorized=True,
-                rng=np.random.default_rng(seed),
-            )
-        low[varying] = result.confidence_interval.low
-        high[varying] = result.confidence_interval.high
-    return point, low, high
 
 
 def smooth_trials(wide: pd.DataFrame, metrics: Sequence[str], window: int) -> pd.DataFrame:
@@ -150,31 +101,6 @@ def _curve_stats(pivot: pd.DataFrame, n_resamples: int, confidence: float,
             out.loc[rows, f"{statistic}_low"] = low
             out.loc[rows, f"{statistic}_high"] = high
     return out
-
-
-def final_performance(
-    wide: pd.DataFrame, metric: str = "eval/return_mean", last_frac: float = 0.1
-) -> pd.DataFrame:
-    """Per trial, the mean of ``metric`` over its final evaluation window.
-
-    The window is every report with ``step >= (1 - last_frac) * last_step`` of that trial
-    (at least its last report). Returns one row per trial: the id columns, ``last_step``
-    (environment steps), ``reports`` (rows in the window) and ``final`` (metric units; NaN
-    if the metric is NaN throughout the window).
-    """
-    if metric not in wide.columns:
-        return pd.DataFrame(columns=[*ID_COLUMNS, "last_step", "reports", "final"])
-    rows = []
-    for _, group in wide.groupby("trial_id", sort=False):
-        last = group["step"].max()
-        window = group[(group["step"] > (1.0 - last_frac) * last) | (group["step"] == last)]
-        values = window[metric].to_numpy(dtype=float)
-        values = values[np.isfinite(values)]
-        record = {key: group[key].iloc[0] for key in ID_COLUMNS}
-        record.update(last_step=int(last), reports=len(window),
-                      final=float(values.mean()) if values.size else math.nan)
-        rows.append(record)
-    return pd.DataFrame(rows)
 
 
 def coverage(trials: pd.DataFrame) -> pd.DataFrame:

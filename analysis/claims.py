@@ -1,32 +1,33 @@
-"""The paper's claims as data, each with a check over the stored results.
+"""Checks of the paper's claims over the stored results.
 
 A :class:`Claim` has the paper's words (``text``), where they are made (``source``: a figure
 label or section) and a ``check`` function from :class:`ClaimData` to a :class:`ClaimResult`
 whose ``status`` is ``"supported"``, ``"contradicted"``, ``"inconclusive"`` (a test that is
 significant in neither direction: the seeds cannot tell) or ``"missing"`` (too few seeds) and
-whose ``evidence`` gives the numbers. Conditions are taken from
-:data:`tune_configs.figures.FIGURES` (:func:`condition`), never retyped.
+whose ``evidence`` gives the numbers. This module holds the check kinds (factories such as
+:func:`outperforms`) and :func:`check_claims`; the paper's claim list, the data, is
+:func:`analysis.paper_claims.paper_claims`.
 
-Scores per seed (see ``docs/analysis.md``): *final* = mean of the metric over the last
-``last_frac`` (10%) of the seed's steps; *area* = mean over all its reports (used where the paper
-speaks of learning speed); *early*/*late* = mean over the first/last 25% of the steps that have
-a finite value (pure-ratio trends). Comparisons are one-sided Welch t-tests at ``alpha`` = 0.05;
-"reaches x" compares the across-seed mean of the final scores with x.
+Checks read per-seed scores (:mod:`analysis.scores`, rules in ``docs/analysis.md``): *final*
+(last ``last_frac``, 10 %, of the steps), *area* (every report; where the paper speaks of
+learning speed), *early*/*late* (first/last 25 % of the step span; trends) and *best* (the best
+window as wide as the final one; unlearning), each on the reports where the metric has a
+value. Comparisons are one-sided tests at ``alpha`` = 0.05 (:mod:`analysis.stats`); "reaches x"
+compares the across-seed mean of the final scores with x.
 """
 
 from __future__ import annotations
 
-import warnings as _warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
+from analysis import scores
 from analysis.load import select_condition
-from analysis.summary import welch_greater
-from tune_configs.figures import ALGORITHM_LABELS, FIGURES, PURE_RATIO, RETURN
+from analysis.stats import one_sample_p, spearman, welch_greater
+from tune_configs.figures import ALGORITHM_LABELS, PURE_RATIO, RETURN
 
 MIN_SEEDS = 2
 STATUSES = ("supported", "contradicted", "inconclusive", "missing")
@@ -38,8 +39,6 @@ would overstate what was measured."""
 
 def _decide(supports: bool, contradicts: bool) -> str:
     return "supported" if supports else "contradicted" if contradicts else "inconclusive"
-UNLEARN_MIN_DROP = {"cartpole": 100.0, "doorkey": 0.1, "lunarlander": 50.0}
-"""Smallest drop (return units) from the best window to the final window called unlearning."""
 
 
 @dataclass
@@ -47,7 +46,7 @@ class ClaimData:
     """What checks read: the wide per-report frame of :class:`analysis.load.Results`."""
 
     wide: pd.DataFrame
-    last_frac: float = 0.1
+    last_frac: float = scores.FINAL_FRAC
     alpha: float = 0.05
 
 
@@ -69,14 +68,6 @@ class Claim:
     check: Callable[[ClaimData], ClaimResult] = field(compare=False)
 
 
-def condition(label: str, panel: int, hue_value) -> dict:
-    """The condition of figure ``label``'s panel number ``panel`` whose hue equals
-    ``hue_value`` (from :data:`tune_configs.figures.FIGURES`)."""
-    spec = FIGURES[label].panels[panel]
-    index = list(spec.hue_values).index(hue_value)
-    return spec.conditions()[index]
-
-
 def describe(cond: dict) -> str:
     """Short text of a condition for evidence lines."""
     budget = "unlimited" if cond["budget"] is None else f"{cond['budget']:g}"
@@ -85,44 +76,12 @@ def describe(cond: dict) -> str:
             f"size {cond['pretrain_size']}]")
 
 
-# --- per-seed scores -------------------------------------------------------------------------
-
-
 def seed_scores(data: ClaimData, cond: dict, metric: str = RETURN,
                 kind: str = "final") -> np.ndarray:
-    """Per-seed scores of one condition, shape ``(n_seeds,)`` (finite values only).
-
-    ``kind``: ``"final"`` (last ``last_frac`` of steps), ``"area"`` (all reports),
-    ``"early"`` / ``"late"`` (first / last 25% of the steps with a finite value),
-    ``"best"`` (the best mean over any window of ``last_frac`` of the steps).
-    """
-    rows = select_condition(data.wide, cond)
-    if rows.empty or metric not in rows.columns:
-        return np.empty(0)
-    out = []
-    for _, trial in rows.groupby("trial_id"):
-        trial = trial.sort_values("step")
-        trial = trial[np.isfinite(trial[metric].astype(float))]
-        if trial.empty:
-            continue
-        steps, values = trial["step"].to_numpy(float), trial[metric].to_numpy(float)
-        first, last = steps.min(), steps.max()
-        span = max(last - first, 1.0)
-        if kind == "final":
-            score = values[(steps > last - data.last_frac * last) | (steps == last)].mean()
-        elif kind == "area":
-            score = values.mean()
-        elif kind == "early":
-            score = values[steps <= first + 0.25 * span].mean()
-        elif kind == "late":
-            score = values[steps >= last - 0.25 * span].mean()
-        elif kind == "best":
-            width = data.last_frac * last
-            score = max(values[(steps >= s) & (steps <= s + width)].mean() for s in steps)
-        else:
-            raise ValueError(f"unknown score kind {kind!r}")
-        out.append(score)
-    return np.asarray(out, dtype=float)
+    """Per-seed scores of one condition, shape ``(n_seeds,)`` (finite values only):
+    :func:`analysis.scores.seed_scores` of ``kind`` (:data:`analysis.scores.SCORE_KINDS`)
+    on the condition's rows, with ``data.last_frac``."""
+    return scores.seed_scores(select_condition(data.wide, cond), metric, kind, data.last_frac)
 
 
 def _fmt(values: np.ndarray) -> str:
@@ -214,10 +173,7 @@ def trend(cond: dict, direction: str, metric: str = PURE_RATIO
             return missing or ClaimResult("missing", "early/late windows differ in seeds")
         change = late - early
         alternative, opposite = ("less", "greater") if direction == "down" else ("greater", "less")
-        with _warnings.catch_warnings():
-            _warnings.simplefilter("ignore")
-            p = float(stats.ttest_1samp(change, 0.0, alternative=alternative).pvalue)
-            p_reverse = float(stats.ttest_1samp(change, 0.0, alternative=opposite).pvalue)
+        p, p_reverse = one_sample_p(change, alternative), one_sample_p(change, opposite)
         return ClaimResult(_decide(p < data.alpha, p_reverse < data.alpha),
                            f"{metric} {describe(cond)}: early {_fmt(early)}, late {_fmt(late)}; "
                            f"change {change.mean():+.3g}, one-sided p={p:.3g} ({direction}), "
@@ -226,9 +182,9 @@ def trend(cond: dict, direction: str, metric: str = PURE_RATIO
     return check
 
 
-def unlearns(cond: dict) -> Callable[[ClaimData], ClaimResult]:
+def unlearns(cond: dict, min_drop: float) -> Callable[[ClaimData], ClaimResult]:
     """Check: the final window is below the best window of the same run (paired one-sided
-    t-test at ``alpha``) by at least :data:`UNLEARN_MIN_DROP` of the domain on average."""
+    t-test at ``alpha``) by at least ``min_drop`` (return units) on average."""
 
     def check(data: ClaimData) -> ClaimResult:
         best = seed_scores(data, cond, kind="best")
@@ -237,10 +193,8 @@ def unlearns(cond: dict) -> Callable[[ClaimData], ClaimResult]:
         if missing:
             return missing
         drop = best - final
-        with _warnings.catch_warnings():
-            _warnings.simplefilter("ignore")
-            p = float(stats.ttest_1samp(drop, 0.0, alternative="greater").pvalue)
-        needed = UNLEARN_MIN_DROP.get(cond["domain"], 0.0)
+        p = one_sample_p(drop, "greater")
+        needed = min_drop
         # Too small a mean drop is a measured answer (no unlearning of the size that counts);
         # a large enough but not significant one is not.
         status = ("contradicted" if drop.mean() < needed else
@@ -257,27 +211,25 @@ def decreases_with_noise(conds: Sequence[dict], kind: str = "final"
     """Check: per-seed scores fall as noise rises (Spearman rho < 0, one-sided p < alpha)."""
 
     def check(data: ClaimData) -> ClaimResult:
-        noise, scores, parts, groups = [], [], [], []
+        noise, pooled, parts, groups = [], [], [], []
         for cond in conds:
             values = seed_scores(data, cond, kind=kind)
             noise += [cond["noise"]] * values.size
-            scores += list(values)
+            pooled += list(values)
             parts.append(f"{cond['noise']:.0%}: {_fmt(values)}")
             groups.append((f"{cond['noise']:.0%} noise", values))
         tested = [(name, values) for name, values in groups if values.size]
         missing = _missing(*tested) if tested else _missing(*groups)
         if missing:  # one seed per level: rho would be a rank of single runs (or NaN)
             return missing
-        if len({n for n in noise}) < 3 or len(scores) < 2 * MIN_SEEDS:
+        if len({n for n in noise}) < 3 or len(pooled) < 2 * MIN_SEEDS:
             return ClaimResult("missing", "fewer than 3 noise levels with results: "
                                + "; ".join(parts))
-        with _warnings.catch_warnings():  # constant scores: rho undefined, p NaN
-            _warnings.simplefilter("ignore")
-            result = stats.spearmanr(noise, scores, alternative="less")
-            p_reverse = stats.spearmanr(noise, scores, alternative="greater").pvalue
-        return ClaimResult(_decide(result.pvalue < data.alpha, p_reverse < data.alpha),
+        rho, p = spearman(noise, pooled, "less")  # constant scores: rho and p NaN
+        _, p_reverse = spearman(noise, pooled, "greater")
+        return ClaimResult(_decide(p < data.alpha, p_reverse < data.alpha),
                            f"{kind} score by noise: " + "; ".join(parts)
-                           + f"; Spearman rho={result.statistic:.2f}, p={result.pvalue:.3g}")
+                           + f"; Spearman rho={rho:.2f}, p={p:.3g}")
 
     return check
 
@@ -295,121 +247,6 @@ def all_of(*checks: Callable[[ClaimData], ClaimResult]) -> Callable[[ClaimData],
         return ClaimResult(status, " | ".join(f"[{r.status}] {r.evidence}" for r in results))
 
     return check
-
-
-# --- the claims ------------------------------------------------------------------------------
-
-
-def _main(label: str, panel: int, algorithm: str) -> dict:
-    return condition(label, panel, algorithm)
-
-
-def paper_claims() -> list[Claim]:
-    """The claims of the paper's results sections and appendix, each with its check."""
-    exp1_unl = [condition("fig:exp1", 0, n) for n in FIGURES["fig:exp1"].panels[0].hue_values]
-    exp1_lim = [condition("fig:exp1", 1, n) for n in FIGURES["fig:exp1"].panels[1].hue_values]
-    cp30, dk30, ll30, cp40, dk40, ll40 = range(6)
-    baselines = ("deep_coach", "deep_coach_preload")
-    others = ("candere_coach_no_ar", "deep_coach", "deep_coach_preload")
-
-    def vs(panel: int, better: str, worse: Sequence[str], label: str = "fig:all_plot"
-           ) -> Callable[[ClaimData], ClaimResult]:
-        return outperforms(_main(label, panel, better), [_main(label, panel, w) for w in worse])
-
-    return [
-        Claim("exp1_noise_unlimited", "Higher noise leads to worse Deep COACH performance "
-              "and/or slower learning (CartPole, unlimited budget; area under the curve).",
-              "fig:exp1", decreases_with_noise(exp1_unl, kind="area")),
-        Claim("exp1_noise_limited", "Higher noise leads to worse Deep COACH final performance "
-              "with a limited budget (CartPole, budget 1000).",
-              "fig:exp1", decreases_with_noise(exp1_lim)),
-        Claim("exp1_unlimited_40_learns", "With an unlimited budget Deep COACH still learns "
-              "against 40% noise in CartPole (final return >= 500 of 1000).",
-              "fig:exp1", reaches(exp1_unl[-1], 500.0)),
-        Claim("exp1_limited_worse", "At 40% noise Deep COACH with a limited budget (1000) ends "
-              "below Deep COACH with an unlimited budget (CartPole).",
-              "fig:exp1", outperforms(exp1_unl[-1], [exp1_lim[-1]])),
-        Claim("exp1_unlearns", "Deep COACH unlearns over time with a limited budget "
-              "(CartPole, 40% noise, budget 1000).", "fig:exp1", unlearns(exp1_lim[-1])),
-        Claim("exp1_ll_unlearns", "Deep COACH unlearns over time with a limited budget "
-              "(Lunar Lander, 40% noise, budget 2000).", "fig:exp1_ll",
-              unlearns(condition("fig:exp1_ll", 1, 0.4))),
-        Claim("exp1_dk_budget", "Door Key, 40% noise: Deep COACH with an unlimited budget "
-              "(about 0.4) ends above a limited budget of 500 (about 0.2).", "fig:exp1_dk",
-              outperforms(condition("fig:exp1_dk", 0, 0.4), [condition("fig:exp1_dk", 1, 0.4)])),
-        Claim("cp30_candere", "CANDERE-COACH outperforms Deep COACH and Deep COACH (Preload) "
-              "at 30% noise in Cart Pole.", "fig:all_plot", vs(cp30, "candere_coach", baselines)),
-        Claim("cp30_no_ar", "CANDERE-COACH (w/o AR) outperforms Deep COACH at 30% noise in "
-              "Cart Pole but does not match CANDERE-COACH.", "fig:all_plot",
-              all_of(vs(cp30, "candere_coach_no_ar", ("deep_coach",)),
-                     vs(cp30, "candere_coach", ("candere_coach_no_ar",)))),
-        Claim("cp40_ar", "At 40% noise in Cart Pole CANDERE-COACH outperforms CANDERE-COACH "
-              "(w/o AR) towards the end of learning.", "fig:all_plot",
-              vs(cp40, "candere_coach", ("candere_coach_no_ar",))),
-        Claim("dk_candere", "CANDERE-COACH outperforms Deep COACH and Deep COACH (Preload) in "
-              "Door Key at 30% and at 40% noise.", "fig:all_plot",
-              all_of(vs(dk30, "candere_coach", baselines), vs(dk40, "candere_coach", baselines))),
-        Claim("ll30_success", "Lunar Lander, 30% noise: CANDERE-COACH reaches an average return "
-              "of 200 while both baselines fail to.", "fig:all_plot",
-              all_of(reaches(_main("fig:all_plot", ll30, "candere_coach"), 200.0),
-                     *(reaches(_main("fig:all_plot", ll30, b), 200.0, above=False)
-                       for b in baselines))),
-        Claim("ll40_best_below", "Lunar Lander, 40% noise: CANDERE-COACH achieves the best "
-              "return but stays below 200 at the end.", "fig:all_plot",
-              all_of(vs(ll40, "candere_coach", others),
-                     reaches(_main("fig:all_plot", ll40, "candere_coach"), 200.0, above=False))),
-        Claim("candere_always_best", "CANDERE-COACH is statistically significantly better than "
-              "all the other algorithms (every domain, 30% and 40% noise).", "fig:all_plot",
-              all_of(*(vs(p, "candere_coach", others) for p in range(6)))),
-        Claim("pr_no_ot_decreases", "The pure ratio of CANDERE-COACH (w/o AR, w/o OT) "
-              "decreases over time (Cart Pole, 30% noise, size 25).", "fig:abaltion_ot_n30_pr",
-              trend(condition("fig:abaltion_ot_n30_pr", 0, "candere_coach_no_ar_no_ot"), "down")),
-        Claim("pr_ot_95", "With online training the pure ratio of CANDERE-COACH (w/o AR) "
-              "increases and stabilises around 95% (Cart Pole, 30% noise, size 25).",
-              "fig:abaltion_ot_n30_pr",
-              all_of(trend(condition("fig:abaltion_ot_n30_pr", 0, "candere_coach_no_ar"), "up"),
-                     near(condition("fig:abaltion_ot_n30_pr", 0, "candere_coach_no_ar"),
-                          0.95, 0.03))),
-        Claim("ot_n30_return", "With online training, CANDERE-COACH (w/o AR) learns against 30% "
-              "noise with a pretraining set of 25, above the w/o OT variant and Deep COACH.",
-              "fig:ablation_ot_n30",
-              vs(0, "candere_coach_no_ar", ("candere_coach_no_ar_no_ot", "deep_coach"),
-                 label="fig:ablation_ot_n30")),
-        Claim("pr_sizes", "Pure ratio of CANDERE-COACH (w/o AR, w/o OT) at 30% noise hovers "
-              "around 70% with size 25 and reaches about 80% / 85% with sizes 30 / 35.",
-              "fig:pure_ratio_CP_CANOR_N30",
-              all_of(*(near(condition("fig:pure_ratio_CP_CANOR_N30", 0, s), t, 0.05)
-                       for s, t in ((25, 0.70), (30, 0.80), (35, 0.85))))),
-        Claim("canor_n40_size40", "At 40% noise CANDERE-COACH (w/o AR, w/o OT) needs pretraining"
-              " size 40 to reach the maximum return (final >= 950; size 30 does not).",
-              "fig:reward_CP_CANOR_N40",
-              all_of(reaches(condition("fig:reward_CP_CANOR_N40", 2,
-                                       "candere_coach_no_ar_no_ot"), 950.0),
-                     reaches(condition("fig:reward_CP_CANOR_N40", 0,
-                                       "candere_coach_no_ar_no_ot"), 950.0, above=False))),
-        Claim("tamer", "CANDERE-TAMER outperforms Deep TAMER and Deep TAMER (Preload) at 30% "
-              "and at 40% noise in Cart Pole.", "fig:candere_tamaer",
-              all_of(*(vs(p, "candere_tamer", ("deep_tamer", "deep_tamer_preload"),
-                          label="fig:candere_tamaer") for p in (0, 1)))),
-        Claim("exp2_unlimited", "With an unlimited budget at 40% noise both CANDERE-COACH "
-              "(size 30) and Deep COACH reach almost perfect performance (final >= 900).",
-              "fig:exp2", all_of(reaches(condition("fig:exp2", 0, 30), 900.0),
-                                 reaches(condition("fig:exp2", 1, 30), 900.0))),
-        Claim("noisy_pretrain", "With a noisy pretraining dataset CANDERE-COACH still "
-              "outperforms Deep COACH and Deep COACH (Preload) at 10% and 20% noise.",
-              "fig:CANDERE_noisy_dataset",
-              all_of(*(vs(p, "candere_coach", baselines, label="fig:CANDERE_noisy_dataset")
-                       for p in (0, 1)))),
-        Claim("n20_ll", "At 20% noise in Lunar Lander only CANDERE-COACH reaches an average "
-              "return of 200.", "fig:n20",
-              all_of(reaches(_main("fig:n20", 2, "candere_coach"), 200.0),
-                     *(reaches(_main("fig:n20", 2, a), 200.0, above=False) for a in others))),
-        Claim("budget_1000", "Deep COACH (Preload) with 0% noise and a budget of 1000 gets very "
-              "close to the maximum return (>= 900) while a budget of 750 does not.",
-              "fig:budget_study",
-              all_of(reaches(condition("fig:budget_study", 0, 1000), 900.0),
-                     reaches(condition("fig:budget_study", 0, 750), 900.0, above=False))),
-    ]
 
 
 def check_claims(claims: Sequence[Claim], data: ClaimData) -> pd.DataFrame:

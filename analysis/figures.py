@@ -301,6 +301,11 @@ def save_figure(fig: MplFigure, out_dir: str | Path, label: str,
     return paths
 
 
+def paper_figure_labels() -> list[str]:
+    """Labels of every figure (not table) in :data:`tune_configs.figures.FIGURES`."""
+    return [label for label, fig in FIGURES.items() if "table" not in fig.tags]
+
+
 def _entry(label: str) -> Callable[..., tuple[MplFigure, np.ndarray]]:
     def draw(curves: pd.DataFrame, stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
         return plot_figure(FIGURES[label], curves, stat, **options)
@@ -310,128 +315,11 @@ def _entry(label: str) -> Callable[..., tuple[MplFigure, np.ndarray]]:
     return draw
 
 
-def fig_exp1(curves: pd.DataFrame, stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
-    """fig:exp1: Deep COACH under noise 0-40%, unlimited vs limited (1000) budget, CartPole."""
-    return plot_figure(FIGURES["fig:exp1"], curves, stat, **options)
-
-
-def fig_exp1_dk(curves: pd.DataFrame, stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
-    """fig:exp1_dk: Deep COACH under noise 0-40%, unlimited vs limited (500) budget, DoorKey."""
-    return plot_figure(FIGURES["fig:exp1_dk"], curves, stat, **options)
-
-
-def fig_exp1_ll(curves: pd.DataFrame, stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
-    """fig:exp1_ll: Deep COACH under noise 0-40%, unlimited vs limited (2000) budget,
-    LunarLander."""
-    return plot_figure(FIGURES["fig:exp1_ll"], curves, stat, **options)
-
-
-def fig_all_plot(curves: pd.DataFrame, stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
-    """fig:all_plot: CANDERE-COACH vs baselines, three domains, 30% and 40% noise."""
-    return plot_figure(FIGURES["fig:all_plot"], curves, stat, **options)
-
-
-def fig_CANDERE_noisy_dataset(curves: pd.DataFrame,  # noqa: N802 (the paper's label)
-                              stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
-    """fig:CANDERE_noisy_dataset: CartPole with a noisy pretraining dataset (10-30%)."""
-    return plot_figure(FIGURES["fig:CANDERE_noisy_dataset"], curves, stat, **options)
-
-
-def fig_abaltion_ot_n30_pr(curves: pd.DataFrame,
-                           stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
-    """fig:abaltion_ot_n30_pr: pure ratio with and without online training, 30% noise."""
-    return plot_figure(FIGURES["fig:abaltion_ot_n30_pr"], curves, stat, **options)
-
-
-def fig_ablation_ot_n30(curves: pd.DataFrame,
-                        stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
-    """fig:ablation_ot_n30: return with and without online training, 30% noise, size 25."""
-    return plot_figure(FIGURES["fig:ablation_ot_n30"], curves, stat, **options)
-
-
-def fig_ablation_ot_n40(curves: pd.DataFrame,
-                        stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
-    """fig:ablation_ot_n40: return and pure ratio with and without online training, 40%."""
-    return plot_figure(FIGURES["fig:ablation_ot_n40"], curves, stat, **options)
-
-
-def fig_candere_tamaer(curves: pd.DataFrame,
-                       stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
-    """fig:candere_tamaer: CANDERE-TAMER vs Deep TAMER baselines, CartPole 30% and 40%."""
-    return plot_figure(FIGURES["fig:candere_tamaer"], curves, stat, **options)
-
-
-def fig_exp2(curves: pd.DataFrame, stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
-    """fig:exp2: unlimited budget, 40% noise, pretraining sizes 20/25/30."""
-    return plot_figure(FIGURES["fig:exp2"], curves, stat, **options)
-
-
-def fig_reward_CP_CANOR_N30(curves: pd.DataFrame,  # noqa: N802 (the paper's label)
-                            stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
-    """fig:reward_CP_CANOR_N30: w/o AR w/o OT vs Deep COACH, 30% noise, sizes 25/30/35."""
-    return plot_figure(FIGURES["fig:reward_CP_CANOR_N30"], curves, stat, **options)
-
-
-def fig_pure_ratio_CP_CANOR_N30(curves: pd.DataFrame,  # noqa: N802 (the paper's label)
-                                stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
-    """fig:pure_ratio_CP_CANOR_N30: pure ratio of w/o AR w/o OT, 30% noise, sizes 25/30/35."""
-    return plot_figure(FIGURES["fig:pure_ratio_CP_CANOR_N30"], curves, stat, **options)
-
-
-def fig_reward_CP_CANOR_N40(curves: pd.DataFrame,  # noqa: N802 (the paper's label)
-                            stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
-    """fig:reward_CP_CANOR_N40: w/o AR w/o OT vs Deep COACH, 40% noise, sizes 30/35/40."""
-    return plot_figure(FIGURES["fig:reward_CP_CANOR_N40"], curves, stat, **options)
-
-
-def fig_canor_ot_cp_n30(curves: pd.DataFrame,
-                        stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
-    """fig:canor_ot_cp_n30: w/o AR with online training, 30% noise, return and pure ratio."""
-    return plot_figure(FIGURES["fig:canor_ot_cp_n30"], curves, stat, **options)
-
-
-def fig_canor_ot_cp_n40(curves: pd.DataFrame,
-                        stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
-    """fig:canor_ot_cp_n40: w/o AR with online training, 40% noise, sizes 25 and 30."""
-    return plot_figure(FIGURES["fig:canor_ot_cp_n40"], curves, stat, **options)
-
-
-def fig_n20(curves: pd.DataFrame, stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
-    """fig:n20: the main comparison at 20% noise in the three domains."""
-    return plot_figure(FIGURES["fig:n20"], curves, stat, **options)
-
-
-def fig_budget_study(curves: pd.DataFrame, stat: str = "mean", **options) -> tuple[MplFigure, np.ndarray]:
-    """fig:budget_study: Deep COACH (Preload) over budgets 500-2000, noise 0-40%, CartPole."""
-    return plot_figure(FIGURES["fig:budget_study"], curves, stat, **options)
-
-
 FIGURE_FUNCTIONS: dict[str, Callable[..., tuple[MplFigure, np.ndarray]]] = {
-    "fig:exp1": fig_exp1,
-    "fig:exp1_dk": fig_exp1_dk,
-    "fig:exp1_ll": fig_exp1_ll,
-    "fig:all_plot": fig_all_plot,
-    "fig:CANDERE_noisy_dataset": fig_CANDERE_noisy_dataset,
-    "fig:abaltion_ot_n30_pr": fig_abaltion_ot_n30_pr,
-    "fig:ablation_ot_n30": fig_ablation_ot_n30,
-    "fig:ablation_ot_n40": fig_ablation_ot_n40,
-    "fig:candere_tamaer": fig_candere_tamaer,
-    "fig:exp2": fig_exp2,
-    "fig:reward_CP_CANOR_N30": fig_reward_CP_CANOR_N30,
-    "fig:pure_ratio_CP_CANOR_N30": fig_pure_ratio_CP_CANOR_N30,
-    "fig:reward_CP_CANOR_N40": fig_reward_CP_CANOR_N40,
-    "fig:canor_ot_cp_n30": fig_canor_ot_cp_n30,
-    "fig:canor_ot_cp_n40": fig_canor_ot_cp_n40,
-    "fig:n20": fig_n20,
-    "fig:budget_study": fig_budget_study,
-}
-"""Entry point of each figure label of :data:`tune_configs.figures.FIGURES` (tables excluded).
-A label added there without an entry here is still drawn by :func:`draw_all` (generically)."""
-
-
-def paper_figure_labels() -> list[str]:
-    """Labels of every figure (not table) in :data:`tune_configs.figures.FIGURES`."""
-    return [label for label, fig in FIGURES.items() if "table" not in fig.tags]
+    label: _entry(label) for label in paper_figure_labels()}
+"""Entry point of each figure label of :data:`tune_configs.figures.FIGURES` (tables excluded):
+``FIGURE_FUNCTIONS["fig:exp1"](curves, stat="mean", **options)`` is
+``plot_figure(FIGURES["fig:exp1"], curves, stat, **options)``, named ``fig_exp1``."""
 
 
 def labels_with_results(curves: pd.DataFrame) -> list[str]:
@@ -475,7 +363,7 @@ def draw_all(curves: pd.DataFrame, out_dir: str | Path, stat: str = "mean",
     ``{label: [written paths]}``. ``y_range`` and ``note``: see :func:`plot_figure`."""
     written = {}
     for label in paper_figure_labels() if labels is None else labels:
-        function = FIGURE_FUNCTIONS.get(label) or _entry(label)
-        fig, _ = function(curves, stat=stat, y_range=y_range, note=note)
+        draw = FIGURE_FUNCTIONS.get(label) or _entry(label)  # a table label is drawn too
+        fig, _ = draw(curves, stat=stat, y_range=y_range, note=note)
         written[label] = save_figure(fig, out_dir, label, formats, dpi)
     return written

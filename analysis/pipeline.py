@@ -9,12 +9,14 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.aggregate import aggregate_curves, coverage, final_performance
-from analysis.claims import ClaimData, check_claims, paper_claims
+from analysis.aggregate import aggregate_curves, coverage
+from analysis.claims import ClaimData, check_claims
 from analysis.figures import ALGORITHM_COLORS, draw_all, labels_with_results
 from analysis.load import load_results
+from analysis.paper_claims import paper_claims
 from analysis.reading_study import write_reading_study
 from analysis.report import ReportInputs, write_report
+from analysis.scores import FINAL_FRAC, final_performance
 from analysis.summary import (
     comparisons_markdown,
     summary_comparisons,
@@ -33,7 +35,7 @@ class Settings:
     """Rolling-mean window over report steps before averaging seeds; 1 = off (default)."""
     stat: str = "mean"
     """Figure line: ``"mean"`` or ``"iqm"`` (band: its 95% bootstrap CI)."""
-    last_frac: float = 0.1
+    last_frac: float = FINAL_FRAC
     """Final evaluation window: the last ``last_frac`` of each seed's steps."""
     alpha: float = 0.05
     """Significance level of the one-sided Welch t-tests."""

@@ -24,13 +24,16 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from analysis.aggregate import bootstrap_ci
-from analysis.claims import ClaimData, check_claims, paper_claims, seed_scores
+from analysis.claims import ClaimData, check_claims
+from analysis.load import select_condition
+from analysis.paper_claims import paper_claims
+from analysis.scores import FINAL_FRAC, seed_scores
+from analysis.stats import bootstrap_ci
 from tune_configs.figures import ALGORITHM_LABELS, FIGURES, RETURN
 from tune_configs.variants import DEFAULT_VARIANT, VARIANTS
 
 READING_CLAIMS = ("cp30_candere", "cp30_no_ar", "cp40_ar")
-"""The claims of fig:all_plot's CartPole panels (``analysis.claims.paper_claims`` ids)."""
+"""The claims of fig:all_plot's CartPole panels (``analysis.paper_claims.paper_claims`` ids)."""
 SCORE_COLUMNS = ("variant", "noise", "algorithm", "n_seeds", "final", "final_low", "final_high",
                  "area", "area_low", "area_high")
 
@@ -60,17 +63,18 @@ def variant_view(wide: pd.DataFrame, variant: str) -> pd.DataFrame:
     return pd.concat(parts).assign(variant=DEFAULT_VARIANT)
 
 
-def variant_scores(wide: pd.DataFrame, last_frac: float = 0.1, n_resamples: int = 2000,
+def variant_scores(wide: pd.DataFrame, last_frac: float = FINAL_FRAC, n_resamples: int = 2000,
                    seed: int = 0) -> pd.DataFrame:
     """One row per (variant, noise, algorithm) with columns :data:`SCORE_COLUMNS`: final return
     and area under the curve (return units), point and 95 % bootstrap bounds over seeds."""
     rows = []
     for variant in variants_present(wide):
-        data = ClaimData(variant_view(wide, variant), last_frac)
+        view = variant_view(wide, variant)
         for condition in study_conditions():
             record = {"variant": variant, "noise": condition["noise"], "algorithm": condition["algorithm"]}
+            reports = select_condition(view, condition)
             for kind, key in (("final", "final"), ("area", "area")):
-                scores = seed_scores(data, condition, RETURN, kind)
+                scores = seed_scores(reports, RETURN, kind, last_frac)
                 record["n_seeds"] = scores.size
                 if scores.size:
                     point, low, high = bootstrap_ci(scores[None, :], n_resamples=n_resamples, seed=seed)
@@ -81,7 +85,8 @@ def variant_scores(wide: pd.DataFrame, last_frac: float = 0.1, n_resamples: int 
     return pd.DataFrame(rows, columns=list(SCORE_COLUMNS))
 
 
-def variant_claims(wide: pd.DataFrame, last_frac: float = 0.1, alpha: float = 0.05) -> pd.DataFrame:
+def variant_claims(wide: pd.DataFrame, last_frac: float = FINAL_FRAC,
+                   alpha: float = 0.05) -> pd.DataFrame:
     """The verdict of each claim of :data:`READING_CLAIMS` under each variant present: columns
     ``variant``, ``id``, ``text``, ``status``, ``evidence`` (with the tests' p-values)."""
     claims = [c for c in paper_claims() if c.id in READING_CLAIMS]
@@ -150,7 +155,7 @@ def plot_reading_study(scores: pd.DataFrame, colors: dict[str, str] | None = Non
     return fig, axes[0]
 
 
-def write_reading_study(wide: pd.DataFrame, out_dir: str | Path, last_frac: float = 0.1,
+def write_reading_study(wide: pd.DataFrame, out_dir: str | Path, last_frac: float = FINAL_FRAC,
                         alpha: float = 0.05, n_resamples: int = 2000, seed: int = 0,
                         colors: dict[str, str] | None = None) -> list[Path]:
     """Write ``reading_study.md``, ``reading_study_scores.csv``, ``reading_study_claims.csv``

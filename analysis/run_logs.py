@@ -5,11 +5,12 @@ Diagnostic runs outside a Tune grid (a setting no figure varies, such as
 header line (``{"config": {...}, "commit": ..., ...}``: what produced the file), which is read
 apart from the reports. Files named ``<condition>_s<seed>.jsonl`` are grouped by
 ``<condition>``; a file named otherwise takes its seed from its header and its whole stem as
-the condition. Each group gets one row:
-the final return of every seed (:func:`analysis.aggregate.final_performance`, the rule of
-``docs/analysis.md``: mean ``eval/return_mean`` over the last 10 % of its steps), their mean,
-the area (mean over all reports), and the mean of a few filter metrics over the first and the
-last 30 % of the reports.
+the condition. Each group gets one row: the final return of every seed
+(:func:`analysis.scores.final_performance`, the rule of ``docs/analysis.md``: mean
+``eval/return_mean`` over the last 10 % of its steps), their mean, the area (mean over all
+reports, :func:`analysis.scores.area_score`), and the mean of a few filter metrics over the
+first and the last 30 % of the reports (:func:`analysis.scores.early_reports_score`,
+:func:`~analysis.scores.late_reports_score`).
 """
 
 from __future__ import annotations
@@ -22,8 +23,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.aggregate import final_performance
 from analysis.load import ID_COLUMNS, STEP
+from analysis.scores import (
+    FINAL_FRAC,
+    LOG_PHASE_FRAC,
+    area_score,
+    early_reports_score,
+    final_performance,
+    late_reports_score,
+)
 from candere.cli import HelpFormatter, OneLineParser, plain
 
 TRACKED = ("filter/pure_ratio", "filter/classifier_accuracy", "filter/pure_ratio_true_positive",
@@ -64,13 +72,8 @@ def read_run_log(path: str | Path) -> pd.DataFrame:
     return read_run_log_with_header(path)[1]
 
 
-def _phase_mean(values: np.ndarray) -> float:
-    """Mean of the finite values; NaN if there are none."""
-    finite = values[np.isfinite(values)]
-    return float(finite.mean()) if finite.size else float("nan")
-
-
-def summarise(paths: list[str | Path], last_frac: float = 0.1, phase_frac: float = 0.3) -> pd.DataFrame:
+def summarise(paths: list[str | Path], last_frac: float = FINAL_FRAC,
+              phase_frac: float = LOG_PHASE_FRAC) -> pd.DataFrame:
     """One row per condition; see the module docstring for the columns."""
     frames = []
     for path in paths:
@@ -97,12 +100,11 @@ def summarise(paths: list[str | Path], last_frac: float = 0.1, phase_frac: float
         areas, early, late = [], {key: [] for key in TRACKED}, {key: [] for key in TRACKED}
         for seed in seeds:
             frame = group[group["seed"] == seed].sort_values("step")
-            areas.append(float(np.nanmean(frame["eval/return_mean"].to_numpy(dtype=float))))
-            n_phase = max(1, int(np.ceil(phase_frac * len(frame))))
+            areas.append(area_score(frame["eval/return_mean"].to_numpy(dtype=float)))
             for key in TRACKED:
                 values = frame[key].to_numpy(dtype=float) if key in frame else np.full(len(frame), np.nan)
-                early[key].append(_phase_mean(values[:n_phase]))
-                late[key].append(_phase_mean(values[-n_phase:]))
+                early[key].append(early_reports_score(values, phase_frac))
+                late[key].append(late_reports_score(values, phase_frac))
         row = {"condition": condition, "seeds": len(seeds),
                "final_per_seed": " / ".join(f"{v:.3g}" for v in finals_),
                "final_mean": float(np.mean(finals_)), "area_mean": float(np.mean(areas))}

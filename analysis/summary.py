@@ -5,7 +5,7 @@ Rule (also in ``docs/analysis.md``). For one domain, noise rate (30%, 40%), vari
 :data:`~tune_configs.figures.SUMMARY_PRETRAIN_SIZES`, the conditions are those of the
 ``tab:summary`` panels (domain default budget, noise-free pretraining). Each seed's score is its
 *final return*: the mean of ``eval/return_mean`` over the last 10% of its steps
-(:func:`analysis.aggregate.final_performance`). The variant **outperforms at N** when, against
+(:func:`analysis.scores.final_performance`). The variant **outperforms at N** when, against
 EACH baseline of :data:`~tune_configs.figures.SUMMARY_BASELINES` at the same N, a one-sided
 Welch t-test (``scipy.stats.ttest_ind(variant, baseline, equal_var=False,
 alternative="greater")``) gives p < ``alpha`` (0.05), and, where the domain names a success
@@ -21,14 +21,13 @@ the variant outperforms; else "Fail with pretrain size N_max" if every size was 
 from __future__ import annotations
 
 import math
-import warnings as _warnings
 from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from analysis.load import select_condition
+from analysis.stats import welch_greater
 from tune_configs.figures import (
     ALGORITHM_LABELS,
     DOMAIN_LABELS,
@@ -59,19 +58,11 @@ def success_returns(domains: Sequence[str]) -> dict[str, float | None]:
     return out
 
 
-def welch_greater(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
-    """One-sided Welch t-test that mean(a) > mean(b); returns ``(t, p)`` (NaN if undefined)."""
-    with _warnings.catch_warnings():
-        _warnings.simplefilter("ignore")
-        result = stats.ttest_ind(a, b, equal_var=False, alternative="greater")
-    return float(result.statistic), float(result.pvalue)
-
-
 def summary_comparisons(finals: pd.DataFrame, alpha: float = 0.05,
                         min_seeds: int = 2) -> pd.DataFrame:
     """Every (domain, noise, variant, size, baseline) test of the table.
 
-    ``finals``: :func:`analysis.aggregate.final_performance` of ``eval/return_mean``.
+    ``finals``: :func:`analysis.scores.final_performance` of ``eval/return_mean``.
     Returns one row per test: ``domain``, ``noise``, ``pretrain_size``, ``variant``,
     ``baseline``, ``n_variant``, ``n_baseline``, ``mean_variant``, ``mean_baseline``
     (return units), ``t``, ``p``, ``significant``, ``success_return``, ``reaches_success``

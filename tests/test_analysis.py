@@ -14,10 +14,13 @@ import pandas as pd
 import pytest
 
 from analysis.__main__ import main
-from analysis.aggregate import aggregate_curves, bootstrap_ci, final_performance, iqm
-from analysis.claims import ClaimData, check_claims, outperforms, paper_claims
+from analysis.aggregate import aggregate_curves
+from analysis.claims import ClaimData, check_claims, outperforms
 from analysis.figures import ALGORITHM_COLORS, FIGURE_FUNCTIONS, paper_figure_labels
 from analysis.load import NoResultsError, load_results, select_condition
+from analysis.paper_claims import paper_claims
+from analysis.scores import final_performance
+from analysis.stats import bootstrap_ci, iqm
 from analysis.summary import summary_comparisons, summary_table, verdict
 from analysis.synthetic import write_experiment_files, write_trial
 from candere.metrics import METRICS

@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from analysis.__main__ import main
-from analysis.claims import ClaimData, check_claims, paper_claims
+from analysis.claims import ClaimData, check_claims
 from analysis.figures import (
     FIGURE_FUNCTIONS,
     hue_colors,
@@ -24,6 +24,7 @@ from analysis.figures import (
     plot_figure,
 )
 from analysis.load import load_results
+from analysis.paper_claims import paper_claims
 from analysis.redraw import main as redraw_main
 from analysis.redraw import read_curves
 from analysis.synthetic import write_experiment_files, write_trial
