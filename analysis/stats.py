@@ -1,9 +1,9 @@
 """Across-seed statistics: point estimates with bootstrap intervals, and the tests.
 
 Inputs are per-seed scores (:mod:`analysis.scores`) or per-step values across seeds, never
-curves. Every test is one-sided and returns NaN where it is undefined (fewer than two values,
-or no variance); SciPy's warnings about that are silenced, since callers treat NaN as
-"not significant".
+curves. Every test is one-sided and returns NaN where it is undefined (e.g. fewer than two
+values, or no variance and no difference); SciPy's warnings about that are silenced, since
+callers treat NaN as "not significant".
 
 - :func:`iqm`: the interquartile mean, ``scipy.stats.trim_mean(x, 0.25)`` as rliable defines it;
 - :func:`bootstrap_ci`: mean or IQM with a 95 % percentile-bootstrap interval

@@ -2,11 +2,13 @@
 
 After a driver is killed and the experiment is restored, Tune restarts each unfinished
 trial from the last checkpoint the experiment state knows about and re-reports the
-iterations after it, some of which may already be in ``result.json``. Runs continue
-bit-for-bit from a checkpoint, so the re-reported rows equal the stored ones (up to wall
-clock fields); this logger keeps the stored row and drops the repeat. When a trial starts
-(or restarts), its file is also cleaned: lines that are not valid JSON (a write cut short
-by a kill) and repeated iterations are removed.
+iterations after it, some of which may already be in ``result.json``. The re-reported row
+replaces the stored one: the trial's later rows continue from the re-run, not from the run
+that was cut off, so the last copy is the one consistent with them (runs continue
+bit-for-bit from a checkpoint, so the two copies differ only in wall-clock fields, unless
+the code changed between the runs). ``analysis.load`` keeps the last copy by the same rule.
+When a trial starts (or restarts), its file is also cleaned: lines that are not valid JSON
+(a write cut short by a kill) are removed and a repeated iteration keeps its last line.
 """
 
 from __future__ import annotations
@@ -21,10 +23,20 @@ from ray.tune.result import EXPR_RESULT_FILE, TRAINING_ITERATION
 logger = logging.getLogger(__name__)
 
 
+def _iteration(line: str):
+    """The training iteration of a ``result.json`` line; ``None`` if it has none or is not
+    valid JSON."""
+    try:
+        row = json.loads(line)
+    except json.JSONDecodeError:
+        return None
+    return row.get(TRAINING_ITERATION) if isinstance(row, dict) else None
+
+
 def clean_result_lines(text: str) -> tuple[list[str], set[int]]:
-    """Valid JSON lines of ``text``, the first one of each training iteration, and those
-    iterations. Lines without an iteration are kept as they are."""
-    kept, seen = [], set()
+    """Valid JSON lines of ``text``, the last one of each training iteration (in file order),
+    and those iterations. Lines without an iteration are kept as they are."""
+    lines = []
     for line in text.splitlines():
         if not line.strip():
             continue
@@ -32,13 +44,11 @@ def clean_result_lines(text: str) -> tuple[list[str], set[int]]:
             row = json.loads(line)
         except json.JSONDecodeError:
             continue
-        iteration = row.get(TRAINING_ITERATION) if isinstance(row, dict) else None
-        if iteration is not None:
-            if iteration in seen:
-                continue
-            seen.add(iteration)
-        kept.append(line)
-    return kept, seen
+        lines.append((line, row.get(TRAINING_ITERATION) if isinstance(row, dict) else None))
+    last = {iteration: index for index, (_, iteration) in enumerate(lines) if iteration is not None}
+    kept = [line for index, (line, iteration) in enumerate(lines)
+            if iteration is None or last[iteration] == index]
+    return kept, set(last)
 
 
 class DedupJsonLoggerCallback(JsonLoggerCallback):
@@ -59,14 +69,20 @@ class DedupJsonLoggerCallback(JsonLoggerCallback):
         self._trial_files[trial] = path.open("at")
 
     def log_trial_result(self, iteration: int, trial, result: dict) -> None:
-        """Append ``result`` unless its training iteration is already in the file."""
+        """Append ``result``; a training iteration already in the file has its stored line
+        removed first (the re-reported row replaces it)."""
         if trial not in self._trial_files:
             self.log_trial_start(trial)
         number = result.get(TRAINING_ITERATION)
         written = self._written.setdefault(trial, set())
         if number is not None and number in written:
-            logger.debug("trial %s: iteration %s already stored, not repeated", trial, number)
-            return
+            logger.debug("trial %s: iteration %s re-reported, replaces the stored row", trial,
+                         number)
+            self._trial_files[trial].close()
+            path = Path(trial.local_path, EXPR_RESULT_FILE)
+            lines = [line for line in path.read_text().splitlines() if _iteration(line) != number]
+            path.write_text("".join(line + "\n" for line in lines))
+            self._trial_files[trial] = path.open("at")
         if number is not None:
             written.add(number)
         super().log_trial_result(iteration, trial, result)
