@@ -53,8 +53,8 @@ def final_window(steps: np.ndarray, last_frac: float = FINAL_FRAC) -> np.ndarray
     (``last`` = the largest step), and always the last report.
 
     Written ``last - last_frac * last`` rather than ``(1 - last_frac) * last``: for integer
-    steps the first form is exact for fractions such as 0.3 where the second rounds 0.7 * 4000
-    to just below 2800 and so takes step 2800 in."""
+    steps the first form is exact at fractions such as 0.3, where the second gives
+    ``(1 - 0.3) * 90 = 62.99999999999999`` and so takes step 63 in."""
     steps = np.asarray(steps)
     last = steps.max()
     return (steps > last - last_frac * last) | (steps == last)

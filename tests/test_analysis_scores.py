@@ -67,10 +67,11 @@ def test_nan_values_are_ignored_and_an_empty_window_is_nan():
 
 
 def test_final_window_is_exact_at_fractions_that_round():
-    steps = np.arange(90, 9001, 90)
-    # last 30 % of 9000 steps: step > 6300, so 6390 ... 9000 = 30 reports; (1 - 0.3) * 9000
-    # is 6299.999..., which would take 6300 in as well
-    assert final_window(steps, 0.3).sum() == 30
+    steps = np.arange(1, 91)
+    # last 30 % of 90 steps: step > 63, so 64 ... 90 = 27 reports; (1 - 0.3) * 90 is
+    # 62.99999999999999, which would take step 63 in as well
+    assert (1 - 0.3) * 90 < 63
+    assert final_window(steps, 0.3).sum() == 27
     assert final_window(np.array([5]), 0.1).tolist() == [True]  # always the last report
 
 
