@@ -194,14 +194,13 @@ def unlearns(cond: dict, min_drop: float) -> Callable[[ClaimData], ClaimResult]:
             return missing
         drop = best - final
         p = one_sample_p(drop, "greater")
-        needed = min_drop
         # Too small a mean drop is a measured answer (no unlearning of the size that counts);
         # a large enough but not significant one is not.
-        status = ("contradicted" if drop.mean() < needed else
+        status = ("contradicted" if drop.mean() < min_drop else
                   "supported" if p < data.alpha else "inconclusive")
         return ClaimResult(status,
                            f"{describe(cond)}: best window {_fmt(best)}, final {_fmt(final)}; "
-                           f"drop {drop.mean():.3g} (needs >= {needed:g}), p={p:.3g}")
+                           f"drop {drop.mean():.3g} (needs >= {min_drop:g}), p={p:.3g}")
 
     return check
 
