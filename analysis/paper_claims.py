@@ -24,8 +24,11 @@ from analysis.claims import (
     trend,
     unlearns,
 )
+from candere.domains import get_domain
 from tune_configs.figures import FIGURES
 
+LL_SUCCESS = get_domain("lunarlander").success_return
+"""LunarLander's success return (the paper's 200), from the domain record."""
 UNLEARN_MIN_DROP = {"cartpole": 100.0, "doorkey": 0.1, "lunarlander": 50.0}
 """Smallest drop (return units) from the best window to the final window called unlearning."""
 
@@ -89,13 +92,13 @@ def paper_claims() -> list[Claim]:
               all_of(vs(dk30, "candere_coach", baselines), vs(dk40, "candere_coach", baselines))),
         Claim("ll30_success", "Lunar Lander, 30% noise: CANDERE-COACH reaches an average return "
               "of 200 while both baselines fail to.", "fig:all_plot",
-              all_of(reaches(condition("fig:all_plot", ll30, "candere_coach"), 200.0),
-                     *(reaches(condition("fig:all_plot", ll30, b), 200.0, above=False)
+              all_of(reaches(condition("fig:all_plot", ll30, "candere_coach"), LL_SUCCESS),
+                     *(reaches(condition("fig:all_plot", ll30, b), LL_SUCCESS, above=False)
                        for b in baselines))),
         Claim("ll40_best_below", "Lunar Lander, 40% noise: CANDERE-COACH achieves the best "
               "return but stays below 200 at the end.", "fig:all_plot",
               all_of(vs(ll40, "candere_coach", others),
-                     reaches(condition("fig:all_plot", ll40, "candere_coach"), 200.0, above=False))),
+                     reaches(condition("fig:all_plot", ll40, "candere_coach"), LL_SUCCESS, above=False))),
         Claim("candere_always_best", "CANDERE-COACH is statistically significantly better than "
               "all the other algorithms (every domain, 30% and 40% noise).", "fig:all_plot",
               all_of(*(vs(p, "candere_coach", others) for p in range(6)))),
@@ -140,8 +143,8 @@ def paper_claims() -> list[Claim]:
                        for p in (0, 1)))),
         Claim("n20_ll", "At 20% noise in Lunar Lander only CANDERE-COACH reaches an average "
               "return of 200.", "fig:n20",
-              all_of(reaches(condition("fig:n20", 2, "candere_coach"), 200.0),
-                     *(reaches(condition("fig:n20", 2, a), 200.0, above=False) for a in others))),
+              all_of(reaches(condition("fig:n20", 2, "candere_coach"), LL_SUCCESS),
+                     *(reaches(condition("fig:n20", 2, a), LL_SUCCESS, above=False) for a in others))),
         Claim("budget_1000", "Deep COACH (Preload) with 0% noise and a budget of 1000 gets very "
               "close to the maximum return (>= 900) while a budget of 750 does not.",
               "fig:budget_study",

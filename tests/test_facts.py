@@ -150,7 +150,7 @@ OTHER_PER_DOMAIN_TABLES = {
     "candere/orchestration/cost.py": "seconds per step measured on this machine, not paper facts",
     "candere/teachers/hyperparameters.py": "the PPO recipe that trains each expert teacher",
     "tune_configs/presets.py": "each preset's horizon per domain (a fact of the preset)",
-    "analysis/claims.py": "thresholds of the claim checks (the analysis's scoring rules)",
+    "analysis/paper_claims.py": "thresholds of the claim checks (how much of a drop is unlearning)",
     "analysis/synthetic.py": "made-up curve shapes of fake results for tests",
 }
 """Modules allowed a dict keyed by domain names, and why it is not a second home of a fact."""
