@@ -28,12 +28,14 @@ from analysis.claims import ClaimData, check_claims
 from analysis.load import select_condition
 from analysis.paper_claims import paper_claims
 from analysis.scores import FINAL_FRAC, seed_scores
-from analysis.stats import bootstrap_ci
+from analysis.stats import bootstrap_ci, welch_two_sided
 from tune_configs.figures import ALGORITHM_LABELS, FIGURES, RETURN
 from tune_configs.variants import DEFAULT_VARIANT, VARIANTS
 
 READING_CLAIMS = ("cp30_candere", "cp30_no_ar", "cp40_ar")
 """The claims of fig:all_plot's CartPole panels (``analysis.paper_claims.paper_claims`` ids)."""
+EFFECT_COLUMNS = ("variant", "noise", "algorithm", "n_variant", "n_default", "variant_final",
+                  "default_final", "delta", "p")
 SCORE_COLUMNS = ("variant", "noise", "algorithm", "n_seeds", "final", "final_low", "final_high",
                  "area", "area_low", "area_high")
 
@@ -99,6 +101,34 @@ def variant_claims(wide: pd.DataFrame, last_frac: float = FINAL_FRAC,
     return pd.concat(parts, ignore_index=True)[["variant", "id", "text", "status", "evidence"]]
 
 
+def variant_effects(wide: pd.DataFrame, last_frac: float = FINAL_FRAC) -> pd.DataFrame:
+    """How far each variant moves each algorithm it changes from the defaults: one row per
+    (variant other than ``default``, noise, changed algorithm) with columns
+    :data:`EFFECT_COLUMNS`: mean final return of the variant's and of the defaults' seeds
+    (return units), their difference ``delta`` and the two-sided Welch p of that difference."""
+    default = variant_view(wide, DEFAULT_VARIANT)
+    rows = []
+    for variant in variants_present(wide):
+        if variant == DEFAULT_VARIANT:
+            continue
+        spec = VARIANTS.get(variant)
+        view = variant_view(wide, variant)
+        for condition in study_conditions():
+            changed = spec is None or spec.algorithms is None or condition["algorithm"] in spec.algorithms
+            if not changed:
+                continue
+            ours = seed_scores(select_condition(view, condition), RETURN, "final", last_frac)
+            base = seed_scores(select_condition(default, condition), RETURN, "final", last_frac)
+            if not (ours.size and base.size):
+                continue
+            rows.append({"variant": variant, "noise": condition["noise"],
+                         "algorithm": condition["algorithm"], "n_variant": ours.size,
+                         "n_default": base.size, "variant_final": ours.mean(),
+                         "default_final": base.mean(), "delta": ours.mean() - base.mean(),
+                         "p": welch_two_sided(ours, base)})
+    return pd.DataFrame(rows, columns=list(EFFECT_COLUMNS))
+
+
 def _interval(point: float, low: float, high: float) -> str:
     if not np.isfinite(point):
         return "no data"
@@ -107,8 +137,10 @@ def _interval(point: float, low: float, high: float) -> str:
     return f"{point:.0f} [{low:.0f}, {high:.0f}]"
 
 
-def reading_study_markdown(scores: pd.DataFrame, claims: pd.DataFrame) -> str:
-    """Two markdown tables: scores per variant (final and area, 95 % CI) and claim verdicts."""
+def reading_study_markdown(scores: pd.DataFrame, claims: pd.DataFrame,
+                           effects: pd.DataFrame | None = None) -> str:
+    """Markdown tables: scores per variant (final and area, 95 % CI), claim verdicts and, if
+    given, each variant's effect on the final return against the defaults."""
     lines = ["| variant | noise | algorithm | seeds | final [95 % CI] | area [95 % CI] |",
              "| --- | --- | --- | --- | --- | --- |"]
     for row in scores.itertuples(index=False):
@@ -119,6 +151,13 @@ def reading_study_markdown(scores: pd.DataFrame, claims: pd.DataFrame) -> str:
     lines += ["", "| variant | claim | verdict | evidence |", "| --- | --- | --- | --- |"]
     for row in claims.itertuples(index=False):
         lines.append(f"| {row.variant} | {row.id} | {row.status} | {row.evidence} |")
+    if effects is not None and not effects.empty:
+        lines += ["", "| variant | noise | algorithm | final, variant | final, defaults | change "
+                  "| p (two-sided Welch) |", "| --- | --- | --- | --- | --- | --- | --- |"]
+        for row in effects.itertuples(index=False):
+            label = ALGORITHM_LABELS.get(row.algorithm, row.algorithm)
+            lines.append(f"| {row.variant} | {row.noise:.0%} | {label} | {row.variant_final:.0f} "
+                         f"| {row.default_final:.0f} | {row.delta:+.0f} | {row.p:.3g} |")
     return "\n".join(lines) + "\n"
 
 
@@ -158,19 +197,22 @@ def plot_reading_study(scores: pd.DataFrame, colors: dict[str, str] | None = Non
 def write_reading_study(wide: pd.DataFrame, out_dir: str | Path, last_frac: float = FINAL_FRAC,
                         alpha: float = 0.05, n_resamples: int = 2000, seed: int = 0,
                         colors: dict[str, str] | None = None) -> list[Path]:
-    """Write ``reading_study.md``, ``reading_study_scores.csv``, ``reading_study_claims.csv``
-    and ``reading_study.png`` into ``out_dir`` when ``wide`` holds a variant other than the
-    defaults; returns the written paths (none otherwise)."""
+    """Write ``reading_study.md``, ``reading_study_scores.csv``, ``reading_study_claims.csv``,
+    ``reading_study_effects.csv`` and ``reading_study.png`` into ``out_dir`` when ``wide`` holds
+    a variant other than the defaults; returns the written paths (none otherwise)."""
     if set(variants_present(wide)) <= {DEFAULT_VARIANT}:
         return []
     out_dir = Path(out_dir)
     scores = variant_scores(wide, last_frac, n_resamples, seed)
     claims = variant_claims(wide, last_frac, alpha)
+    effects = variant_effects(wide, last_frac)
     paths = [out_dir / "reading_study.md", out_dir / "reading_study_scores.csv",
-             out_dir / "reading_study_claims.csv", out_dir / "reading_study.png"]
-    paths[0].write_text(reading_study_markdown(scores, claims), encoding="utf-8")
+             out_dir / "reading_study_claims.csv", out_dir / "reading_study.png",
+             out_dir / "reading_study_effects.csv"]
+    paths[0].write_text(reading_study_markdown(scores, claims, effects), encoding="utf-8")
     scores.to_csv(paths[1], index=False)
     claims.to_csv(paths[2], index=False)
+    effects.to_csv(paths[4], index=False)
     fig, _ = plot_reading_study(scores, colors)
     fig.savefig(paths[3], dpi=120)
     plt.close(fig)

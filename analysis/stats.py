@@ -79,6 +79,14 @@ def welch_greater(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     return float(result.statistic), float(result.pvalue)
 
 
+def welch_two_sided(a: np.ndarray, b: np.ndarray) -> float:
+    """p-value of the two-sided Welch t-test that mean(a) != mean(b) (``scipy.stats.ttest_ind(a,
+    b, equal_var=False)``); NaN if undefined (fewer than two values in a group, or no spread)."""
+    with _warnings.catch_warnings():
+        _warnings.simplefilter("ignore")
+        return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+
+
 def one_sample_p(values: np.ndarray, alternative: str) -> float:
     """p-value of the one-sample t-test that the mean of ``values`` is ``"greater"`` or
     ``"less"`` than 0 (``scipy.stats.ttest_1samp``); NaN if undefined."""

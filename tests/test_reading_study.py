@@ -4,8 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
-from analysis.reading_study import variant_claims, variant_scores, variant_view, write_reading_study
+from analysis.reading_study import (
+    variant_claims,
+    variant_effects,
+    variant_scores,
+    variant_view,
+    write_reading_study,
+)
 from tune_configs.figures import FIGURES
 
 ALGORITHMS = ("candere_coach", "candere_coach_no_ar", "deep_coach", "deep_coach_preload")
@@ -62,12 +69,28 @@ def test_claim_verdicts_change_with_the_variant():
     assert "p=" in claims.set_index(["variant", "id"]).loc[("online_off", "cp30_candere"), "evidence"]
 
 
+def test_effects_are_the_change_of_each_changed_algorithm_with_a_welch_p():
+    effects = variant_effects(frame(levels()))
+    # online_off changes only the two filtered algorithms, at both noise levels
+    assert sorted(set(effects["algorithm"])) == ["candere_coach", "candere_coach_no_ar"]
+    assert len(effects) == 4 and set(effects["variant"]) == {"online_off"}
+    row = effects[(effects["algorithm"] == "candere_coach") & np.isclose(effects["noise"], 0.3)].iloc[0]
+    assert (row["variant_final"], row["default_final"], row["delta"]) == (915.0, 115.0, 800.0)
+    # by hand: both groups are {0, 10, 20, 30} + level, variance 500 / 3 each, n = 4
+    var, n = 500.0 / 3.0, 4
+    t = 800.0 / np.sqrt(2 * var / n)
+    df = (2 * var / n) ** 2 / (2 * (var / n) ** 2 / (n - 1))  # Welch-Satterthwaite: 6
+    assert np.isclose(row["p"], 2 * stats.t.sf(t, df), rtol=1e-9)
+
+
 def test_nothing_is_written_for_results_of_the_defaults_only(tmp_path):
     only_default = frame({k: v for k, v in levels().items() if k[0] == "default"})
     assert write_reading_study(only_default, tmp_path) == []
     written = write_reading_study(frame(levels()), tmp_path, n_resamples=200)
     assert [p.name for p in written] == ["reading_study.md", "reading_study_scores.csv",
-                                         "reading_study_claims.csv", "reading_study.png"]
+                                         "reading_study_claims.csv", "reading_study.png",
+                                         "reading_study_effects.csv"]
+    assert "| online_off | 30% | CANDERE-COACH | 915 | 115 | +800 |" in written[0].read_text()
     assert "| online_off | 30% | CANDERE-COACH | 4 | 915 [" in written[0].read_text()
 
 
