@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from candere.classifier_shift import pair_accuracy, shift_table
+from candere.diagnostics.classifier_shift import pair_accuracy, shift_table
 
 
 class _Says:

@@ -142,8 +142,9 @@ def test_readme_run_command_uses_an_existing_folder():
             assert "mkdir -p runs" in line, line
 
 
-@pytest.mark.parametrize("module", ["candere.tune", "candere.teachers", "candere.classifier_shift",
-                                    "analysis", "analysis.run_logs", "analysis.redraw"])
+@pytest.mark.parametrize("module", ["candere.tune", "candere.teachers",
+                                    "candere.diagnostics.classifier_shift", "analysis",
+                                    "analysis.run_logs", "analysis.redraw"])
 def test_every_help_is_plain_text(module, capsys):
     import importlib
 

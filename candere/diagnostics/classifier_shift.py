@@ -1,4 +1,4 @@
-"""``python -m candere.classifier_shift``: how well a pretrained noise-filter classifier labels
+"""``python -m candere.diagnostics.classifier_shift``: how well a pretrained noise-filter classifier labels
 the states an agent actually visits.
 
 The classifier is pretrained exactly as a run pretrains it (the run's dataset builder, loss and
@@ -10,8 +10,8 @@ filter meets early in training (random), late (expert) and in between.
 
 ::
 
-    python -m candere.classifier_shift --domain cartpole --sizes 20 30 40 --seeds 5
-    python -m candere.classifier_shift --sampler mixed_policy
+    python -m candere.diagnostics.classifier_shift --domain cartpole --sizes 20 30 40 --seeds 5
+    python -m candere.diagnostics.classifier_shift --sampler mixed_policy
 
 Prints one markdown row per (sampler, pretraining size): mean accuracy over the seeds.
 """
@@ -131,7 +131,7 @@ def shift_table(domain_name: str, samplers: list[str], sizes: list[int], seeds: 
 
 def main(argv: list[str] | None = None) -> int:
     """Print the accuracy table as markdown."""
-    parser = OneLineParser(prog="python -m candere.classifier_shift", description=plain(__doc__),
+    parser = OneLineParser(prog="python -m candere.diagnostics.classifier_shift", description=plain(__doc__),
                             formatter_class=HelpFormatter)
     parser.add_argument("--domain", default="cartpole", help="domain (default: cartpole)")
     parser.add_argument("--sampler", nargs="+", default=[APPENDIX_SAMPLER, "mixed_policy"],
