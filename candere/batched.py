@@ -38,16 +38,31 @@ from __future__ import annotations
 import dataclasses
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import torch
 
 from candere.config import ESTIMATE, EVAL_POLICIES, RunConfig
-from candere.filter import lanes_selection_metrics, selection_sizes
+from candere.filter import NoiseFilter, lanes_selection_metrics, selection_sizes
 from candere.learners import CoachLearner
 from candere.learners.stacked import StackedClassifier, StackedCoach, StackedTamer
 from candere.metrics import EVAL_METRICS
-from candere.run import NAN, Run, lanes_unfiltered_metrics
+from candere.run import NAN, Run
+
+
+class LanesSelection(NamedTuple):
+    """The filter's decision on S minibatches of ``m`` pairs (:class:`candere.filter.Selection`
+    per lane, of equal sizes)."""
+
+    clean: np.ndarray
+    """``(S, |B_c|)`` indices of the pairs kept, lowest loss first."""
+    flipped: np.ndarray
+    """``(S, |B_n|)`` indices of the pairs flipped, highest loss first."""
+    labels: np.ndarray
+    """``(S, |B_c| + |B_n|)`` labels of the filtered batches."""
+    predicted: np.ndarray | None
+    """``(S, m)`` the classifiers' predicted labels; ``None`` without a classifier."""
 
 
 def resolve_device(device: str | None) -> torch.device:
@@ -92,7 +107,8 @@ class BatchedRun:
         self.coach = isinstance(learners[0], CoachLearner)
         self.learner = (StackedCoach if self.coach else StackedTamer)(learners, self.device)
         filters = [lane.noise_filter for lane in self.lanes]
-        self.classifier = StackedClassifier(filters, self.device) if filters[0] is not None else None
+        self.classifier = (StackedClassifier(filters, self.device)
+                           if isinstance(filters[0], NoiseFilter) else None)
 
     @property
     def steps(self) -> int:
@@ -129,40 +145,44 @@ class BatchedRun:
         """One minibatch update of every lane (see :meth:`Run._update`)."""
         sampled = [lane._sample_batch() for lane in self.lanes]
         batches = [batch for batch, _ in sampled]
-        truths = [truth for _, truth in sampled]
-        if self.classifier is not None:
-            stored = np.stack([batch.labels for batch in batches])  # (S, m)
-            losses, classes = self.classifier.losses(
-                np.stack([batch.queried_states for batch in batches]),
-                np.stack([batch.queried_actions for batch in batches]), stored)
-            predicted = np.where(classes == 1, 1, -1)
-            order = np.argsort(losses, axis=1, kind="stable")
-            sizes = {self._selection_sizes(lane.noise_filter, stored.shape[1]) for lane in self.lanes}
-            if len(sizes) != 1:
-                raise RuntimeError(f"the lanes' filters keep different batch sizes {sizes}")
-            n_clean, n_flip = sizes.pop()
-            rows = np.arange(len(self.lanes))[:, None]
-            clean, flipped = order[:, :n_clean], order[:, ::-1][:, :n_flip]
-            labels = np.concatenate([stored[rows, clean], -stored[rows, flipped]], axis=1)
-            index = np.concatenate([clean, flipped], axis=1)
-            filtered = [batch.subset(index[k]).with_labels(labels[k]) for k, batch in enumerate(batches)]
-            metrics = lanes_selection_metrics(clean, flipped, labels, predicted, stored, np.stack(truths))
-            result = self.learner.update(filtered, current_obs)
-            if self.lanes[0].noise_filter.online and len(filtered[0].labels) > 0:
-                # B_c comes first in every filtered batch; "clean" trains on it alone (Run._update)
-                online = filtered if self.config.classifier_online_data == "filtered" else \
-                    [batch.subset(np.arange(n_clean)) for batch in filtered]
-                self.classifier.train_online(
-                    np.stack([batch.queried_states for batch in online]),
-                    np.stack([batch.queried_actions for batch in online]),
-                    np.stack([batch.labels for batch in online]))
-        else:
-            metrics = lanes_unfiltered_metrics(np.stack([batch.labels for batch in batches]),
-                                               np.stack(truths))
-            result = self.learner.update(batches, current_obs)
-        entropy = result.get("entropy")
+        stored = np.stack([batch.labels for batch in batches])  # (S, m)
+        clean, flipped, labels, predicted = self._select(batches, stored)
+        index = np.concatenate([clean, flipped], axis=1)
+        filtered = [batch.subset(index[k]).with_labels(labels[k]) for k, batch in enumerate(batches)]
+        metrics = lanes_selection_metrics(clean, flipped, labels, predicted, stored,
+                                          np.stack([truth for _, truth in sampled]))
+        result = self.learner.update(filtered, current_obs)
+        if self.lanes[0].noise_filter.online and len(filtered[0].labels) > 0:
+            # B_c comes first in every filtered batch; "clean" trains on it alone (Run._update)
+            online = filtered if self.config.classifier_online_data == "filtered" else \
+                [batch.subset(np.arange(clean.shape[1])) for batch in filtered]
+            self.classifier.train_online(
+                np.stack([batch.queried_states for batch in online]),
+                np.stack([batch.queried_actions for batch in online]),
+                np.stack([batch.labels for batch in online]))
         for k, lane in enumerate(self.lanes):
-            lane._count_update(metrics[k], result["loss"][k], NAN if entropy is None else entropy[k])
+            lane._count_update(metrics[k], result.loss[k], result.entropy[k])
+
+    def _select(self, batches: list, stored: np.ndarray) -> LanesSelection:
+        """Every lane's :meth:`NoiseFilter.select` (one batched classifier forward), or every
+        pair kept when the algorithm has no filter (:class:`candere.filter.PassThroughFilter`);
+        ``stored`` ``(S, m)`` the batches' labels."""
+        s, m = stored.shape
+        if self.classifier is None:
+            return LanesSelection(np.tile(np.arange(m), (s, 1)), np.zeros((s, 0), dtype=np.int64),
+                                  stored, None)
+        losses, classes = self.classifier.losses(
+            np.stack([batch.queried_states for batch in batches]),
+            np.stack([batch.queried_actions for batch in batches]), stored)
+        order = np.argsort(losses, axis=1, kind="stable")
+        sizes = {self._selection_sizes(lane.noise_filter, m) for lane in self.lanes}
+        if len(sizes) != 1:
+            raise RuntimeError(f"the lanes' filters keep different batch sizes {sizes}")
+        n_clean, n_flip = sizes.pop()
+        rows = np.arange(s)[:, None]
+        clean, flipped = order[:, :n_clean], order[:, ::-1][:, :n_flip]
+        labels = np.concatenate([stored[rows, clean], -stored[rows, flipped]], axis=1)
+        return LanesSelection(clean, flipped, labels, np.where(classes == 1, 1, -1))
 
     @staticmethod
     def _selection_sizes(noise_filter, batch_size: int) -> tuple[int, int]:

@@ -12,15 +12,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-
-def mlp(sizes: tuple[int, ...]) -> nn.Sequential:
-    """Linear layers of the given sizes with ReLU between them (none after the last)."""
-    layers: list[nn.Module] = []
-    for i, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
-        layers.append(nn.Linear(n_in, n_out))
-        if i < len(sizes) - 2:
-            layers.append(nn.ReLU())
-    return nn.Sequential(*layers)
+from candere.networks import classifier_network
 
 
 def labels_to_classes(labels: torch.Tensor) -> torch.Tensor:
@@ -34,7 +26,7 @@ class FeedbackClassifier(nn.Module):
     def __init__(self, obs_dim: int, n_actions: int, hidden: tuple[int, ...] = (64, 64)):
         super().__init__()
         self.n_actions = n_actions
-        self.net = mlp((obs_dim + n_actions, *hidden, 2))
+        self.net = classifier_network(obs_dim, n_actions, hidden)
 
     def forward(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Logits ``(n, 2)`` for states ``(n, obs_dim)`` and integer actions ``(n,)``."""

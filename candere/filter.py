@@ -38,10 +38,11 @@ class Selection:
     """Indices of ``B_n`` (labels flipped), highest loss first; empty without relabelling."""
     labels: np.ndarray
     """Labels of the filtered batch, aligned with :attr:`index`."""
-    predicted: np.ndarray
-    """The classifier's predicted label in {-1, +1} for every pair of the batch, ``(m,)``."""
-    losses: np.ndarray
-    """Per-pair cross entropy ``(m,)`` that ranked the batch."""
+    predicted: np.ndarray | None
+    """The classifier's predicted label in {-1, +1} for every pair of the batch, ``(m,)``;
+    ``None`` when no classifier ranked the batch (:class:`PassThroughFilter`)."""
+    losses: np.ndarray | None
+    """Per-pair cross entropy ``(m,)`` that ranked the batch (``None``: not ranked)."""
 
     @property
     def index(self) -> np.ndarray:
@@ -55,6 +56,37 @@ def selection_sizes(batch_size: int, noise_rate: float, relabel_rate: float) -> 
     n_clean = math.ceil(round((1.0 - noise_rate) * batch_size, 9))
     n_flip = math.floor(round(relabel_rate * noise_rate * batch_size, 9) + 0.5)
     return n_clean, min(n_flip, batch_size - n_clean)
+
+
+class PassThroughFilter:
+    """The filter of the algorithms without one (Deep COACH, Deep TAMER): every pair of a
+    minibatch is kept with its stored label, nothing is ranked, flipped or trained.
+
+    It has :class:`NoiseFilter`'s interface, so a run has one update path; its selections
+    have no classifier predictions, so their classifier and flip metrics are NaN.
+    """
+
+    estimator = None
+    """No noise-rate estimate (``filter/estimated_noise`` is not reported)."""
+    online = False
+
+    def observe_labels(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray) -> None:
+        """Nothing to observe."""
+
+    def select(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray) -> Selection:
+        """Keep all ``m`` pairs in order with their labels ``(m,)``."""
+        return Selection(np.arange(len(labels)), np.arange(0), labels, None, None)
+
+    def train_online(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray) -> float:
+        """No classifier: returns 0."""
+        return 0.0
+
+    def state_dict(self) -> None:
+        """No state (a run's saved ``filter`` entry is ``None``)."""
+        return None
+
+    def load_state_dict(self, state: None) -> None:
+        """Nothing to restore."""
 
 
 class NoiseFilter:
@@ -162,11 +194,13 @@ def class_pure_ratios(labels: np.ndarray, truth: np.ndarray) -> dict[str, float]
 def selection_metrics(selection: Selection, stored: np.ndarray, truth: np.ndarray) -> dict:
     """Truth-based quality of one selection (for metrics only; see ``candere.metrics``).
 
-    ``stored`` and ``truth`` are the batch's stored and true labels, shape ``(m,)``.
+    ``stored`` and ``truth`` are the batch's stored and true labels, shape ``(m,)``. A
+    selection no classifier made (``predicted`` ``None``) has NaN flip and classifier metrics.
     """
     wrong = stored != truth
     filtered_truth = truth[selection.index]
     n_flipped, n_wrong = len(selection.flipped), int(wrong.sum())
+    ranked = selection.predicted is not None
     return {
         "filter/pure_ratio": float(np.mean(selection.labels == filtered_truth))
         if len(filtered_truth) else float("nan"),
@@ -174,8 +208,10 @@ def selection_metrics(selection: Selection, stored: np.ndarray, truth: np.ndarra
         "filter/raw_pure_ratio": float(np.mean(~wrong)),
         "filter/kept_share": len(selection.index) / len(stored),
         "filter/flip_precision": float(wrong[selection.flipped].mean()) if n_flipped else float("nan"),
-        "filter/flip_recall": float(wrong[selection.flipped].sum() / n_wrong) if n_wrong else float("nan"),
-        "filter/classifier_accuracy": float(np.mean(selection.predicted == truth)),
+        "filter/flip_recall": float(wrong[selection.flipped].sum() / n_wrong)
+        if n_wrong and ranked else float("nan"),
+        "filter/classifier_accuracy": float(np.mean(selection.predicted == truth))
+        if ranked else float("nan"),
         "filter/positive_share": float(np.mean(selection.labels > 0))
         if len(selection.labels) else float("nan"),
     }
@@ -199,11 +235,12 @@ def lanes_class_pure_ratios(labels: np.ndarray, truth: np.ndarray) -> dict[str, 
 
 
 def lanes_selection_metrics(clean: np.ndarray, flipped: np.ndarray, labels: np.ndarray,
-                            predicted: np.ndarray, stored: np.ndarray, truth: np.ndarray
+                            predicted: np.ndarray | None, stored: np.ndarray, truth: np.ndarray
                             ) -> list[dict]:
     """:func:`selection_metrics` of S selections of equal sizes at once (one dict per lane,
     the same values): ``clean`` ``(S, n_c)``, ``flipped`` ``(S, n_f)``, ``labels`` ``(S, k)``
-    (the filtered labels), ``predicted`` / ``stored`` / ``truth`` ``(S, m)``."""
+    (the filtered labels), ``predicted`` (``None``: no classifier) / ``stored`` / ``truth``
+    ``(S, m)``."""
     s, m = stored.shape
     rows = np.arange(s)[:, None]
     index = np.concatenate([clean, flipped], axis=1)
@@ -213,14 +250,16 @@ def lanes_selection_metrics(clean: np.ndarray, flipped: np.ndarray, labels: np.n
     n_wrong = wrong.sum(axis=1)
     full = np.full(s, k)
     flipped_wrong = wrong[rows, flipped]
+    nan = np.full(s, np.nan)
     columns = {
         "filter/pure_ratio": _rows_mean(labels == filtered_truth, full),
         **lanes_class_pure_ratios(labels, filtered_truth),
         "filter/raw_pure_ratio": _rows_mean(~wrong, np.full(s, m)),
         "filter/kept_share": np.full(s, k / m),
         "filter/flip_precision": _rows_mean(flipped_wrong, np.full(s, n_flipped)),
-        "filter/flip_recall": _rows_mean(flipped_wrong, n_wrong),
-        "filter/classifier_accuracy": _rows_mean(predicted == truth, np.full(s, m)),
+        "filter/flip_recall": _rows_mean(flipped_wrong, n_wrong) if predicted is not None else nan,
+        "filter/classifier_accuracy": _rows_mean(predicted == truth, np.full(s, m))
+        if predicted is not None else nan,
         "filter/positive_share": _rows_mean(labels > 0, full),
     }
     return [{key: float(values[lane]) for key, values in columns.items()} for lane in range(s)]

@@ -29,7 +29,7 @@ from candere.config import ESTIMATE, EVAL_POLICIES, RunConfig
 from candere.datasets import build_pretraining_dataset
 from candere.domains import get_domain
 from candere.feedback import FeedbackChannel
-from candere.filter import NoiseFilter, class_pure_ratios, lanes_class_pure_ratios, selection_metrics
+from candere.filter import NoiseFilter, PassThroughFilter, selection_metrics
 from candere.learners import CoachLearner, TamerLearner
 from candere.metrics import EVAL_METRICS, FILTER_METRICS
 from candere.noise import (
@@ -83,22 +83,14 @@ def build_learner(config: RunConfig, domain, input_dim: int | None = None):
     )
 
 
-def unfiltered_metrics(labels: np.ndarray, truth: np.ndarray) -> dict[str, float]:
-    """The filter metrics of a batch that no filter touched (metrics only)."""
-    pure = float(np.mean(labels == truth))
-    return {"filter/pure_ratio": pure, "filter/raw_pure_ratio": pure, "filter/kept_share": 1.0,
-            "filter/positive_share": float(np.mean(labels > 0)), **class_pure_ratios(labels, truth)}
-
-
-def lanes_unfiltered_metrics(labels: np.ndarray, truth: np.ndarray) -> list[dict[str, float]]:
-    """:func:`unfiltered_metrics` of S batches at once (``(S, m)`` each), one dict per lane."""
-    s, m = labels.shape
-    pure = (labels == truth).sum(axis=1, dtype=np.float64) / m
-    positive = (labels > 0).sum(axis=1, dtype=np.float64) / m
-    classes = lanes_class_pure_ratios(labels, truth)
-    return [{"filter/pure_ratio": float(pure[k]), "filter/raw_pure_ratio": float(pure[k]),
-             "filter/kept_share": 1.0, "filter/positive_share": float(positive[k]),
-             **{key: float(values[k]) for key, values in classes.items()}} for k in range(s)]
+def filter_metrics(noise_filter, selection, stored: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    """The ``filter/*`` metrics of one minibatch update (metrics only): the truth-based quality
+    of ``selection`` (:func:`candere.filter.selection_metrics`) and the filter's noise-rate
+    estimate when it estimates one. ``stored``, ``truth``: the batch's labels ``(m,)``."""
+    metrics = selection_metrics(selection, stored, truth)
+    if noise_filter.estimator is not None:
+        metrics["filter/estimated_noise"] = noise_filter.noise_rate
+    return metrics
 
 
 def _identity(obs: np.ndarray) -> np.ndarray:
@@ -167,7 +159,7 @@ class Run:
         )
         self.buffer = FeedbackBuffer(config.buffer_capacity, config.window, learner_input.dim)
 
-        self.noise_filter: NoiseFilter | None = None
+        self.noise_filter: NoiseFilter | PassThroughFilter = PassThroughFilter()
         self.pretrain_losses: list[float] = []
         if self.spec.noise_filter or self.spec.preload:
             dataset = build_pretraining_dataset(
@@ -249,9 +241,8 @@ class Run:
                             feedback.noisy_label, feedback.true_label)
             self.labels_wrong += feedback.noisy_label != feedback.true_label
             self.labels_positive += feedback.noisy_label > 0
-            if self.noise_filter is not None:
-                self.noise_filter.observe_labels(learner_obs[None], np.array([action]),
-                                                 np.array([feedback.noisy_label]))
+            self.noise_filter.observe_labels(learner_obs[None], np.array([action]),
+                                             np.array([feedback.noisy_label]))
         self.obs, reward, terminated, truncated, _ = self.env.step(action)
         self.episode_actions.append(action)
         self.episode_return += float(reward)
@@ -271,23 +262,19 @@ class Run:
         """One minibatch update; ``current_obs`` is the learner input of the state just acted on
         (Deep COACH's entropy bonus at the current state)."""
         batch, truth = self._sample_batch()  # truth: metrics only, never passed to filter or learner
-        if self.noise_filter is not None:
-            stored = batch.labels
-            selection = self.noise_filter.select(batch.queried_states, batch.queried_actions, stored)
-            batch = batch.subset(selection.index).with_labels(selection.labels)
-            metrics = selection_metrics(selection, stored, truth)
-            if self.noise_filter.estimator is not None:
-                metrics["filter/estimated_noise"] = self.noise_filter.noise_rate
-            result = self.learner.update(batch, current_obs)
+        stored = batch.labels
+        selection = self.noise_filter.select(batch.queried_states, batch.queried_actions, stored)
+        batch = batch.subset(selection.index).with_labels(selection.labels)
+        metrics = filter_metrics(self.noise_filter, selection, stored, truth)
+        result = self.learner.update(batch, current_obs)
+        if self.noise_filter.online:
             online = batch if self.config.classifier_online_data == "filtered" else \
                 batch.subset(np.arange(len(selection.clean)))  # B_c comes first in the batch
             self.noise_filter.train_online(online.queried_states, online.queried_actions, online.labels)
-        else:
-            metrics = unfiltered_metrics(batch.labels, truth)
-            result = self.learner.update(batch, current_obs)
-        self._count_update(metrics, result["loss"], result.get("entropy", NAN))
+        self._count_update(metrics, result.loss, result.entropy)
 
     def _count_update(self, metrics: dict, loss: float, entropy: float) -> None:
+        """Add one update's ``filter/*`` metrics and its learner loss and entropy to the window."""
         self.updates += 1
         metrics["learner/loss"] = float(loss)
         metrics["learner/entropy"] = float(entropy)
@@ -385,7 +372,7 @@ class Run:
         return {
             "config": self.config.to_dict(),
             "learner": self.learner.state_dict(),
-            "filter": self.noise_filter.state_dict() if self.noise_filter else None,
+            "filter": self.noise_filter.state_dict(),
             "buffer": self.buffer.state_dict(),
             "channel": self.channel.state_dict(),
             "rngs": {name: rng.bit_generator.state for name, rng in self.rngs.items()},
@@ -407,8 +394,7 @@ class Run:
         if state["config"] != self.config.to_dict():
             raise ValueError("the saved state belongs to a run with a different config")
         self.learner.load_state_dict(state["learner"])
-        if self.noise_filter is not None:
-            self.noise_filter.load_state_dict(state["filter"])
+        self.noise_filter.load_state_dict(state["filter"])
         self.buffer.load_state_dict(state["buffer"])
         self.channel.load_state_dict(state["channel"])
         for name, rng_state in state["rngs"].items():

@@ -9,8 +9,8 @@ import numpy as np
 import torch
 
 from candere.buffer import FeedbackBatch
-from candere.classifier import mlp
 from candere.config import ACTOR_OPTIMIZERS
+from candere.networks import actor_network
 
 
 class WindowRows(NamedTuple):
@@ -26,6 +26,16 @@ class WindowRows(NamedTuple):
     """``(R,)`` float: the label of the event each row belongs to."""
     weights: torch.Tensor
     """``(R,)``: trace weight ``lambda^k`` of each row (``k`` steps before its query)."""
+
+
+class UpdateResult(NamedTuple):
+    """What one learner update reports: the metrics ``learner/loss`` and ``learner/entropy``."""
+
+    loss: float
+    """The minibatch loss the step descended (regularised, for COACH)."""
+    entropy: float
+    """Mean policy entropy (nats) over the batch's window rows; NaN for a learner without a
+    softmax policy (TAMER)."""
 
 
 def build_optimizer(name: str, parameters, lr: float) -> torch.optim.Optimizer:
@@ -52,7 +62,7 @@ class WindowLearner(ABC):
     def __init__(self, obs_dim: int, n_actions: int, hidden: tuple[int, ...], lr: float,
                  window: int, trace_decay: float, optimizer: str = "adam"):
         self.n_actions = n_actions
-        self.network = mlp((obs_dim, *hidden, n_actions))
+        self.network = actor_network(obs_dim, hidden, n_actions)
         self.optimizer = build_optimizer(optimizer, self.network.parameters(), lr)
         self.trace_weights = torch.tensor(
             trace_decay ** np.arange(window - 1, -1, -1), dtype=torch.float32
@@ -88,6 +98,11 @@ class WindowLearner(ABC):
         cumulative = np.cumsum(probs / probs.sum(axis=1, keepdims=True), axis=1)
         draws = rng.random(len(probs))[:, None]
         return np.minimum((draws >= cumulative).sum(axis=1), self.n_actions - 1).astype(np.int64)
+
+    @abstractmethod
+    def update(self, batch: FeedbackBatch, current_obs: np.ndarray | None = None) -> UpdateResult:
+        """One optimiser step on ``batch``; ``current_obs`` ``(obs_dim,)`` is the agent's
+        current state (COACH's entropy bonus)."""
 
     @abstractmethod
     def action_probabilities(self, obs: np.ndarray) -> np.ndarray:

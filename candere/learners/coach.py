@@ -27,7 +27,7 @@ import torch.nn.functional as F
 
 from candere.buffer import FeedbackBatch
 from candere.config import ENTROPY_PLACEMENTS
-from candere.learners.base import WindowLearner
+from candere.learners.base import UpdateResult, WindowLearner
 
 
 def softmax_entropy(log_probs: torch.Tensor) -> torch.Tensor:
@@ -115,8 +115,8 @@ class CoachLearner(WindowLearner):
             loss = loss - self.entropy_coef * batch_entropy
         return loss, batch_entropy.detach()
 
-    def update(self, batch: FeedbackBatch, current_obs: np.ndarray | None = None) -> dict[str, float]:
-        """One optimiser step on ``batch``; returns ``{"loss", "entropy"}``."""
+    def update(self, batch: FeedbackBatch, current_obs: np.ndarray | None = None) -> UpdateResult:
+        """One optimiser step on ``batch``; its loss and the batch rows' mean entropy."""
         loss, entropy = self.loss(batch, current_obs)
         self.step_optimizer(loss)
-        return {"loss": loss.item(), "entropy": entropy.item()}
+        return UpdateResult(loss.item(), entropy.item())

@@ -1,8 +1,7 @@
-"""The networks of S seeds as one stacked computation (batched matrix multiplies).
+"""The learners and classifiers of S seeds as one stacked computation (batched matrix multiplies).
 
-A :class:`StackedMLP` holds the layers of S independent MLPs as tensors of shape
-``(S, out, in)`` (weights, ``nn.Linear``'s layout) and ``(S, out)`` (biases); its forward
-maps ``(S, n, in)`` to ``(S, n, out)`` with one ``torch.baddbmm`` per layer. One optimiser
+A :class:`candere.networks.StackedMLP` holds the layers of S independent MLPs as
+``(S, out, in)`` weights and ``(S, out)`` biases, one ``torch.baddbmm`` per layer. One optimiser
 over the stacked tensors updates every seed independently when the loss is the sum of the
 seeds' losses: Adam and SGD are elementwise, so slice ``k`` of every parameter and of every
 optimiser state evolves exactly as seed ``k``'s own network would (up to float32 summation
@@ -23,12 +22,24 @@ run's state is the list of its seeds' single-seed states.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
 from candere.learners.base import build_optimizer
+from candere.networks import StackedMLP
+
+
+class LanesUpdateResult(NamedTuple):
+    """What one stacked update reports, per seed (:class:`candere.learners.base.UpdateResult`)."""
+
+    loss: np.ndarray
+    """``(S,)`` each seed's minibatch loss."""
+    entropy: np.ndarray
+    """``(S,)`` each seed's mean policy entropy over its batch rows; NaN for TAMER."""
 
 
 def stack_lanes(arrays: list[np.ndarray], device: torch.device | str = "cpu",
@@ -38,47 +49,6 @@ def stack_lanes(arrays: list[np.ndarray], device: torch.device | str = "cpu",
     if dtype is not None:
         tensor = tensor.to(dtype)
     return tensor.to(device)
-
-
-class StackedMLP(nn.Module):
-    """S MLPs of the same sizes (ReLU between layers, none after the last), stacked.
-
-    Built from S ``nn.Sequential`` MLPs of :func:`candere.classifier.mlp` (their weights
-    are copied); :meth:`copy_to` writes slice ``k`` back into network ``k``.
-    """
-
-    def __init__(self, networks: list[nn.Sequential], device: torch.device | str = "cpu"):
-        super().__init__()
-        linears = [[m for m in net if isinstance(m, nn.Linear)] for net in networks]
-        self.n_lanes = len(networks)
-        self.weights = nn.ParameterList()
-        self.biases = nn.ParameterList()
-        for layer in zip(*linears, strict=True):
-            self.weights.append(nn.Parameter(torch.stack([lin.weight.detach() for lin in layer]).to(device)))
-            self.biases.append(nn.Parameter(torch.stack([lin.bias.detach() for lin in layer]).to(device)))
-
-    def ordered_parameters(self) -> list[nn.Parameter]:
-        """Parameters in the order of a single MLP's ``parameters()``: w0, b0, w1, b1, ..."""
-        out = []
-        for weight, bias in zip(self.weights, self.biases, strict=True):
-            out += [weight, bias]
-        return out
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """``(S, n, in)`` -> ``(S, n, out)``."""
-        last = len(self.weights) - 1
-        for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
-            x = torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
-            if i < last:
-                x = torch.relu_(x)  # in place: baddbmm's backward does not need its output
-        return x
-
-    @torch.no_grad()
-    def copy_to(self, networks: list[nn.Sequential]) -> None:
-        """Write slice ``k`` of every layer into ``networks[k]`` (exact copies)."""
-        for k, net in enumerate(networks):
-            for param, stacked in zip(net.parameters(), self.ordered_parameters(), strict=True):
-                param.copy_(stacked[k].to(param.device))
 
 
 def split_optimizer_state(optimizer: torch.optim.Optimizer, params: list[nn.Parameter],
@@ -249,11 +219,11 @@ class StackedCoach(_StackedWindowLearner):
             losses = losses - self.entropy_coef * batch_entropy
         return losses, batch_entropy.detach()
 
-    def update(self, batches: list, current_obs: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """One optimiser step for every seed; ``{"loss": (S,), "entropy": (S,)}``."""
+    def update(self, batches: list, current_obs: np.ndarray | None = None) -> LanesUpdateResult:
+        """One optimiser step for every seed; each seed's loss and entropy ``(S,)``."""
         losses, entropy = self.losses(batches, current_obs)
         self.step_optimizer(losses.sum())
-        return {"loss": losses.detach().cpu().numpy(), "entropy": entropy.cpu().numpy()}
+        return LanesUpdateResult(losses.detach().cpu().numpy(), entropy.cpu().numpy())
 
 
 class StackedTamer(_StackedWindowLearner):
@@ -269,11 +239,11 @@ class StackedTamer(_StackedWindowLearner):
         predicted = self.network(t["states"]).gather(2, t["actions"][:, :, None]).squeeze(2)
         return (t["trace"] * (predicted - t["labels"]) ** 2).sum(dim=1) / t["events"]
 
-    def update(self, batches: list, current_obs: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """One optimiser step for every seed; ``{"loss": (S,)}``."""
+    def update(self, batches: list, current_obs: np.ndarray | None = None) -> LanesUpdateResult:
+        """One optimiser step for every seed; each seed's loss ``(S,)``, entropy NaN."""
         losses = self.losses(batches)
         self.step_optimizer(losses.sum())
-        return {"loss": losses.detach().cpu().numpy()}
+        return LanesUpdateResult(losses.detach().cpu().numpy(), np.full(len(batches), np.nan))
 
 
 class StackedClassifier(_StackedNetwork):

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from candere.buffer import FeedbackBatch
-from candere.learners.base import WindowLearner
+from candere.learners.base import UpdateResult, WindowLearner
 
 
 class TamerLearner(WindowLearner):
@@ -87,8 +87,8 @@ class TamerLearner(WindowLearner):
         predicted = self.network(rows.states).gather(1, rows.actions[:, None]).squeeze(1)
         return (rows.weights * (predicted - rows.labels) ** 2).sum() / len(batch.labels)
 
-    def update(self, batch: FeedbackBatch, current_obs: np.ndarray | None = None) -> dict[str, float]:
-        """One optimiser step on ``batch``; returns ``{"loss"}`` (``current_obs`` is unused)."""
+    def update(self, batch: FeedbackBatch, current_obs: np.ndarray | None = None) -> UpdateResult:
+        """One optimiser step on ``batch``; its loss, entropy NaN (``current_obs`` is unused)."""
         loss = self.loss(batch)
         self.step_optimizer(loss)
-        return {"loss": loss.item()}
+        return UpdateResult(loss.item(), float("nan"))

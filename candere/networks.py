@@ -1,0 +1,76 @@
+"""The networks of the package: plain MLPs and the stacked form of S of them.
+
+:func:`mlp` builds every network a run trains: the COACH actor and the TAMER H-model
+(:func:`actor_network`, observations to one output per action) and the feedback classifier
+(:func:`classifier_network`, observation and one-hot action to two logits). A seed-batched
+run (:mod:`candere.batched`) holds S such MLPs as one :class:`StackedMLP`.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+def mlp(sizes: tuple[int, ...]) -> nn.Sequential:
+    """Linear layers of the given sizes with ReLU between them (none after the last)."""
+    layers: list[nn.Module] = []
+    for i, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
+        layers.append(nn.Linear(n_in, n_out))
+        if i < len(sizes) - 2:
+            layers.append(nn.ReLU())
+    return nn.Sequential(*layers)
+
+
+def actor_network(obs_dim: int, hidden: tuple[int, ...], n_actions: int) -> nn.Sequential:
+    """The COACH policy's logits / TAMER's H(s, .): ``(n, obs_dim)`` -> ``(n, n_actions)``."""
+    return mlp((obs_dim, *hidden, n_actions))
+
+
+def classifier_network(obs_dim: int, n_actions: int, hidden: tuple[int, ...]) -> nn.Sequential:
+    """The feedback classifier's MLP: ``(n, obs_dim + n_actions)`` (observation, one-hot
+    action) -> ``(n, 2)`` logits of the labels -1 and +1."""
+    return mlp((obs_dim + n_actions, *hidden, 2))
+
+
+class StackedMLP(nn.Module):
+    """S MLPs of the same sizes (ReLU between layers, none after the last), stacked.
+
+    The layers are tensors of shape ``(S, out, in)`` (weights, ``nn.Linear``'s layout) and
+    ``(S, out)`` (biases); the forward maps ``(S, n, in)`` to ``(S, n, out)`` with one
+    ``torch.baddbmm`` per layer. Built from S ``nn.Sequential`` MLPs of :func:`mlp` (their
+    weights are copied); :meth:`copy_to` writes slice ``k`` back into network ``k``.
+    """
+
+    def __init__(self, networks: list[nn.Sequential], device: torch.device | str = "cpu"):
+        super().__init__()
+        linears = [[m for m in net if isinstance(m, nn.Linear)] for net in networks]
+        self.n_lanes = len(networks)
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for layer in zip(*linears, strict=True):
+            self.weights.append(nn.Parameter(torch.stack([lin.weight.detach() for lin in layer]).to(device)))
+            self.biases.append(nn.Parameter(torch.stack([lin.bias.detach() for lin in layer]).to(device)))
+
+    def ordered_parameters(self) -> list[nn.Parameter]:
+        """Parameters in the order of a single MLP's ``parameters()``: w0, b0, w1, b1, ..."""
+        out = []
+        for weight, bias in zip(self.weights, self.biases, strict=True):
+            out += [weight, bias]
+        return out
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``(S, n, in)`` -> ``(S, n, out)``."""
+        last = len(self.weights) - 1
+        for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+            x = torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+            if i < last:
+                x = torch.relu_(x)  # in place: baddbmm's backward does not need its output
+        return x
+
+    @torch.no_grad()
+    def copy_to(self, networks: list[nn.Sequential]) -> None:
+        """Write slice ``k`` of every layer into ``networks[k]`` (exact copies)."""
+        for k, net in enumerate(networks):
+            for param, stacked in zip(net.parameters(), self.ordered_parameters(), strict=True):
+                param.copy_(stacked[k].to(param.device))
