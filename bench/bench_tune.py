@@ -26,8 +26,9 @@ from ray import tune
 from candere.config import RunConfig
 from candere.orchestration.cluster import connect
 from candere.orchestration.experiment import ExperimentSpec, run_experiment
+from candere.orchestration.trial import split_config
 from candere.run import Run
-from candere.trainable import cached_teacher, split_config
+from candere.trainable import cached_teacher
 from tune_configs.grids import get_grid
 from tune_configs.presets import get_preset
 

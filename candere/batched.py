@@ -115,6 +115,15 @@ class BatchedRun:
         """Environment steps taken (every lane takes the same)."""
         return self.lanes[0].steps
 
+    @property
+    def done(self) -> bool:
+        """:attr:`Run.done` (every lane has the same plan)."""
+        return self.lanes[0].done
+
+    def next_report(self, every: int) -> int:
+        """:meth:`Run.next_report`."""
+        return self.lanes[0].next_report(every)
+
     # --- environment loop ------------------------------------------------------------------
 
     def _outputs_to_policy(self, outputs: np.ndarray) -> np.ndarray:

@@ -42,6 +42,25 @@ def plain(text: str | None) -> str:
     return re.sub(r"::$", ":", text, flags=re.MULTILINE)
 
 
+def attribute_docs(cls: type) -> dict[str, str]:
+    """The docstrings of a class's attributes: ``{name: text}`` for each annotated attribute
+    followed by a string literal (the attribute-docstring convention of Sphinx autodoc and of
+    :class:`candere.config.RunConfig`), read from the class's source with :mod:`ast`; the
+    text is dedented, and attributes without one are absent."""
+    import ast
+    import inspect
+
+    tree = ast.parse(inspect.cleandoc("\n" + inspect.getsource(cls)))
+    body = tree.body[0].body
+    docs = {}
+    for node, after in zip(body, body[1:], strict=False):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+                and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
+                and isinstance(after.value.value, str)):
+            docs[node.target.id] = inspect.cleandoc(after.value.value)
+    return docs
+
+
 def bad_input(prog: str, message: str) -> int:
     """Print ``PROG: error: MESSAGE`` (one line) on stderr; returns exit code 2."""
     print(f"{prog}: error: {' '.join(str(message).split())}", file=sys.stderr)

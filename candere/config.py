@@ -30,6 +30,16 @@ CLASSIFIER_ONLINE_DATA = ("filtered", "clean", "none")
 """What the classifier trains on online: B_c + B_ar (Algorithm 1), B_c only, or nothing."""
 CLEAN_START_UNITS = ("pairs", "states")
 """How many clean labels Deep COACH starts with: N * |A| (pairs) or N (states)."""
+PRETRAIN_LOSSES = ("cross_entropy", "focal")
+"""The classifier's pretraining loss (``candere.classifier.classifier_loss_per_sample``)."""
+FIELD_CHOICES: dict[str, tuple[str, ...]] = {
+    "noise_model": NOISE_KINDS, "actor_optimizer": ACTOR_OPTIMIZERS,
+    "entropy_placement": ENTROPY_PLACEMENTS, "eval_policy": EVAL_POLICIES, "batch_unit": BATCH_UNITS,
+    "classifier_online_data": CLASSIFIER_ONLINE_DATA, "clean_start_unit": CLEAN_START_UNITS,
+    "pretrain_loss": PRETRAIN_LOSSES,
+}
+"""The allowed values of the RunConfig fields with a fixed set of them (``domain`` and
+``algorithm`` are registries: ``candere.domains``, ``candere.algorithms``)."""
 
 DOMAIN_HYPERPARAMETERS: dict[str, dict] = {
     # Appendix "COACH Hyperparameters" tables. Pretraining sizes are the summary table's for
@@ -55,7 +65,13 @@ ESTIMATE = "estimate"
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Everything that defines one run (one curve of one seed)."""
+    """Everything that defines one run (one curve of one seed).
+
+    Every field's default and docstring are the one statement of that setting: the command
+    line ``python -m candere.run`` is built from them (:mod:`candere.run_cli`). A RunConfig
+    is valid by construction (:meth:`validate` runs in ``__post_init__``), so code holding one
+    never checks it again; :meth:`from_dict` is the way from a plain dict.
+    """
 
     domain: str = "cartpole"
     """Registered domain name (``candere.domains.domain_names()``)."""
@@ -71,7 +87,8 @@ class RunConfig:
     """Noise rate the filter assumes (remember rate 1 - p); default: the true mean rate;
     ``"estimate"``: estimated online (``candere.noise_estimate``, ``filter/estimated_noise``)."""
     budget: int | str | None = DOMAIN_DEFAULT
-    """Maximum number of labels; ``None``: unlimited; ``"default"``: the domain's budget."""
+    """Maximum number of labels; ``None`` (``unlimited`` on the command line): unlimited;
+    ``"default"``: the domain's budget."""
     frequency: int = 10
     """The teacher is queried every ``frequency``-th environment step."""
     pretrain_size: int | None = None
@@ -82,9 +99,9 @@ class RunConfig:
     """Pretraining-state distribution: ``appendix`` (the paper's, per domain) or a name of
     ``candere.domains.STATE_SAMPLERS`` (``mixed_policy``, ``uniform_box``)."""
     seed: int = 0
-    """Seed of every random draw of the run."""
+    """Seed of every random draw of the run: the same seed and settings give the same numbers."""
     steps: int = 30_000
-    """Planned environment steps (the CLI and the Tune trainable stop here)."""
+    """Planned environment steps: a run stops here (``Run.done``)."""
 
     actor_hidden: tuple[int, ...] = (1024, 1024)
     """Hidden widths of the COACH actor / TAMER H-model (paper: 2 x 1024, ReLU)."""
@@ -117,8 +134,11 @@ class RunConfig:
     """Feedback events kept (FIFO)."""
 
     classifier_hidden: tuple[int, ...] = (64, 64)
+    """Hidden widths of the feedback classifier C_phi (ReLU)."""
     classifier_pretrain_epochs: int = 100
+    """Passes over the pretraining dataset."""
     classifier_pretrain_lr: float = 1e-3
+    """Adam learning rate of pretraining."""
     classifier_pretrain_batch: int = 8
     """Minibatch size of pretraining (see docs/reading.md for why not full-batch)."""
     classifier_online_lr: float | None = None
@@ -126,6 +146,7 @@ class RunConfig:
     pretrain_loss: str | None = None
     """``cross_entropy`` or ``focal``; ``None``: the domain's (CartPole CE, others focal)."""
     focal_gamma: float = 2.0
+    """Focusing exponent gamma of the focal loss (paper eq. 2)."""
     relabel_rate: float | None = None
     """Active relabelling rate R'; ``None``: the domain's (0.6, DoorKey 0.8)."""
     classifier_online_data: str = "filtered"
@@ -150,9 +171,13 @@ class RunConfig:
     """A recorded teaching run (directory written by ``python -m candere.teach``) replayed as
     the teacher: its labels at its steps, instead of the scripted teacher's schedule."""
 
+    def __post_init__(self) -> None:
+        self.validate()
+
     @classmethod
     def from_dict(cls, values: dict) -> RunConfig:
-        """Build from a plain dict; unknown keys are an error that lists the known ones."""
+        """Build from a plain dict (JSON lists for widths); an unknown key or a bad value is a
+        ``ValueError`` naming it. Pure Python: neither torch nor Ray is imported."""
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
@@ -163,9 +188,7 @@ class RunConfig:
         for key in ("actor_hidden", "classifier_hidden"):
             if key in values and not isinstance(values[key], tuple):
                 values[key] = tuple(int(v) for v in values[key])
-        config = cls(**values)
-        config.validate()
-        return config
+        return cls(**values)
 
     def to_dict(self) -> dict:
         """Plain dict (JSON-friendly) of every field."""
@@ -229,7 +252,7 @@ class RunConfig:
                 raise ValueError(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
         if self.actor_lr <= 0:
             raise ValueError(f"actor_lr must be > 0, got {self.actor_lr}")
-        if self.pretrain_loss not in (None, "cross_entropy", "focal"):
+        if self.pretrain_loss not in (None, *PRETRAIN_LOSSES):
             raise ValueError(f"pretrain_loss must be cross_entropy or focal, got {self.pretrain_loss!r}")
         spec = get_algorithm(self.algorithm)
         if spec.noise_filter or spec.preload:

@@ -322,6 +322,16 @@ class Run:
 
     # --- reporting -------------------------------------------------------------------------
 
+    @property
+    def done(self) -> bool:
+        """Whether the run has taken its planned ``config.steps``: every runner stops here."""
+        return self.steps >= self.config.steps
+
+    def next_report(self, every: int) -> int:
+        """Steps to advance for the next report: ``every``, fewer to stop at ``config.steps``
+        (at least 1, so a finished run asked to go on takes one more step)."""
+        return max(1, min(every, self.config.steps - self.steps))
+
     def advance(self, n_steps: int, on_step: Callable[[int], None] | None = None) -> dict[str, float]:
         """Take ``n_steps`` environment steps; metrics of this window (keys: candere.metrics).
 

@@ -5,7 +5,9 @@ The way to debug one configuration before a grid:
     python -m candere.run --domain cartpole --algorithm candere_coach --noise 0.3 \\
         --steps 10000 --seed 0 --actor-hidden 256,256 --out run.jsonl
 
-Every RunConfig field (candere/config.py) can also be set with --set key=value.
+Every RunConfig field (candere/config.py) is an option (``actor_hidden`` as
+``--actor-hidden``) with the field's docstring as its help and the field's default as its
+default; ``--set key=value`` sets one by its name as well.
 """
 
 from __future__ import annotations
@@ -15,18 +17,23 @@ import json
 import math
 import shlex
 import sys
+import typing
+from collections.abc import Callable
 from contextlib import nullcontext
+from dataclasses import fields
 
 from candere.algorithms import ALGORITHMS
 from candere.cli import (
     EXIT_BAD_INPUT,
     HelpFormatter,
     OneLineParser,
+    attribute_docs,
     bad_input,
     check_output_file,
     package_version,
+    plain,
 )
-from candere.config import DOMAIN_DEFAULT, DOMAIN_HYPERPARAMETERS, RunConfig
+from candere.config import DOMAIN_DEFAULT, DOMAIN_HYPERPARAMETERS, FIELD_CHOICES, RunConfig
 from candere.domains import domain_names
 
 PROG = "python -m candere.run"
@@ -52,6 +59,9 @@ progress bar (stderr; --no-progress turns it off):
   return 21.3  mean return of the latest evaluation of the greedy policy (every
                --eval-every steps; ? before the first)
   labels 330/1000  teacher labels used so far / the budget (no /N when unlimited)
+
+teaching record (--teacher-record DIR): the teaching run's settings and its number of
+  steps are the defaults; the options given override them.
 
 exit codes: 0 done; 2 bad input (one line on stderr, nothing written)."""
 
@@ -121,66 +131,110 @@ def apply_set_options(parser: argparse.ArgumentParser, values: dict, items: list
         values[key] = _json_value(value)
 
 
+COMMAND_OPTIONS = ("set", "threads", "out", "no_progress")
+"""The options that are not run settings (every other option is a RunConfig field)."""
+FIELD_TYPES = {"budget": _budget, "seed": _int_at_least(0), "actor_hidden": _widths,
+               "classifier_hidden": _widths}
+"""Fields whose option text needs its own parser (every other field's follows its type)."""
+_NONE_WORDS = ("none", "null")
+
+
+def _converter(name: str, hint) -> Callable[[str], object]:
+    """The option parser of field ``name`` of type ``hint``: each type of a union is tried in
+    order (``int``, ``float``, then ``str`` takes any text); ``none`` is ``None`` where allowed."""
+    if name in FIELD_TYPES:
+        return FIELD_TYPES[name]
+    members = typing.get_args(hint) or (hint,)
+    kinds = [kind for kind in members if kind is not type(None)]
+    nullable = len(kinds) < len(members)
+    words = [{int: "an integer", float: "a number", str: "a word"}[kind] for kind in kinds]
+    expected = " or ".join(words + (["none"] if nullable else []))
+
+    def convert(text: str):
+        if nullable and text.lower() in _NONE_WORDS:
+            return None
+        for kind in kinds:
+            try:
+                return kind(text)
+            except ValueError:
+                continue
+        raise argparse.ArgumentTypeError(f"{text!r}: expected {expected}")
+
+    convert.__name__ = expected
+    return convert
+
+
+def _option_text(value) -> str:
+    """A default as it is typed on the command line (widths ``64,64``, ``None`` as ``none``)."""
+    if isinstance(value, tuple):
+        return ",".join(map(str, value))
+    return "none" if value is None else str(value)
+
+
+def _field_help(name: str, doc: str, default) -> str:
+    """A field's help: its docstring as plain text, then its default (the domain's values
+    where the default is the domain's)."""
+    text = plain(doc).strip()
+    if name == "budget" and default == DOMAIN_DEFAULT:
+        shown = f"default = the domain's: {_domain_defaults(name)}"
+    elif default is None and name in DOMAIN_HYPERPARAMETERS["cartpole"]:
+        shown = f"the domain's: {_domain_defaults(name)}"
+    else:
+        shown = _option_text(default)
+    return f"{text} (default: {shown})".replace("%", "%%")
+
+
+def _choices() -> dict[str, list[str]]:
+    return {"domain": domain_names(), "algorithm": list(ALGORITHMS),
+            **{name: list(values) for name, values in FIELD_CHOICES.items()}}
+
+
 def build_parser() -> argparse.ArgumentParser:
-    """The command line (every option's default is in its help)."""
-    defaults = RunConfig()
-    parser = OneLineParser(prog=PROG, description=__doc__, epilog=EPILOG,
-                           formatter_class=HelpFormatter)
-    parser.add_argument("--domain", default="cartpole", choices=domain_names(),
-                        help="the environment (default: cartpole)")
-    parser.add_argument("--algorithm", default="candere_coach", choices=list(ALGORITHMS),
-                        help="the learner and its filter (default: candere_coach)")
-    parser.add_argument("--noise", type=float, default=0.3,
-                        help="feedback noise rate in [0, 0.5): each label is flipped with this "
-                        "probability (default: 0.3)")
-    parser.add_argument("--steps", type=int, default=10_000,
-                        help="environment steps to run (default: 10000)")
-    parser.add_argument("--seed", type=_int_at_least(0), default=0,
-                        help="seed of every random draw of the run: the same seed and settings "
-                        "give the same numbers (default: 0)")
-    parser.add_argument("--budget", type=_budget, default=DOMAIN_DEFAULT,
-                        help="most teacher labels: an integer >= 0, 'unlimited', or 'default' = "
-                        f"the domain's ({_domain_defaults('budget')}) (default: default)")
-    parser.add_argument("--pretrain-size", type=int, default=None,
-                        help="states in the classifier's pretraining dataset (default: the "
-                        f"domain's: {_domain_defaults('pretrain_size')})")
-    parser.add_argument("--actor-hidden", type=_widths, default=None, metavar="W[,W...]",
-                        help="hidden widths of the actor / H-model, e.g. 256,256 (default: "
-                        f"{','.join(map(str, defaults.actor_hidden))}, the paper's)")
-    parser.add_argument("--eval-every", type=int, default=None,
-                        help="environment steps between evaluations and JSON lines "
-                        f"(default: {defaults.eval_every})")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="any RunConfig field, e.g. --set batch_size=64 (value parsed as "
-                        "JSON when it can be; repeatable)")
-    parser.add_argument("--threads", type=_int_at_least(1), default=1,
-                        help="torch threads (default: 1)")
-    parser.add_argument("--out", default=None,
-                        help="JSON-lines file in an existing folder (default: stdout)")
-    parser.add_argument("--no-progress", action="store_true",
-                        help="no progress bar on stderr (default: shown)")
-    parser.add_argument("--teacher-record", default=None, metavar="DIR",
-                        help="replay a teaching record (python -m candere.teach) as the teacher; "
-                        "the teaching run's config and steps are the defaults")
+    """The command line: one option per RunConfig field (``--actor-hidden`` for
+    ``actor_hidden``), its help the field's docstring and its default the field's default,
+    then the options of the command itself (:data:`COMMAND_OPTIONS`)."""
+    parser = OneLineParser(prog=PROG, description=plain(__doc__), epilog=EPILOG,
+                           formatter_class=HelpFormatter,
+                           usage=f"{PROG} [--FIELD VALUE ...] [--set KEY=VALUE] [--threads N] "
+                           "[--out FILE] [--no-progress]")
+    settings = parser.add_argument_group(
+        "run settings", "every field of RunConfig (candere/config.py); an option not given "
+        "takes the field's default")
+    docs = attribute_docs(RunConfig)
+    hints = typing.get_type_hints(RunConfig)
+    choices = _choices()
+    for field in fields(RunConfig):
+        name = field.name
+        metavar = ("{" + ",".join(choices[name]) + "}" if name in choices
+                   else "W[,W...]" if FIELD_TYPES.get(name) is _widths
+                   else "DIR" if name == "teacher_record" else None)
+        settings.add_argument("--" + name.replace("_", "-"), dest=name, default=argparse.SUPPRESS,
+                              type=_converter(name, hints[name]), metavar=metavar,
+                              help=_field_help(name, docs[name], field.default))
+    command = parser.add_argument_group("command options")
+    command.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                         help="any RunConfig field by its name, e.g. --set batch_size=64 (value "
+                         "parsed as JSON when it can be; repeatable; applied after the options)")
+    command.add_argument("--threads", type=_int_at_least(1), default=1,
+                         help="torch threads (default: 1)")
+    command.add_argument("--out", default=None,
+                         help="JSON-lines file in an existing folder (default: stdout)")
+    command.add_argument("--no-progress", action="store_true",
+                         help="no progress bar on stderr (default: shown)")
     return parser
 
 
 def parse_config(argv: list[str] | None) -> tuple[RunConfig, argparse.Namespace]:
     """Parse the command line into a validated :class:`RunConfig` and the other options.
 
-    Bad input exits with code 2 and one line on stderr (:class:`candere.cli.OneLineParser`).
+    The config is, in order of precedence: ``--set`` items, the field options given, the
+    teaching record's config (``--teacher-record``), RunConfig's defaults. Bad input exits
+    with code 2 and one line on stderr (:class:`candere.cli.OneLineParser`).
     """
     parser = build_parser()
-    record_config = _record_defaults(parser, argv)
     args = parser.parse_args(argv)
-    values = {**record_config, "domain": args.domain, "algorithm": args.algorithm, "noise": args.noise,
-              "steps": args.steps, "seed": args.seed, "budget": args.budget}
-    if args.pretrain_size is not None:
-        values["pretrain_size"] = args.pretrain_size
-    if args.actor_hidden is not None:
-        values["actor_hidden"] = args.actor_hidden
-    if args.eval_every is not None:
-        values["eval_every"] = args.eval_every
+    given = {name: value for name, value in vars(args).items() if name not in COMMAND_OPTIONS}
+    values = {**_record_config(parser, given.get("teacher_record")), **given}
     apply_set_options(parser, values, args.set)
     try:
         config = RunConfig.from_dict(values)
@@ -220,24 +274,17 @@ def is_header(row: dict) -> bool:
     return isinstance(row.get("config"), dict) and "env/steps" not in row
 
 
-def _record_defaults(parser: argparse.ArgumentParser, argv: list[str] | None) -> dict:
-    """With ``--teacher-record DIR``: the record's config (its options become the parser's
-    defaults, so the command line overrides them); else ``{}``."""
-    known, _ = parser.parse_known_args(argv)
-    if known.teacher_record is None:
+def _record_config(parser: argparse.ArgumentParser, directory: str | None) -> dict:
+    """The config of the teaching record in ``directory`` (its steps those it took), or ``{}``
+    without one; an unreadable record is a one-line parser error."""
+    if directory is None:
         return {}
     from candere.teachers.record import RecordError, replay_defaults
 
     try:
-        config = replay_defaults(known.teacher_record)
+        return replay_defaults(directory)
     except RecordError as error:
         parser.error(str(error))
-    defaults = {key: config[key] for key in ("domain", "algorithm", "noise", "steps", "seed", "budget",
-                                              "pretrain_size", "actor_hidden", "eval_every") if key in config}
-    if "actor_hidden" in defaults:
-        defaults["actor_hidden"] = tuple(defaults["actor_hidden"])
-    parser.set_defaults(**defaults)
-    return config
 
 
 def _clean(metrics: dict) -> dict:
@@ -285,9 +332,8 @@ def main(argv: list[str] | None = None) -> int:
             out.flush()
 
         write(run_header(run.config, argv))
-        while run.steps < config.steps:
-            metrics = run.advance(min(chunk, config.steps - run.steps),
-                                  on_step=lambda steps: bar.update(steps - bar.n))
+        while not run.done:
+            metrics = run.advance(run.next_report(chunk), on_step=lambda steps: bar.update(steps - bar.n))
             write(_clean(metrics))
             bar.set_postfix_str(_postfix(metrics, budget))
         bar.close()

@@ -9,7 +9,8 @@ without paying for process start, imports and teacher loading again. All learnin
 stays in :mod:`candere.run`, which runs and is tested without Ray.
 
 The Tune config is a flat dict of :class:`candere.config.RunConfig` fields plus the
-orchestration keys of :data:`ORCHESTRATION_KEYS`, stripped before validation.
+orchestration keys, split and validated by :func:`candere.orchestration.trial.split_config`
+(pure Python, also the driver's check).
 """
 
 from __future__ import annotations
@@ -21,43 +22,10 @@ from pathlib import Path
 import torch
 from ray import tune
 
-from candere.config import RunConfig
+from candere.orchestration.trial import DONE, split_config
 from candere.provenance import COMMIT_KEY, source_commit
 
-ORCHESTRATION_KEYS = ("report_every", "variant", "lane_seeds", "device")
-"""Tune config keys that are not run settings: ``report_every`` = environment steps per
-Tune iteration (default: the run's ``eval_every``); ``variant`` = the name of the reading
-whose settings the config already holds (``tune_configs.variants``), a label for analysis;
-``lane_seeds`` = the seeds of a batched trial (:mod:`candere.orchestration.batching`; the
-first equals ``seed``); ``device`` = where the (stacked) networks live, ``cpu`` (default),
-``cuda`` or ``auto``."""
-
 CHECKPOINT_FILE = "run.pt"
-
-
-
-def split_config(config: dict) -> tuple[RunConfig, dict]:
-    """Split a Tune config into a validated :class:`RunConfig` and the orchestration keys.
-
-    Raises ``ValueError`` (from :meth:`RunConfig.from_dict`) for an unknown key or a value
-    out of range, and for a ``report_every`` below 1.
-    """
-    orchestration = {key: config[key] for key in ORCHESTRATION_KEYS if key in config}
-    run_config = RunConfig.from_dict({k: v for k, v in config.items() if k not in ORCHESTRATION_KEYS})
-    report_every = orchestration.setdefault("report_every", run_config.eval_every)
-    if int(report_every) != report_every or report_every < 1:
-        raise ValueError(f"report_every must be an integer >= 1, got {report_every}")
-    seeds = orchestration.get("lane_seeds")
-    if seeds is not None:
-        if (not isinstance(seeds, (list, tuple)) or not seeds
-                or any(int(s) != s or s < 0 for s in seeds) or len(set(seeds)) != len(seeds)
-                or seeds[0] != run_config.seed):
-            raise ValueError(f"lane_seeds must be distinct integers >= 0 starting with the "
-                             f"trial's seed {run_config.seed}, got {seeds}")
-    device = orchestration.setdefault("device", "cpu")
-    if device not in ("cpu", "cuda", "auto") and not str(device).startswith("cuda:"):
-        raise ValueError(f"device must be cpu, cuda, cuda:N or auto, got {device!r}")
-    return run_config, orchestration
 
 
 @functools.lru_cache(maxsize=8)
@@ -79,12 +47,6 @@ def trial_threads(trainable: tune.Trainable) -> int:
     except AttributeError:  # not started by Tune
         cpus = 1
     return max(1, int(cpus))
-
-
-def reached_last_step(result: dict | None) -> bool:
-    """Whether a trial's (last) result says it ran every planned step (``step`` sets ``done``).
-    Tune's own status cannot tell: a trial it stops on Ctrl-C is TERMINATED as well."""
-    return bool(result) and result.get("done") is True
 
 
 class CandereTrainable(tune.Trainable):
@@ -117,7 +79,7 @@ class CandereTrainable(tune.Trainable):
         from candere.batched import BatchedRun
         from candere.orchestration.batching import LANES
 
-        n = max(min(self.report_every, self.run_config.steps - self.run.steps), 1)
+        n = self.run.next_report(self.report_every)
         if isinstance(self.run, BatchedRun):
             reports = self.run.advance(n)
             metrics = {"env/steps": self.run.steps,
@@ -125,7 +87,7 @@ class CandereTrainable(tune.Trainable):
                                                                          strict=True)}}
         else:
             metrics = self.run.advance(n)
-        metrics["done"] = self.run.steps >= self.run_config.steps
+        metrics[DONE] = self.run.done
         metrics[COMMIT_KEY] = source_commit()
         return metrics
 

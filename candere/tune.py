@@ -29,7 +29,7 @@ from candere.orchestration.batching import group_seeds
 from candere.orchestration.cluster import ClusterError, connect
 from candere.orchestration.cost import grid_cpu_hours
 from candere.orchestration.storage import StorageError, check_writable, experiment_name
-from candere.trainable import split_config
+from candere.orchestration.trial import split_config
 
 EXIT_OK, EXIT_TRIALS_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 

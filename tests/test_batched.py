@@ -77,9 +77,8 @@ def test_stacked_update_equals_single_updates(kind, settings):
         got = stacked.update(batches, current)
         for k, learner in enumerate(singles):
             expected = learner.update(batches[k], current[k])
-            assert got["loss"][k] == pytest.approx(expected["loss"], rel=1e-5, abs=1e-6)
-            if "entropy" in expected:
-                assert got["entropy"][k] == pytest.approx(expected["entropy"], rel=1e-5)
+            assert got.loss[k] == pytest.approx(expected.loss, rel=1e-5, abs=1e-6)
+            assert got.entropy[k] == pytest.approx(expected.entropy, rel=1e-5, nan_ok=True)
         assert_close_parameters(stacked.params, [learner.network for learner in singles])
     # the stacked optimiser's state, sliced per seed, is each single optimiser's state
     for k, learner in enumerate(singles):
@@ -258,8 +257,7 @@ def test_seeds_must_be_distinct():
 
 @pytest.mark.parametrize("n_flip", [0, 3])
 def test_lane_metrics_equal_the_single_seed_metrics_exactly(n_flip):
-    from candere.filter import Selection, lanes_selection_metrics, selection_metrics
-    from candere.run import lanes_unfiltered_metrics, unfiltered_metrics
+    from candere.filter import PassThroughFilter, Selection, lanes_selection_metrics, selection_metrics
 
     rng = np.random.default_rng(5)
     s, m, n_clean = 4, 12, 7
@@ -277,10 +275,13 @@ def test_lane_metrics_equal_the_single_seed_metrics_exactly(n_flip):
         selection = Selection(clean[k], flipped[k], labels[k], predicted[k], np.zeros(m))
         expected = selection_metrics(selection, stored[k], truth[k])
         assert json.dumps(got[k], sort_keys=True) == json.dumps(expected, sort_keys=True)
-    unfiltered = lanes_unfiltered_metrics(stored, truth)
+    # the pass-through filter of the algorithms without one, batched as BatchedRun._select does
+    unfiltered = lanes_selection_metrics(np.tile(np.arange(m), (s, 1)), np.zeros((s, 0), dtype=int),
+                                         stored, None, stored, truth)
     for k in range(s):
+        selection = PassThroughFilter().select(np.zeros((m, 2)), np.zeros(m, dtype=int), stored[k])
         assert json.dumps(unfiltered[k], sort_keys=True) == json.dumps(
-            unfiltered_metrics(stored[k], truth[k]), sort_keys=True)
+            selection_metrics(selection, stored[k], truth[k]), sort_keys=True)
 
 
 def test_batched_online_training_on_b_c_only_matches_single_seed_runs():

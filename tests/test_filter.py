@@ -8,7 +8,7 @@ import torch
 from torch import nn
 
 from candere.classifier import cross_entropy_per_sample, focal_loss_per_sample
-from candere.filter import NoiseFilter, selection_metrics, selection_sizes
+from candere.filter import NoiseFilter, PassThroughFilter, selection_metrics, selection_sizes
 
 
 class FixedLogitClassifier(nn.Module):
@@ -100,3 +100,20 @@ def test_bad_filter_rates():
         NoiseFilter(FixedLogitClassifier(), 0.5, 0.6)
     with pytest.raises(ValueError, match=r"relabel_rate must be in \[0, 1\], got 1.5"):
         NoiseFilter(FixedLogitClassifier(), 0.3, 1.5)
+
+
+def test_pass_through_filter_keeps_every_pair_and_reports_the_unfiltered_batch():
+    """The algorithms without a filter go through the same update path: every pair kept with
+    its label; the filter metrics are the raw batch's, the classifier and flip metrics NaN."""
+    stored = np.array([1, -1, -1, 1, 1, -1])
+    truth = np.array([1, 1, -1, 1, -1, -1])
+    passthrough = PassThroughFilter()
+    selection = passthrough.select(np.zeros((6, 3), dtype=np.float32), np.zeros(6, dtype=np.int64), stored)
+    assert list(selection.index) == list(range(6)) and list(selection.labels) == list(stored)
+    metrics = selection_metrics(selection, stored, truth)
+    assert metrics["filter/pure_ratio"] == metrics["filter/raw_pure_ratio"] == 4 / 6
+    assert metrics["filter/kept_share"] == 1.0 and metrics["filter/positive_share"] == 0.5
+    assert metrics["filter/pure_ratio_true_positive"] == 2 / 3
+    for key in ("filter/flip_precision", "filter/flip_recall", "filter/classifier_accuracy"):
+        assert np.isnan(metrics[key]), key
+    assert passthrough.train_online(None, None, stored) == 0.0 and passthrough.state_dict() is None

@@ -130,7 +130,7 @@ def test_help_shows_defaults_and_explains_the_bar():
     for option in ("--noise", "--steps", "--seed", "--budget", "--threads", "--out"):
         block = text.split("\n  " + option, 1)[1].split("\n  --", 1)[0]
         assert "default" in block, option
-    assert "seed of every random draw" in text
+    assert "Seed of every random draw" in text
     assert "labels 330/1000" in text and "time remaining" in text and "return 21.3" in text
     assert "first line is the run's header" in text
 
@@ -155,3 +155,41 @@ def test_every_help_is_plain_text(module, capsys):
     assert exit_info.value.code == 0 and text.startswith("usage: python -m")
     assert "``" not in text and ":func:" not in text and ":class:" not in text
     assert not any(line.rstrip().endswith("::") for line in text.splitlines())
+
+
+def test_every_run_setting_is_an_option_with_its_field_default_and_docstring():
+    from dataclasses import fields
+
+    from candere.cli import attribute_docs
+
+    config, _ = run_cli.parse_config([])
+    assert config == RunConfig()  # no option given: RunConfig's defaults, nothing else
+    docs = attribute_docs(RunConfig)
+    text = " ".join(run_cli.build_parser().format_help().split())
+    for field in fields(RunConfig):
+        assert field.name in docs, f"RunConfig.{field.name} has no docstring"
+        assert "--" + field.name.replace("_", "-") in text
+        first_words = " ".join(docs[field.name].replace("``", "").split()[:3])
+        assert first_words in text, field.name
+
+
+@pytest.mark.parametrize(("option", "text", "value"), [
+    ("batch_size", "64", 64), ("actor_hidden", "32,16", (32, 16)), ("actor_lr", "1e-3", 1e-3),
+    ("assumed_noise", "estimate", "estimate"), ("assumed_noise", "0.2", 0.2),
+    ("pretrain_size", "none", None), ("eval_policy", "sample", "sample"),
+    ("budget", "unlimited", None), ("budget", "500", 500), ("min_buffer", "12", 12),
+])
+def test_a_field_option_sets_what_set_sets(option, text, value):
+    flag = "--" + option.replace("_", "-")
+    by_option, _ = run_cli.parse_config([flag, text])
+    assert getattr(by_option, option) == value
+    if option not in ("budget", "actor_hidden"):  # their command-line words are not JSON
+        by_set, _ = run_cli.parse_config(["--set", f"{option}={json.dumps(value)}"])
+        assert by_set == by_option
+
+
+def test_bad_field_values_are_one_line_errors(capsys):
+    err = _one_line_error(capsys, ["--batch-size", "lots"])
+    assert "argument --batch-size: 'lots': expected an integer" in err
+    err = _one_line_error(capsys, ["--eval-policy", "best"])
+    assert "eval_policy must be one of greedy, sample, got 'best'" in err

@@ -13,8 +13,9 @@ from candere.orchestration.cost import grid_cpu_hours, ms_per_step
 from candere.orchestration.results import clean_result_lines
 from candere.orchestration.searcher import TrialListSearcher
 from candere.orchestration.storage import trial_folder_name, trial_id_of_folder
+from candere.orchestration.trial import split_config
 from candere.provenance import COMMIT_KEY, source_commit
-from candere.trainable import CandereTrainable, split_config
+from candere.trainable import CandereTrainable
 from tune_configs.figures import CONDITION_KEYS, FIGURES, paper_figures_conditions
 from tune_configs.grids import PAPER_FIGURES, READING_STUDY, Grid, get_grid, grids
 from tune_configs.presets import get_preset

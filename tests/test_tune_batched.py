@@ -20,7 +20,8 @@ from candere import tune as cli
 from candere.orchestration.batching import LANES, group_seeds, trial_seeds
 from candere.orchestration.cost import batch_factor, trial_seconds
 from candere.orchestration.storage import trial_folder_name
-from candere.trainable import CandereTrainable, split_config
+from candere.orchestration.trial import split_config
+from candere.trainable import CandereTrainable
 from tune_configs.figures import CONDITION_KEYS
 from tune_configs.grids import get_grid
 from tune_configs.presets import get_preset

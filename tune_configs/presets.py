@@ -21,6 +21,7 @@ import dataclasses
 import functools
 from dataclasses import dataclass, field
 
+from candere.orchestration.trial import complete_trial
 from tune_configs.variants import DEFAULT_VARIANT, variant_settings
 
 
@@ -42,7 +43,7 @@ class Preset:
     keep_checkpoints: int | None = 2
     """Checkpoints kept per trial; ``None`` keeps all."""
     report_every: int | None = None
-    """Environment steps per Tune iteration; ``None``: the run's ``eval_every``."""
+    """Environment steps per Tune iteration; ``None``: the trial's ``eval_every``."""
     seeds_per_trial: int = 1
     """Seeds of a condition run as one batched trial (``--seeds-per-trial``), chosen by
     measurement (``bench/bench_seed_batch.py``, docs/performance.md): at the local preset's
@@ -66,19 +67,16 @@ class Preset:
         settings = {**self.run, **self.per_domain.get(domain, {})}
         return {k: list(v) if isinstance(v, tuple) else v for k, v in settings.items()}
 
-    def report_steps(self, domain: str) -> int:
-        """Environment steps per Tune iteration for ``domain``."""
-        if self.report_every is not None:
-            return int(self.report_every)
-        return int(self.run_settings(domain).get("eval_every", 1000))
-
     def trial_config(self, condition: dict, seed: int) -> dict:
-        """The flat Tune config of one trial: condition, seed, run settings, the settings of
-        the condition's variant (on top of the preset's), ``report_every``."""
+        """The complete flat Tune config of one trial: condition, seed, run settings, the
+        settings of the condition's variant (on top of the preset's), ``report_every``, then
+        every other RunConfig field at its default
+        (:func:`candere.orchestration.trial.complete_trial`)."""
         config = {**condition, "seed": int(seed), **self.run_settings(condition["domain"])}
         config.update(variant_settings(condition.get("variant", DEFAULT_VARIANT)))
-        config["report_every"] = self.report_steps(condition["domain"])
-        return config
+        if self.report_every is not None:
+            config["report_every"] = int(self.report_every)
+        return complete_trial(config)
 
 
 def _paper() -> Preset:

@@ -11,6 +11,9 @@ from __future__ import annotations
 
 import math
 
+from candere.orchestration.batching import trial_seeds
+from candere.orchestration.trial import complete_trial
+
 MS_PER_STEP: dict[str, dict[int, float]] = {
     # domain: {actor width: ms per env step}; widths 16 / 64 / 256 / 1024 with batch
     # 8 / 64 / 256 / 256 (the smoke / local / - / paper presets).
@@ -45,13 +48,14 @@ def ms_per_step(domain: str, width: int) -> float:
 
 
 def trial_seconds(config: dict) -> float:
-    """Estimated CPU-seconds of one trial config (flat Tune config; a seed-batched trial
-    at :func:`batch_factor` times a single seed's step cost)."""
-    width = int(max(config.get("actor_hidden", [1024])))
-    steps = int(config.get("steps", 30_000))
-    per_iteration = int(config.get("report_every", config.get("eval_every", 1000)))
-    iterations = math.ceil(steps / per_iteration)
-    seeds = len(config.get("lane_seeds") or [0])
+    """Estimated CPU-seconds of one trial config (flat Tune config, completed as
+    :func:`candere.orchestration.trial.complete_trial`; a seed-batched trial at
+    :func:`batch_factor` times a single seed's step cost)."""
+    config = complete_trial(config)
+    width = int(max(config["actor_hidden"]))
+    steps = int(config["steps"])
+    iterations = math.ceil(steps / int(config["report_every"]))
+    seeds = len(trial_seeds(config))
     return (SETUP_SECONDS * seeds
             + steps * ms_per_step(config["domain"], width) * batch_factor(width, seeds) / 1000.0
             + iterations * ITERATION_OVERHEAD_SECONDS)

@@ -25,7 +25,8 @@ from candere.orchestration.storage import (
     normalise_storage,
     trial_folder_name,
 )
-from candere.trainable import CandereTrainable, reached_last_step
+from candere.orchestration.trial import planned_steps, reached_last_step
+from candere.trainable import CandereTrainable
 
 
 @dataclass
@@ -110,7 +111,7 @@ def _tuner(spec: ExperimentSpec) -> tuple[tune.Tuner, bool, list[str]]:
         # cut short mid-write): Tune cannot restore it, so the experiment starts afresh and
         # the trial folders of the killed run go to .orphans/ (their trials run again).
         orphans = move_orphans(spec.storage, spec.name, set())
-    total_steps = sum(int(t.get("steps", 0)) for t in spec.trials)
+    total_steps = sum(planned_steps(t) for t in spec.trials)
     tuner = tune.Tuner(
         trainable,
         param_space={},

@@ -20,7 +20,7 @@ from collections.abc import Callable
 from ray import tune
 from ray.tune.experiment import Trial
 
-from candere.trainable import reached_last_step
+from candere.orchestration.trial import planned_steps, reached_last_step
 
 RATE_WINDOW = 300.0
 """Seconds of recent progress the ETA's rate is measured over."""
@@ -47,7 +47,7 @@ def trial_finished(trial: Trial) -> bool:
 def trial_steps_done(trial: Trial) -> int:
     """Environment steps a trial has done (all of them once it finished)."""
     if trial_finished(trial):
-        return int(trial.config.get("steps", 0))
+        return planned_steps(trial.config)
     return int((trial.last_result or {}).get("env/steps", 0) or 0)
 
 

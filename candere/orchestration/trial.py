@@ -1,0 +1,86 @@
+"""A Tune trial's config: a flat dict of RunConfig fields plus orchestration keys.
+
+The one place where a trial dict is completed, checked and read, in pure Python (neither
+Ray nor torch is imported, so the driver checks a grid before anything starts):
+
+* :func:`complete_trial`: every RunConfig field (RunConfig's default where absent) and
+  ``report_every`` (the run's ``eval_every`` where absent); the presets hand out complete
+  trials, so their ``params.json`` states every setting;
+* :func:`split_config`: the validated :class:`candere.config.RunConfig` and the orchestration
+  keys, called by the driver (``candere.tune``) and by the worker (``candere.trainable``);
+* :func:`planned_steps`, :func:`reached_last_step`: what the cost model, the experiment
+  runner and the progress line read of a trial.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+from candere.config import RunConfig
+
+ORCHESTRATION_KEYS = ("report_every", "variant", "lane_seeds", "device")
+"""Tune config keys that are not run settings: ``report_every`` = environment steps per
+Tune iteration (default: the run's ``eval_every``); ``variant`` = the name of the reading
+whose settings the config already holds (``tune_configs.variants``), a label for analysis;
+``lane_seeds`` = the seeds of a batched trial (:mod:`candere.orchestration.batching`; the
+first equals ``seed``); ``device`` = where the (stacked) networks live, ``cpu`` (default),
+``cuda`` or ``auto``."""
+DONE = "done"
+"""Result key the trainable sets to ``True`` on the report that reaches the planned steps."""
+
+
+def _plain(value):
+    return list(value) if isinstance(value, tuple) else value
+
+
+RUN_DEFAULTS: dict = {field.name: _plain(field.default) for field in fields(RunConfig)}
+"""RunConfig's defaults, JSON-friendly (widths as lists)."""
+
+
+def complete_trial(config: dict) -> dict:
+    """``config`` followed by every RunConfig field it lacks (at RunConfig's default) and by
+    ``report_every`` = its ``eval_every`` if it has none; tuples become lists. Not validated
+    (:func:`split_config` does that)."""
+    out = {key: _plain(value) for key, value in config.items()}
+    for key, value in RUN_DEFAULTS.items():
+        out.setdefault(key, value)
+    out.setdefault("report_every", out["eval_every"])
+    return out
+
+
+def planned_steps(config: dict) -> int:
+    """Environment steps a trial config plans (``steps``, RunConfig's default if absent)."""
+    return int(config.get("steps", RUN_DEFAULTS["steps"]))
+
+
+def split_config(config: dict) -> tuple[RunConfig, dict]:
+    """Split a trial config into a validated :class:`RunConfig` and the orchestration keys
+    (``report_every`` and ``device`` always present, completed as :func:`complete_trial`).
+
+    Raises ``ValueError`` (from :meth:`RunConfig.from_dict`) for an unknown key or a value
+    out of range, and for bad ``report_every``, ``lane_seeds`` or ``device``.
+    """
+    config = complete_trial(config)
+    orchestration = {key: config[key] for key in ORCHESTRATION_KEYS if key in config}
+    run_config = RunConfig.from_dict({k: v for k, v in config.items() if k not in ORCHESTRATION_KEYS})
+    report_every = orchestration["report_every"]
+    if int(report_every) != report_every or report_every < 1:
+        raise ValueError(f"report_every must be an integer >= 1, got {report_every}")
+    seeds = orchestration.get("lane_seeds")
+    if seeds is not None:
+        if (not isinstance(seeds, (list, tuple)) or not seeds
+                or any(int(s) != s or s < 0 for s in seeds) or len(set(seeds)) != len(seeds)
+                or seeds[0] != run_config.seed):
+            raise ValueError(f"lane_seeds must be distinct integers >= 0 starting with the "
+                             f"trial's seed {run_config.seed}, got {seeds}")
+    device = orchestration.setdefault("device", "cpu")
+    if device not in ("cpu", "cuda", "auto") and not str(device).startswith("cuda:"):
+        raise ValueError(f"device must be cpu, cuda, cuda:N or auto, got {device!r}")
+    return run_config, orchestration
+
+
+def reached_last_step(result: dict | None) -> bool:
+    """Whether a trial's (last) result says it ran every planned step (the trainable sets
+    :data:`DONE`). Tune's own status cannot tell: a trial it stops on Ctrl-C is TERMINATED
+    as well."""
+    return bool(result) and result.get(DONE) is True
