@@ -12,6 +12,7 @@ import torch
 
 from candere.config import RunConfig
 from candere.feedback import Feedback, FeedbackChannel
+from candere.filter import NoiseFilter
 from candere.metrics import METRICS
 from candere.run import Run
 
@@ -21,7 +22,7 @@ SMALL = {"actor_hidden": (32,), "batch_size": 16, "eval_every": 200, "eval_episo
 
 def parameters(run: Run) -> list[torch.Tensor]:
     tensors = [p.detach().clone() for p in run.learner.network.parameters()]
-    if run.noise_filter is not None:
+    if isinstance(run.noise_filter, NoiseFilter):
         tensors += [p.detach().clone() for p in run.noise_filter.classifier.parameters()]
     return tensors
 

@@ -8,7 +8,7 @@ import torch
 
 from candere.buffer import FeedbackBatch
 from candere.config import RunConfig
-from candere.filter import NoiseFilter
+from candere.filter import NoiseFilter, PassThroughFilter
 from candere.learners import TamerLearner
 from candere.run import Run
 from tests.test_learning import steps_to_reach
@@ -74,7 +74,7 @@ def test_candere_tamer_save_restore_continue(tmp_path):
 
 def test_deep_tamer_preload_puts_pairs_in_buffer():
     run = Run(RunConfig.from_dict({**SMALL, "algorithm": "deep_tamer_preload"}))
-    assert len(run.buffer) == 10 * 2 and run.noise_filter is None
+    assert len(run.buffer) == 10 * 2 and type(run.noise_filter) is PassThroughFilter
 
 
 def test_deep_tamer_clean_feedback_learns_cartpole_narrow():

@@ -71,9 +71,9 @@ class TeachingSession:
         run = self.run
         try:
             with open(self.out / REPORTS_FILE, "a", encoding="utf-8") as reports:
-                while run.steps < self.config.steps and not self.human.stopped:
+                while not run.done and not self.human.stopped:
                     chunk = self.config.eval_every - run.steps % self.config.eval_every
-                    metrics = clean_report(run.advance(min(chunk, self.config.steps - run.steps)))
+                    metrics = clean_report(run.advance(run.next_report(chunk)))
                     metrics.pop("time/steps_per_second")  # wall clock: a person's pace, not the run's
                     self.reports.append(metrics)
                     reports.write(json.dumps(metrics) + "\n")
