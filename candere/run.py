@@ -29,7 +29,7 @@ from candere.config import ESTIMATE, EVAL_POLICIES, RunConfig
 from candere.datasets import build_pretraining_dataset
 from candere.domains import get_domain
 from candere.feedback import FeedbackChannel
-from candere.filter import NoiseFilter, PassThroughFilter, selection_metrics
+from candere.filter import NoiseFilter, PassThroughFilter, Selection, selection_metrics
 from candere.learners import CoachLearner, TamerLearner
 from candere.metrics import EVAL_METRICS, FILTER_METRICS
 from candere.noise import (
@@ -83,7 +83,8 @@ def build_learner(config: RunConfig, domain, input_dim: int | None = None):
     )
 
 
-def filter_metrics(noise_filter, selection, stored: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+def filter_metrics(noise_filter: NoiseFilter | PassThroughFilter, selection: Selection, stored: np.ndarray,
+                   truth: np.ndarray) -> dict[str, float]:
     """The ``filter/*`` metrics of one minibatch update (metrics only): the truth-based quality
     of ``selection`` (:func:`candere.filter.selection_metrics`) and the filter's noise-rate
     estimate when it estimates one. ``stored``, ``truth``: the batch's labels ``(m,)``."""
