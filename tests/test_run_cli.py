@@ -108,6 +108,21 @@ def test_advance_calls_on_step_after_every_step(threshold_teacher):
     assert seen == list(range(1, 31))
 
 
+def test_a_run_stops_at_its_planned_steps(threshold_teacher):
+    """Run.done / Run.next_report: the one stop-at-steps rule of the CLI, the trainable and
+    the teaching session."""
+    config = RunConfig.from_dict({"steps": 50, "actor_hidden": [8], "batch_size": 4,
+                                  "eval_every": 20, "eval_episodes": 1,
+                                  "classifier_pretrain_epochs": 1, "pretrain_size": 5})
+    run = Run(config, teacher=threshold_teacher)
+    windows = []
+    while not run.done:
+        windows.append(run.next_report(20))
+        run.advance(windows[-1])
+    assert windows == [20, 20, 10] and run.steps == 50
+    assert run.next_report(20) == 1  # asked to go on, a finished run takes one more step
+
+
 def test_progress_bar_moves_with_the_steps_and_fits_80_columns(tmp_path):
     out = tmp_path / "run.jsonl"
     command = [sys.executable, "-m", "candere.run", "--steps", "1500", "--eval-every", "750",
