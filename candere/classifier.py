@@ -12,6 +12,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from candere.config import RunConfig
 from candere.networks import classifier_network
 
 
@@ -23,7 +24,7 @@ def labels_to_classes(labels: torch.Tensor) -> torch.Tensor:
 class FeedbackClassifier(nn.Module):
     """MLP over ``[observation, one_hot(action)]`` giving two logits (classes -1, +1)."""
 
-    def __init__(self, obs_dim: int, n_actions: int, hidden: tuple[int, ...] = (64, 64)):
+    def __init__(self, obs_dim: int, n_actions: int, hidden: tuple[int, ...] = RunConfig.classifier_hidden):
         super().__init__()
         self.n_actions = n_actions
         self.net = classifier_network(obs_dim, n_actions, hidden)
@@ -87,11 +88,11 @@ def pretrain_classifier(
     labels: np.ndarray,
     rng: np.random.Generator,
     *,
-    epochs: int = 100,
-    lr: float = 1e-3,
-    batch_size: int = 8,
+    epochs: int = RunConfig.classifier_pretrain_epochs,
+    lr: float = RunConfig.classifier_pretrain_lr,
+    batch_size: int = RunConfig.classifier_pretrain_batch,
     loss: str = "cross_entropy",
-    focal_gamma: float = 2.0,
+    focal_gamma: float = RunConfig.focal_gamma,
 ) -> list[float]:
     """Fit ``classifier`` on labelled pairs with Adam; returns the mean loss of each epoch.
 

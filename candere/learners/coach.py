@@ -26,7 +26,7 @@ import torch
 import torch.nn.functional as F
 
 from candere.buffer import FeedbackBatch
-from candere.config import ENTROPY_PLACEMENTS
+from candere.config import ENTROPY_PLACEMENTS, RunConfig
 from candere.learners.base import UpdateResult, WindowLearner
 
 
@@ -53,13 +53,13 @@ class CoachLearner(WindowLearner):
         self,
         obs_dim: int,
         n_actions: int,
-        hidden: tuple[int, ...] = (1024, 1024),
-        lr: float = 5e-5,
-        window: int = 10,
-        trace_decay: float = 0.35,
-        optimizer: str = "adam",
+        hidden: tuple[int, ...] = RunConfig.actor_hidden,
+        lr: float = RunConfig.actor_lr,
+        window: int = RunConfig.window,
+        trace_decay: float = RunConfig.trace_decay,
+        optimizer: str = RunConfig.actor_optimizer,
         entropy_coef: float = 0.0,
-        entropy_placement: str = "current",
+        entropy_placement: str = RunConfig.entropy_placement,
     ):
         if entropy_placement not in ENTROPY_PLACEMENTS:
             raise ValueError(f"unknown entropy_placement {entropy_placement!r}; "

@@ -19,6 +19,7 @@ import numpy as np
 import torch
 
 from candere.buffer import FeedbackBatch
+from candere.config import RunConfig
 from candere.learners.base import UpdateResult, WindowLearner
 
 
@@ -41,12 +42,12 @@ class TamerLearner(WindowLearner):
         self,
         obs_dim: int,
         n_actions: int,
-        hidden: tuple[int, ...] = (1024, 1024),
-        lr: float = 5e-5,
-        window: int = 10,
-        trace_decay: float = 0.35,
-        epsilon: float = 0.1,
-        optimizer: str = "adam",
+        hidden: tuple[int, ...] = RunConfig.actor_hidden,
+        lr: float = RunConfig.actor_lr,
+        window: int = RunConfig.window,
+        trace_decay: float = RunConfig.trace_decay,
+        epsilon: float = RunConfig.tamer_epsilon,
+        optimizer: str = RunConfig.actor_optimizer,
     ):
         super().__init__(obs_dim, n_actions, hidden, lr, window, trace_decay, optimizer)
         self.epsilon = float(epsilon)
