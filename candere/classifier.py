@@ -12,15 +12,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-
-def mlp(sizes: tuple[int, ...]) -> nn.Sequential:
-    """Linear layers of the given sizes with ReLU between them (none after the last)."""
-    layers: list[nn.Module] = []
-    for i, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
-        layers.append(nn.Linear(n_in, n_out))
-        if i < len(sizes) - 2:
-            layers.append(nn.ReLU())
-    return nn.Sequential(*layers)
+from candere.config import RunConfig
+from candere.networks import classifier_network
 
 
 def labels_to_classes(labels: torch.Tensor) -> torch.Tensor:
@@ -31,10 +24,10 @@ def labels_to_classes(labels: torch.Tensor) -> torch.Tensor:
 class FeedbackClassifier(nn.Module):
     """MLP over ``[observation, one_hot(action)]`` giving two logits (classes -1, +1)."""
 
-    def __init__(self, obs_dim: int, n_actions: int, hidden: tuple[int, ...] = (64, 64)):
+    def __init__(self, obs_dim: int, n_actions: int, hidden: tuple[int, ...] = RunConfig.classifier_hidden):
         super().__init__()
         self.n_actions = n_actions
-        self.net = mlp((obs_dim + n_actions, *hidden, 2))
+        self.net = classifier_network(obs_dim, n_actions, hidden)
 
     def forward(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Logits ``(n, 2)`` for states ``(n, obs_dim)`` and integer actions ``(n,)``."""
@@ -95,11 +88,11 @@ def pretrain_classifier(
     labels: np.ndarray,
     rng: np.random.Generator,
     *,
-    epochs: int = 100,
-    lr: float = 1e-3,
-    batch_size: int = 8,
+    epochs: int = RunConfig.classifier_pretrain_epochs,
+    lr: float = RunConfig.classifier_pretrain_lr,
+    batch_size: int = RunConfig.classifier_pretrain_batch,
     loss: str = "cross_entropy",
-    focal_gamma: float = 2.0,
+    focal_gamma: float = RunConfig.focal_gamma,
 ) -> list[float]:
     """Fit ``classifier`` on labelled pairs with Adam; returns the mean loss of each epoch.
 

@@ -26,8 +26,8 @@ import torch
 import torch.nn.functional as F
 
 from candere.buffer import FeedbackBatch
-from candere.config import ENTROPY_PLACEMENTS
-from candere.learners.base import WindowLearner
+from candere.config import ENTROPY_PLACEMENTS, RunConfig
+from candere.learners.base import UpdateResult, WindowLearner
 
 
 def softmax_entropy(log_probs: torch.Tensor) -> torch.Tensor:
@@ -53,13 +53,13 @@ class CoachLearner(WindowLearner):
         self,
         obs_dim: int,
         n_actions: int,
-        hidden: tuple[int, ...] = (1024, 1024),
-        lr: float = 5e-5,
-        window: int = 10,
-        trace_decay: float = 0.35,
-        optimizer: str = "adam",
+        hidden: tuple[int, ...] = RunConfig.actor_hidden,
+        lr: float = RunConfig.actor_lr,
+        window: int = RunConfig.window,
+        trace_decay: float = RunConfig.trace_decay,
+        optimizer: str = RunConfig.actor_optimizer,
         entropy_coef: float = 0.0,
-        entropy_placement: str = "current",
+        entropy_placement: str = RunConfig.entropy_placement,
     ):
         if entropy_placement not in ENTROPY_PLACEMENTS:
             raise ValueError(f"unknown entropy_placement {entropy_placement!r}; "
@@ -115,8 +115,8 @@ class CoachLearner(WindowLearner):
             loss = loss - self.entropy_coef * batch_entropy
         return loss, batch_entropy.detach()
 
-    def update(self, batch: FeedbackBatch, current_obs: np.ndarray | None = None) -> dict[str, float]:
-        """One optimiser step on ``batch``; returns ``{"loss", "entropy"}``."""
+    def update(self, batch: FeedbackBatch, current_obs: np.ndarray | None = None) -> UpdateResult:
+        """One optimiser step on ``batch``; its loss and the batch rows' mean entropy."""
         loss, entropy = self.loss(batch, current_obs)
         self.step_optimizer(loss)
-        return {"loss": loss.item(), "entropy": entropy.item()}
+        return UpdateResult(loss.item(), entropy.item())

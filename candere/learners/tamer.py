@@ -19,7 +19,8 @@ import numpy as np
 import torch
 
 from candere.buffer import FeedbackBatch
-from candere.learners.base import WindowLearner
+from candere.config import RunConfig
+from candere.learners.base import UpdateResult, WindowLearner
 
 
 class TamerLearner(WindowLearner):
@@ -41,12 +42,12 @@ class TamerLearner(WindowLearner):
         self,
         obs_dim: int,
         n_actions: int,
-        hidden: tuple[int, ...] = (1024, 1024),
-        lr: float = 5e-5,
-        window: int = 10,
-        trace_decay: float = 0.35,
-        epsilon: float = 0.1,
-        optimizer: str = "adam",
+        hidden: tuple[int, ...] = RunConfig.actor_hidden,
+        lr: float = RunConfig.actor_lr,
+        window: int = RunConfig.window,
+        trace_decay: float = RunConfig.trace_decay,
+        epsilon: float = RunConfig.tamer_epsilon,
+        optimizer: str = RunConfig.actor_optimizer,
     ):
         super().__init__(obs_dim, n_actions, hidden, lr, window, trace_decay, optimizer)
         self.epsilon = float(epsilon)
@@ -87,8 +88,8 @@ class TamerLearner(WindowLearner):
         predicted = self.network(rows.states).gather(1, rows.actions[:, None]).squeeze(1)
         return (rows.weights * (predicted - rows.labels) ** 2).sum() / len(batch.labels)
 
-    def update(self, batch: FeedbackBatch, current_obs: np.ndarray | None = None) -> dict[str, float]:
-        """One optimiser step on ``batch``; returns ``{"loss"}`` (``current_obs`` is unused)."""
+    def update(self, batch: FeedbackBatch, current_obs: np.ndarray | None = None) -> UpdateResult:
+        """One optimiser step on ``batch``; its loss, entropy NaN (``current_obs`` is unused)."""
         loss = self.loss(batch)
         self.step_optimizer(loss)
-        return {"loss": loss.item()}
+        return UpdateResult(loss.item(), float("nan"))
