@@ -35,8 +35,8 @@ import pandas as pd
 import pyarrow.fs as pafs
 
 from candere.metrics import METRICS
-from candere.orchestration.batching import LANE_SEEDS, LANES
 from candere.provenance import COMMIT_KEY
+from candere.tune.batching import LANE_SEEDS, LANES
 from tune_configs.figures import CONDITION_KEYS
 from tune_configs.variants import DEFAULT_VARIANT
 

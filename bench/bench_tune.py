@@ -24,11 +24,11 @@ import torch
 from ray import tune
 
 from candere.config import RunConfig
-from candere.orchestration.cluster import connect
-from candere.orchestration.experiment import ExperimentSpec, run_experiment
-from candere.orchestration.trial import split_config
 from candere.run import Run
-from candere.trainable import cached_teacher
+from candere.tune.cluster import connect
+from candere.tune.experiment import ExperimentSpec, run_experiment
+from candere.tune.trainable import cached_teacher
+from candere.tune.trial import split_config
 from tune_configs.grids import get_grid
 from tune_configs.presets import get_preset
 
@@ -82,7 +82,7 @@ def bench_overhead(storage: str, iterations: int = 8) -> None:
         plain.append(time.perf_counter() - start)
     clock = ResultClock()
     spec = ExperimentSpec(name="overhead", trials=[config], storage=storage, keep_checkpoints=4)
-    from candere.orchestration import experiment
+    from candere.tune import experiment
 
     original = experiment._tuner
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from analysis.load import load_results
 from analysis.synthetic import write_experiment_files, write_trial
-from candere.orchestration.results import DedupJsonLoggerCallback, clean_result_lines
+from candere.tune.results import DedupJsonLoggerCallback, clean_result_lines
 from tune_configs.figures import FIGURES
 
 CONDITION = FIGURES["fig:exp1"].conditions()[0]

@@ -147,7 +147,7 @@ def test_reading_facts_imports_no_environment_library_and_no_teacher():
 
 OTHER_PER_DOMAIN_TABLES = {
     "candere/domains.py": "the domain records themselves",
-    "candere/orchestration/cost.py": "seconds per step measured on this machine, not paper facts",
+    "candere/tune/cost.py": "seconds per step measured on this machine, not paper facts",
     "candere/teachers/hyperparameters.py": "the PPO recipe that trains each expert teacher",
     "tune_configs/presets.py": "each preset's horizon per domain (a fact of the preset)",
     "analysis/paper_claims.py": "thresholds of the claim checks (how much of a drop is unlearning)",

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 SCRIPT = """
 import os, sys
-from candere.orchestration.cluster import connect
+from candere.tune.cluster import connect
 import ray
 from ray._private import parameter, utils
 init, check = parameter.RayParams.__init__, utils.get_dashboard_dependency_error

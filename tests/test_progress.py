@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import io
 
-from candere.orchestration.progress import ProgressLine, format_progress
-from candere.tune import build_parser
+from candere.tune.cli import build_parser
+from candere.tune.progress import ProgressLine, format_progress
 
 
 def _line(width: int | None) -> str:
@@ -57,7 +57,7 @@ class _Trial:
 
 
 def test_refreshes_on_an_80_column_terminal_overwrite_without_remnants(monkeypatch):
-    monkeypatch.setattr("candere.orchestration.progress.terminal_width", lambda stream: 80)
+    monkeypatch.setattr("candere.tune.progress.terminal_width", lambda stream: 80)
     stream, clock = _Terminal(), _Clock()
     progress = ProgressLine("fig_exp1-local", 3, 30_000, stream=stream, clock=clock)
     progress.setup()

@@ -12,8 +12,8 @@ from dataclasses import fields
 import pytest
 
 from candere.config import RunConfig
-from candere.orchestration.cost import trial_seconds
-from candere.orchestration.trial import RUN_DEFAULTS, complete_trial, planned_steps, split_config
+from candere.tune.cost import trial_seconds
+from candere.tune.trial import RUN_DEFAULTS, complete_trial, planned_steps, split_config
 from tune_configs.grids import get_grid
 from tune_configs.presets import presets
 
@@ -21,8 +21,8 @@ from tune_configs.presets import presets
 def test_validating_a_trial_dict_imports_neither_ray_nor_torch():
     code = (
         "import sys\n"
-        "from candere.orchestration.trial import split_config\n"
-        "from candere.tune import resolve_trials\n"
+        "from candere.tune.trial import split_config\n"
+        "from candere.tune.cli import resolve_trials\n"
         "split_config({'domain': 'doorkey', 'algorithm': 'candere_tamer', 'noise': 0.2})\n"
         "resolve_trials('fig:exp1', 'smoke')\n"
         "try:\n"

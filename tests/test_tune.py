@@ -8,14 +8,14 @@ import json
 import pytest
 import yaml
 
-from candere import tune as cli
-from candere.orchestration.cost import grid_cpu_hours, ms_per_step
-from candere.orchestration.results import clean_result_lines
-from candere.orchestration.searcher import TrialListSearcher
-from candere.orchestration.storage import trial_folder_name, trial_id_of_folder
-from candere.orchestration.trial import split_config
 from candere.provenance import COMMIT_KEY, source_commit
-from candere.trainable import CandereTrainable
+from candere.tune import cli
+from candere.tune.cost import grid_cpu_hours, ms_per_step
+from candere.tune.results import clean_result_lines
+from candere.tune.searcher import TrialListSearcher
+from candere.tune.storage import trial_folder_name, trial_id_of_folder
+from candere.tune.trainable import CandereTrainable
+from candere.tune.trial import split_config
 from tune_configs.figures import CONDITION_KEYS, FIGURES, paper_figures_conditions
 from tune_configs.grids import PAPER_FIGURES, READING_STUDY, Grid, get_grid, grids
 from tune_configs.presets import get_preset
@@ -283,7 +283,7 @@ def test_bad_seeds_exit_2(capsys, value):
 
 
 def test_max_concurrent_on_a_resume_warns_that_it_does_not_apply(monkeypatch, capsys, tmp_path):
-    import candere.orchestration.experiment as experiment
+    import candere.tune.experiment as experiment
 
     (tmp_path / "fig_exp1-smoke").mkdir()
     (tmp_path / "fig_exp1-smoke" / "tuner.pkl").write_bytes(b"")  # what can_restore looks for

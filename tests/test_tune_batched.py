@@ -16,12 +16,12 @@ from pathlib import Path
 import pytest
 
 from analysis.load import load_results
-from candere import tune as cli
-from candere.orchestration.batching import LANES, group_seeds, trial_seeds
-from candere.orchestration.cost import batch_factor, trial_seconds
-from candere.orchestration.storage import trial_folder_name
-from candere.orchestration.trial import split_config
-from candere.trainable import CandereTrainable
+from candere.tune import cli
+from candere.tune.batching import LANES, group_seeds, trial_seeds
+from candere.tune.cost import batch_factor, trial_seconds
+from candere.tune.storage import trial_folder_name
+from candere.tune.trainable import CandereTrainable
+from candere.tune.trial import split_config
 from tune_configs.figures import CONDITION_KEYS
 from tune_configs.grids import get_grid
 from tune_configs.presets import get_preset
@@ -176,7 +176,7 @@ def test_sigkill_of_a_batched_grid_then_resume_reports_every_seeds_iterations_on
 
 
 def test_gpus_per_trial_reaches_the_experiment_and_its_resources(monkeypatch, tmp_path):
-    import candere.orchestration.experiment as experiment
+    import candere.tune.experiment as experiment
 
     monkeypatch.setattr(cli, "connect", lambda *args, **kwargs: "a stand-in cluster")
     seen = {}
@@ -202,7 +202,7 @@ def test_gpus_per_trial_reaches_the_experiment_and_its_resources(monkeypatch, tm
 
 
 def test_a_state_file_cut_short_by_a_kill_is_set_aside(tmp_path):
-    from candere.orchestration.storage import known_trial_ids
+    from candere.tune.storage import known_trial_ids
 
     folder = tmp_path / "exp"
     folder.mkdir()
@@ -216,7 +216,7 @@ def test_a_state_file_cut_short_by_a_kill_is_set_aside(tmp_path):
 
 
 def test_an_unreadable_experiment_state_starts_the_experiment_afresh(monkeypatch, tmp_path):
-    import candere.orchestration.experiment as experiment
+    import candere.tune.experiment as experiment
 
     folder = tmp_path / "exp"
     (folder / "aaaa_cartpole_seed0").mkdir(parents=True)

@@ -17,8 +17,8 @@ import pytest
 import ray
 from ray import cloudpickle
 
-from candere import tune as cli
-from candere.trainable import CandereTrainable
+from candere.tune import cli
+from candere.tune.trainable import CandereTrainable
 
 
 class FaultyTrainable(CandereTrainable):

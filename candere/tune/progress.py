@@ -20,7 +20,7 @@ from collections.abc import Callable
 from ray import tune
 from ray.tune.experiment import Trial
 
-from candere.orchestration.trial import planned_steps, reached_last_step
+from candere.tune.trial import planned_steps, reached_last_step
 
 RATE_WINDOW = 300.0
 """Seconds of recent progress the ETA's rate is measured over."""
@@ -58,7 +58,7 @@ def format_progress(name: str, done: int, total: int, running: int, pending: int
 
     The longest wording that fits in ``width - 1`` columns (the last column would make some
     terminals wrap) is used; if even the shortest does not fit, it is cut from the left, so
-    the ETA at its end stays visible. ``candere.tune.PROGRESS_HELP`` explains the fields.
+    the ETA at its end stays visible. ``candere.tune.cli.PROGRESS_HELP`` explains the fields.
     """
     pct = f"{percent:.0f}%"
     took, left = format_duration(elapsed), format_duration(eta)

@@ -25,11 +25,11 @@ import os
 import sys
 
 from candere.cli import OneLineParser, plain
-from candere.orchestration.batching import group_seeds
-from candere.orchestration.cluster import ClusterError, connect
-from candere.orchestration.cost import grid_cpu_hours
-from candere.orchestration.storage import StorageError, check_writable, experiment_name
-from candere.orchestration.trial import split_config
+from candere.tune.batching import group_seeds
+from candere.tune.cluster import ClusterError, connect
+from candere.tune.cost import grid_cpu_hours
+from candere.tune.storage import StorageError, check_writable, experiment_name
+from candere.tune.trial import split_config
 
 EXIT_OK, EXIT_TRIALS_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -46,7 +46,7 @@ progress line (stderr; rewritten in place on a terminal, one line every 30 s oth
   ETA          steps left / the step rate of the last 5 minutes (? until a trial reports)
   A narrow terminal gets a shorter wording (e.g. "12/30 done, 2 run, 16 wait, 0 err |
   43% | 6m10s, ETA 8m02s")."""
-"""The progress line's fields, for ``--help`` (the line: candere/orchestration/progress.py)."""
+"""The progress line's fields, for ``--help`` (the line: candere/tune/progress.py)."""
 
 
 class InputError(ValueError):
@@ -215,7 +215,7 @@ def list_grids(out=None) -> None:
             cells.append(f"{len(trials):>13} {grid_cpu_hours(trials):>8.2f}")
         print(f"{grid.name:28} {len(grid.conditions):>5} " + " ".join(cells), file=out)
     print("trials: as the preset groups seeds (--seeds-per-trial; smoke 1, local 10, paper 1). "
-          "CPU-hours: measured cost model (candere/orchestration/cost.py), one thread per "
+          "CPU-hours: measured cost model (candere/tune/cost.py), one thread per "
           "trial, seed-batched trials at their measured cost; wall time on N cores is about "
           "CPU-hours / N.", file=out)
 
@@ -243,14 +243,14 @@ def _print_outcome(outcome, out=None) -> None:
 def _can_resume(storage: str, name: str) -> bool:
     from ray import tune
 
-    from candere.orchestration.storage import join
+    from candere.tune.storage import join
 
     return bool(tune.Tuner.can_restore(join(storage, name)))
 
 
 def run(args: argparse.Namespace, trainable: type | None = None) -> int:
     """Validate, connect, run; returns the exit code."""
-    from candere.orchestration.experiment import ExperimentSpec, run_experiment
+    from candere.tune.experiment import ExperimentSpec, run_experiment
 
     seeds = parse_seeds(args.seeds) if args.seeds else None
     grid, preset, trials = resolve_trials(args.name, args.preset, seeds)
@@ -318,7 +318,7 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
 def main(argv: list[str] | None = None, *, trainable: type | None = None) -> int:
     """Entry point; returns the exit code (0 ok, 1 trials failed, 2 bad input).
 
-    ``trainable`` replaces :class:`candere.trainable.CandereTrainable` (tests use it to inject
+    ``trainable`` replaces :class:`candere.tune.trainable.CandereTrainable` (tests use it to inject
     failures); the command line always uses the default.
     """
     argv = list(sys.argv[1:] if argv is None else argv)

@@ -15,18 +15,18 @@ from dataclasses import dataclass, field
 
 from ray import tune
 
-from candere.orchestration.progress import ProgressLine
-from candere.orchestration.results import DedupJsonLoggerCallback
-from candere.orchestration.searcher import TrialListSearcher
-from candere.orchestration.storage import (
+from candere.tune.progress import ProgressLine
+from candere.tune.results import DedupJsonLoggerCallback
+from candere.tune.searcher import TrialListSearcher
+from candere.tune.storage import (
     join,
     known_trial_ids,
     move_orphans,
     normalise_storage,
     trial_folder_name,
 )
-from candere.orchestration.trial import planned_steps, reached_last_step
-from candere.trainable import CandereTrainable
+from candere.tune.trainable import CandereTrainable
+from candere.tune.trial import planned_steps, reached_last_step
 
 
 @dataclass

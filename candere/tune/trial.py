@@ -7,7 +7,7 @@ Ray nor torch is imported, so the driver checks a grid before anything starts):
   ``report_every`` (the run's ``eval_every`` where absent); the presets hand out complete
   trials, so their ``params.json`` states every setting;
 * :func:`split_config`: the validated :class:`candere.config.RunConfig` and the orchestration
-  keys, called by the driver (``candere.tune``) and by the worker (``candere.trainable``);
+  keys, called by the driver (``candere.tune``) and by the worker (``candere.tune.trainable``);
 * :func:`planned_steps`, :func:`reached_last_step`: what the cost model, the experiment
   runner and the progress line read of a trial.
 """
@@ -22,7 +22,7 @@ ORCHESTRATION_KEYS = ("report_every", "variant", "lane_seeds", "device")
 """Tune config keys that are not run settings: ``report_every`` = environment steps per
 Tune iteration (default: the run's ``eval_every``); ``variant`` = the name of the reading
 whose settings the config already holds (``tune_configs.variants``), a label for analysis;
-``lane_seeds`` = the seeds of a batched trial (:mod:`candere.orchestration.batching`; the
+``lane_seeds`` = the seeds of a batched trial (:mod:`candere.tune.batching`; the
 first equals ``seed``); ``device`` = where the (stacked) networks live, ``cpu`` (default),
 ``cuda`` or ``auto``."""
 DONE = "done"

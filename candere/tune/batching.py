@@ -4,7 +4,7 @@
 into trials of up to ``per_trial`` seeds each: consecutive seeds of the same condition (every
 config key but ``seed`` equal) share a trial, whose config keeps the first seed as ``seed``
 and lists all of them under ``lane_seeds`` (an orchestration key of
-:mod:`candere.trainable`, which then builds a :class:`candere.batched.BatchedRun`). A group of
+:mod:`candere.tune.trainable`, which then builds a :class:`candere.batched.BatchedRun`). A group of
 one seed stays a plain single-seed trial, so ``per_trial=1`` is exactly the per-seed grid.
 Each iteration of a batched trial reports every seed's metrics under ``lanes/<seed>``;
 ``analysis.load`` splits them into one per-seed trial each (docs/orchestration.md).

@@ -9,7 +9,7 @@ without paying for process start, imports and teacher loading again. All learnin
 stays in :mod:`candere.run`, which runs and is tested without Ray.
 
 The Tune config is a flat dict of :class:`candere.config.RunConfig` fields plus the
-orchestration keys, split and validated by :func:`candere.orchestration.trial.split_config`
+orchestration keys, split and validated by :func:`candere.tune.trial.split_config`
 (pure Python, also the driver's check).
 """
 
@@ -22,8 +22,8 @@ from pathlib import Path
 import torch
 from ray import tune
 
-from candere.orchestration.trial import DONE, split_config
 from candere.provenance import COMMIT_KEY, source_commit
+from candere.tune.trial import DONE, split_config
 
 CHECKPOINT_FILE = "run.pt"
 
@@ -75,9 +75,9 @@ class CandereTrainable(tune.Trainable):
         """Advance by ``report_every`` steps (less at the end); metrics plus ``done``.
 
         A batched trial reports ``env/steps``, ``done`` and each seed's metrics under
-        ``lanes/<seed>`` (:data:`candere.orchestration.batching.LANES`)."""
+        ``lanes/<seed>`` (:data:`candere.tune.batching.LANES`)."""
         from candere.batched import BatchedRun
-        from candere.orchestration.batching import LANES
+        from candere.tune.batching import LANES
 
         n = self.run.next_report(self.report_every)
         if isinstance(self.run, BatchedRun):
