@@ -10,10 +10,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
-import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +30,7 @@ from candere.domains import (
     register_domain,
     uniform_box_sampler,
 )
+from tests.import_probe import run_fresh
 from tune_configs import figures as tune_figures
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -135,12 +133,10 @@ def test_samplers_take_any_expert(threshold_teacher, rng):
 def test_reading_facts_imports_no_environment_library_and_no_teacher():
     # The analysis of stored results reads labels and success returns from the domain records
     # without gymnasium, and candere.domains does not import the teachers (torch).
-    code = ("import sys, candere.domains, candere.config, tune_configs.figures, analysis.summary, "
-            "analysis.figures; print(sorted(m for m in ('gymnasium', 'torch', 'candere.teachers') "
-            "if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
-                         check=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
-    assert out.stdout.strip() == "[]"
+    _, loaded = run_fresh("import candere.domains, candere.config, tune_configs.figures, "
+                          "analysis.summary, analysis.figures",
+                          ("gymnasium", "torch", "candere.teachers"))
+    assert loaded == []
 
 
 # --- no second tables -------------------------------------------------------------------------

@@ -9,10 +9,9 @@ the Ray-free parts of ``candere.tune`` in a fresh interpreter and looking for ``
 from __future__ import annotations
 
 import ast
-import os
-import subprocess
-import sys
 from pathlib import Path
+
+from tests.import_probe import run_fresh
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("candere", "analysis", "tune_configs")
@@ -47,11 +46,8 @@ def test_the_library_the_analysis_and_the_trial_checks_load_without_ray():
     modules = ["candere.run", "candere.batched", "analysis.pipeline", "analysis.load",
                "tune_configs.grids", "candere.tune.batching", "candere.tune.cost",
                "candere.tune.trial"]
-    code = (f"import importlib, sys\nfor m in {modules!r}: importlib.import_module(m)\n"
-            "print(sorted(m for m in sys.modules if m == 'ray' or m.startswith('ray.')))")
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
-                         check=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
-    assert out.stdout.strip() == "[]"
+    _, loaded = run_fresh("import " + ", ".join(modules), ("ray",))
+    assert loaded == []
 
 
 def test_ray_import_check_catches_a_function_level_import(tmp_path):

@@ -5,8 +5,6 @@ takes ``steps`` / ``report_every`` / ``actor_hidden`` from it."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from dataclasses import fields
 
 import pytest
@@ -14,13 +12,13 @@ import pytest
 from candere.config import RunConfig
 from candere.tune.cost import trial_seconds
 from candere.tune.trial import RUN_DEFAULTS, complete_trial, planned_steps, split_config
+from tests.import_probe import run_fresh
 from tune_configs.grids import get_grid
 from tune_configs.presets import presets
 
 
 def test_validating_a_trial_dict_imports_neither_ray_nor_torch():
     code = (
-        "import sys\n"
         "from candere.tune.trial import split_config\n"
         "from candere.tune.cli import resolve_trials\n"
         "split_config({'domain': 'doorkey', 'algorithm': 'candere_tamer', 'noise': 0.2})\n"
@@ -29,12 +27,10 @@ def test_validating_a_trial_dict_imports_neither_ray_nor_torch():
         "    split_config({'noise': 0.7})\n"
         "except ValueError as error:\n"
         "    print('refused:', error)\n"
-        "print(sorted(m for m in ('ray', 'torch') if m in sys.modules))\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         timeout=120).stdout.splitlines()
-    assert out[0] == "refused: noise must be in [0, 0.5), got 0.7"
-    assert out[-1] == "[]"
+    printed, loaded = run_fresh(code, ("ray", "torch"))
+    assert printed[0] == "refused: noise must be in [0, 0.5), got 0.7"
+    assert loaded == []
 
 
 @pytest.mark.parametrize("preset", ["smoke", "local", "paper"])
