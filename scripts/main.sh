@@ -3,7 +3,7 @@
 #   one grid of the paper on an embedded local Ray, then its figure from the stored results.
 #
 #   GRID     the grid to run (default fig:exp1; `python -m candere.tune list` shows all)
-#   PRESET   smoke | local | paper (default local: fig:exp1 is 0.43 CPU-hours by the cost model)
+#   PRESET   smoke | local | paper (default local: fig:exp1 is 0.22 CPU-hours by the cost model)
 #   STORAGE  where results go (default ./results); rerunning resumes an interrupted grid
 #   OUT      where the figures, table and report go (default ./figures)
 set -euo pipefail
