@@ -1,0 +1,77 @@
+"""Packing an experiment folder: Tune's files and every trial's results, and only the
+checkpoints a resume needs (the newest of each unfinished trial)."""
+
+from __future__ import annotations
+
+import json
+import tarfile
+
+import pytest
+
+from candere.tune.pack import main, pack_experiment
+
+
+def write_trial(root, name: str, rows: list[dict], checkpoints: list[int], partial_line=False):
+    trial = root / name
+    trial.mkdir()
+    (trial / "params.json").write_text(json.dumps({"seed": 0}))
+    lines = [json.dumps(row) for row in rows]
+    if partial_line:
+        lines.append('{"training_iteration": 9, "do')  # a write cut short by a kill
+    (trial / "result.json").write_text("\n".join(lines) + ("\n" if lines else ""))
+    for number in checkpoints:
+        folder = trial / f"checkpoint_{number:06d}"
+        folder.mkdir()
+        (folder / "run.pt").write_bytes(b"x" * 10)
+
+
+@pytest.fixture
+def experiment(tmp_path):
+    root = tmp_path / "grid-local"
+    root.mkdir()
+    (root / "experiment_state-2026-12-15_01-00-00.json").write_text("{}")
+    (root / "tuner.pkl").write_bytes(b"tuner")
+    write_trial(root, "a_finished", [{"training_iteration": 1, "done": False},
+                                     {"training_iteration": 2, "done": True}], [1, 2])
+    write_trial(root, "b_running", [{"training_iteration": 1, "done": False}], [3, 10],
+                partial_line=True)
+    write_trial(root, "c_started", [], [])
+    (root / ".orphans").mkdir()
+    (root / ".orphans" / "old.txt").write_text("old")
+    return root
+
+
+def test_pack_keeps_results_and_only_the_checkpoints_a_resume_needs(experiment, tmp_path):
+    archive = tmp_path / "out.tar.gz"
+    counts = pack_experiment(experiment, archive)
+    with tarfile.open(archive) as tar:
+        names = sorted(tar.getnames())
+    assert names == sorted([
+        "grid-local/experiment_state-2026-12-15_01-00-00.json",
+        "grid-local/tuner.pkl",
+        "grid-local/a_finished/params.json", "grid-local/a_finished/result.json",
+        "grid-local/b_running/params.json", "grid-local/b_running/result.json",
+        "grid-local/b_running/checkpoint_000010/run.pt",
+        "grid-local/c_started/params.json", "grid-local/c_started/result.json",
+    ])
+    assert counts == {"trials": 3, "finished": 1, "checkpoints": 1, "files": 9,
+                      "bytes": archive.stat().st_size}
+
+
+def test_unpacked_files_are_byte_identical(experiment, tmp_path):
+    archive = tmp_path / "out.tar.gz"
+    pack_experiment(experiment, archive)
+    target = tmp_path / "unpacked"
+    with tarfile.open(archive) as tar:
+        tar.extractall(target, filter="data")
+    for name in ["a_finished/result.json", "b_running/result.json",
+                 "b_running/checkpoint_000010/run.pt", "tuner.pkl"]:
+        assert (target / "grid-local" / name).read_bytes() == (experiment / name).read_bytes()
+
+
+def test_a_folder_that_is_not_an_experiment_is_refused(tmp_path, capsys):
+    with pytest.raises(ValueError, match="not a Tune experiment folder"):
+        pack_experiment(tmp_path, tmp_path / "out.tar.gz")
+    assert main([str(tmp_path), str(tmp_path / "out.tar.gz")]) == 2
+    assert "not a Tune experiment folder" in capsys.readouterr().err
+    assert not (tmp_path / "out.tar.gz").exists()
