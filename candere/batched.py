@@ -7,10 +7,13 @@ replaces the lanes' networks by stacked ones (:mod:`candere.learners.stacked`):
 
 * acting: one batched forward for the S current observations, then each lane draws its
   action from its own ``policy`` stream exactly as :meth:`CoachLearner.act` /
-  :meth:`TamerLearner.act` would;
-* everything that is not a network computation is the single-seed code, per lane
-  (:meth:`Run._record_step`: window, channel, buffer, environment, counters;
-  :meth:`Run._sample_batch`: each lane's minibatch indices from its own ``sample`` stream);
+  :meth:`TamerLearner.act` would (COACH: :func:`candere.learners.coach.act_rows`, the
+  arithmetic of ``Generator.choice`` vectorised over the lanes, one ``random()`` per lane);
+* everything else of an environment step is the single-seed code, per lane
+  (:meth:`Run._record_step`: window, channel, buffer, environment, counters), and so are
+  the minibatch indices (:meth:`Run._sample_index`, each lane's own ``sample`` stream); the
+  lanes' buffers store into one :class:`candere.buffer.LanesStorage`, so the S minibatches
+  are gathered with one fancy index per array;
 * the noise filter: one batched classifier forward ranks every lane's minibatch; the
   selection is the single-seed rule (stable argsort, ``B_c`` / ``B_n``) applied to every
   lane at once, and its metrics are computed for all lanes at once with exactly the
@@ -43,9 +46,11 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
+from candere.buffer import LanesStorage
 from candere.config import ESTIMATE, EVAL_POLICIES, RunConfig
 from candere.filter import NoiseFilter, lanes_selection_metrics, selection_sizes
 from candere.learners import CoachLearner
+from candere.learners.coach import act_rows
 from candere.learners.stacked import StackedClassifier, StackedCoach, StackedTamer
 from candere.metrics import EVAL_METRICS
 from candere.run import NAN, Run
@@ -109,6 +114,8 @@ class BatchedRun:
         filters = [lane.noise_filter for lane in self.lanes]
         self.classifier = (StackedClassifier(filters, self.device)
                            if isinstance(filters[0], NoiseFilter) else None)
+        self._policy_rngs = [lane.rngs["policy"] for lane in self.lanes]
+        self.storage = LanesStorage([lane.buffer for lane in self.lanes])
 
     @property
     def steps(self) -> int:
@@ -138,13 +145,13 @@ class BatchedRun:
         outputs = self.learner.outputs(inputs[:, None])[:, 0]  # (S, A)
         if self.coach:
             probs = torch.softmax(torch.as_tensor(outputs), dim=-1).numpy()
-        due = []
-        for k, lane in enumerate(self.lanes):
-            if self.coach:
-                action, log_prob = lane.learner.act_from_probabilities(probs[k], lane.rngs["policy"])
-            else:
-                action, log_prob = lane.learner.act_from_values(outputs[k], lane.rngs["policy"])
-            due.append(lane._record_step(inputs[k], action, log_prob))
+            actions, log_probs = act_rows(probs, self._policy_rngs)
+            chosen = zip(actions.tolist(), log_probs.tolist(), strict=True)
+        else:
+            chosen = (lane.learner.act_from_values(outputs[k], lane.rngs["policy"])
+                      for k, lane in enumerate(self.lanes))
+        due = [lane._record_step(inputs[k], action, log_prob)
+               for k, (lane, (action, log_prob)) in enumerate(zip(self.lanes, chosen, strict=True))]
         if any(due):
             if not all(due):
                 raise RuntimeError("the lanes of a batched run must start updating at the same step")
@@ -152,37 +159,33 @@ class BatchedRun:
 
     def _update(self, current_obs: np.ndarray) -> None:
         """One minibatch update of every lane (see :meth:`Run._update`)."""
-        sampled = [lane._sample_batch() for lane in self.lanes]
-        batches = [batch for batch, _ in sampled]
-        stored = np.stack([batch.labels for batch in batches])  # (S, m)
-        clean, flipped, labels, predicted = self._select(batches, stored)
-        index = np.concatenate([clean, flipped], axis=1)
-        filtered = [batch.subset(index[k]).with_labels(labels[k]) for k, batch in enumerate(batches)]
+        index = np.stack([lane._sample_index() for lane in self.lanes])  # (S, m) into each buffer
+        states, actions, stored = self.storage.queried(index)
+        clean, flipped, labels, predicted = self._select(states, actions, stored)
+        kept = np.concatenate([clean, flipped], axis=1)  # (S, k) into each minibatch
+        filtered = self.storage.batch(np.take_along_axis(index, kept, axis=1), labels)
         metrics = lanes_selection_metrics(clean, flipped, labels, predicted, stored,
-                                          np.stack([truth for _, truth in sampled]))
+                                          self.storage.truth(index))
         result = self.learner.update(filtered, current_obs)
-        if self.lanes[0].noise_filter.online and len(filtered[0].labels) > 0:
+        if self.lanes[0].noise_filter.online and kept.shape[1] > 0:
             # B_c comes first in every filtered batch; "clean" trains on it alone (Run._update)
-            online = filtered if self.config.classifier_online_data == "filtered" else \
-                [batch.subset(np.arange(clean.shape[1])) for batch in filtered]
-            self.classifier.train_online(
-                np.stack([batch.queried_states for batch in online]),
-                np.stack([batch.queried_actions for batch in online]),
-                np.stack([batch.labels for batch in online]))
+            n = kept.shape[1] if self.config.classifier_online_data == "filtered" else clean.shape[1]
+            self.classifier.train_online(np.ascontiguousarray(filtered.states[:, :n, -1]),
+                                         np.ascontiguousarray(filtered.actions[:, :n, -1]),
+                                         np.ascontiguousarray(filtered.labels[:, :n]))
         for k, lane in enumerate(self.lanes):
             lane._count_update(metrics[k], result.loss[k], result.entropy[k])
 
-    def _select(self, batches: list, stored: np.ndarray) -> LanesSelection:
+    def _select(self, states: np.ndarray, actions: np.ndarray, stored: np.ndarray) -> LanesSelection:
         """Every lane's :meth:`NoiseFilter.select` (one batched classifier forward), or every
         pair kept when the algorithm has no filter (:class:`candere.filter.PassThroughFilter`);
-        ``stored`` ``(S, m)`` the batches' labels."""
+        ``states`` ``(S, m, in)``, ``actions`` ``(S, m)`` and ``stored`` ``(S, m)``: the queried
+        pairs of the lanes' minibatches and their labels."""
         s, m = stored.shape
         if self.classifier is None:
             return LanesSelection(np.tile(np.arange(m), (s, 1)), np.zeros((s, 0), dtype=np.int64),
                                   stored, None)
-        losses, classes = self.classifier.losses(
-            np.stack([batch.queried_states for batch in batches]),
-            np.stack([batch.queried_actions for batch in batches]), stored)
+        losses, classes = self.classifier.losses(states, actions, stored)
         order = np.argsort(losses, axis=1, kind="stable")
         sizes = {self._selection_sizes(lane.noise_filter, m) for lane in self.lanes}
         if len(sizes) != 1:

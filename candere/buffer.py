@@ -18,6 +18,7 @@ When full, the oldest event is overwritten.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -57,6 +58,22 @@ class FeedbackBatch:
             self.states[index], self.actions[index], self.log_behaviour[index],
             self.mask[index], self.labels[index],
         )
+
+
+class LanesBatch(NamedTuple):
+    """The minibatches of S buffers (one per seed of a batched run), ``m`` events each,
+    stacked: :class:`FeedbackBatch`'s fields with a leading seed axis. No ground truth here."""
+
+    states: np.ndarray
+    """``(S, m, window, obs_dim)`` float32."""
+    actions: np.ndarray
+    """``(S, m, window)`` int64."""
+    log_behaviour: np.ndarray
+    """``(S, m, window)`` float32."""
+    mask: np.ndarray
+    """``(S, m, window)`` bool."""
+    labels: np.ndarray
+    """``(S, m)`` int64 in {-1, +1}."""
 
 
 class FeedbackBuffer:
@@ -148,3 +165,48 @@ class FeedbackBuffer:
         self._mask[:n] = state["mask"]
         self._labels[:n] = state["labels"]
         self._truth[:n] = state["truth"]
+
+
+_STORED = ("_states", "_actions", "_log_behaviour", "_mask", "_labels", "_truth")
+"""The arrays a :class:`FeedbackBuffer` stores, each ``(capacity, ...)``."""
+
+
+class LanesStorage:
+    """The stored arrays of S buffers of equal shapes as ``(S, capacity, ...)`` arrays.
+
+    Built from the S buffers of a batched run's lanes: their contents are copied in and each
+    buffer's arrays become views of its slice, so a buffer keeps adding, saving and restoring
+    events as before (in place), and S minibatches are gathered with one fancy index per array
+    instead of S. Gathering copies values, so a lane's batch is bit for bit its buffer's.
+    """
+
+    def __init__(self, buffers: list[FeedbackBuffer]):
+        shapes = {(b.capacity, b.window, b.obs_dim) for b in buffers}
+        if len(shapes) != 1:
+            raise ValueError(f"the buffers of a batched run must have equal shapes, got {shapes}")
+        self.rows = np.arange(len(buffers))[:, None]
+        for name in _STORED:
+            stacked = np.stack([getattr(b, name) for b in buffers])
+            setattr(self, name, stacked)
+            for k, buffer in enumerate(buffers):
+                setattr(buffer, name, stacked[k])
+
+    def batch(self, index: np.ndarray, labels: np.ndarray | None = None) -> LanesBatch:
+        """The events at ``index`` ``(S, m)`` (row ``k``: indices into buffer ``k``), with
+        their stored labels or ``labels`` ``(S, m)`` instead."""
+        rows = self.rows
+        return LanesBatch(
+            self._states[rows, index], self._actions[rows, index], self._log_behaviour[rows, index],
+            self._mask[rows, index], self._labels[rows, index] if labels is None else labels,
+        )
+
+    def queried(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The queried states ``(S, m, obs_dim)``, actions ``(S, m)`` and stored labels ``(S, m)``
+        of the events at ``index`` ``(S, m)``: what the noise filter sees of them."""
+        rows = self.rows
+        return (self._states[rows, index, -1], self._actions[rows, index, -1],
+                self._labels[rows, index])
+
+    def truth(self, index: np.ndarray) -> np.ndarray:
+        """Ground-truth labels ``(S, m)`` of the events at ``index`` ``(S, m)``. For metrics only."""
+        return self._truth[self.rows, index]

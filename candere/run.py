@@ -254,9 +254,13 @@ class Run:
             self._start_episode()
         return len(self.buffer) >= self.config.min_buffer
 
+    def _sample_index(self) -> np.ndarray:
+        """The buffer indices ``(m,)`` of the next minibatch (the ``sample`` stream's draw)."""
+        return self.buffer.sample_indices(self.config.events_per_batch, self.rngs["sample"])
+
     def _sample_batch(self):
         """The next minibatch of the buffer and its ground truth (for metrics only)."""
-        index = self.buffer.sample_indices(self.config.events_per_batch, self.rngs["sample"])
+        index = self._sample_index()
         return self.buffer.batch(index), self.buffer.truth(index)
 
     def _update(self, current_obs: np.ndarray) -> None:

@@ -35,6 +35,51 @@ def softmax_entropy(log_probs: torch.Tensor) -> torch.Tensor:
     return -(log_probs.exp() * log_probs).sum(dim=1)
 
 
+CHOICE_ATOL = 1e-9
+"""Largest ``|sum(p) - 1|`` of a normalised row that :func:`act_rows` samples itself: well
+inside ``Generator.choice``'s tolerance ``sqrt(eps)`` (1.5e-8), so every row it takes is one
+``choice`` would accept; other rows go to ``choice`` (and its error)."""
+
+
+def _row_sums(values: np.ndarray) -> np.ndarray:
+    """``(n,)`` sums of the rows of ``values`` ``(n, k)``, each bit for bit ``row.sum()``.
+
+    numpy sums a 1-D array of fewer than 8 entries left to right, as a row-wise reduction
+    does; from 8 entries on a 1-D sum is pairwise, so such rows are summed one by one.
+    """
+    if values.shape[1] < 8:
+        return values.sum(axis=1)
+    return np.array([row.sum() for row in values])
+
+
+def act_rows(probs: np.ndarray, rngs: list[np.random.Generator]) -> tuple[np.ndarray, np.ndarray]:
+    """One action per row of pi(.|s) ``(n, n_actions)``, row ``i`` drawn from ``rngs[i]``,
+    exactly as ``rngs[i].choice(n_actions, p=q)`` draws it, ``q`` the row in float64 divided
+    by its sum; returns the actions ``(n,)`` int64 and log pi(a|s) ``(n,)`` float64 (of the
+    float64 row before normalising, floored at 1e-30).
+
+    ``Generator.choice`` with ``p`` checks ``p``, then takes ``cdf = cumsum(q)``,
+    ``cdf /= cdf[-1]`` and returns ``searchsorted(cdf, random(), side="right")``: the number
+    of ``cdf`` entries ``<= u`` (``cdf`` is non-decreasing). The same arithmetic here is
+    vectorised over the rows, with one ``random()`` per row: the same draw, the same action,
+    without ``choice``'s per-call argument checks (about 10 us).
+    """
+    probs = np.asarray(probs).astype(np.float64)
+    q = probs / _row_sums(probs)[:, None]
+    valid = np.isfinite(q).all(axis=1) & (q >= 0.0).all(axis=1) & (
+        np.abs(_row_sums(q) - 1.0) <= CHOICE_ATOL)
+    if valid.all():
+        cdf = np.cumsum(q, axis=1)
+        cdf /= cdf[:, -1:]
+        draws = np.array([rng.random() for rng in rngs])  # (n,) in row order, as choice draws
+        actions = np.count_nonzero(cdf <= draws[:, None], axis=1).astype(np.int64)
+    else:  # choice itself, row by row: it raises its error on the invalid row
+        actions = np.array([rng.choice(q.shape[1], p=row) for row, rng in zip(q, rngs, strict=True)],
+                           dtype=np.int64)
+    log_probs = np.log(np.maximum(probs[np.arange(len(q)), actions], 1e-30))
+    return actions, log_probs
+
+
 class CoachLearner(WindowLearner):
     """Softmax policy ``pi_theta`` (an MLP) trained on feedback events.
 
@@ -81,9 +126,8 @@ class CoachLearner(WindowLearner):
 
     def act_from_probabilities(self, probs: np.ndarray, rng: np.random.Generator) -> tuple[int, float]:
         """Sample an action from pi(.|s) ``(n_actions,)``; returns it and log pi(a|s)."""
-        probs = probs.astype(np.float64)
-        action = int(rng.choice(self.n_actions, p=probs / probs.sum()))
-        return action, float(np.log(max(probs[action], 1e-30)))
+        actions, log_probs = act_rows(probs[None], [rng])
+        return int(actions[0]), float(log_probs[0])
 
     def loss(self, batch: FeedbackBatch, current_obs: np.ndarray | None = None
              ) -> tuple[torch.Tensor, torch.Tensor]:

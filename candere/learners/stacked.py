@@ -29,6 +29,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from candere.buffer import FeedbackBatch, LanesBatch
 from candere.learners.base import build_optimizer
 from candere.networks import StackedMLP
 
@@ -42,13 +43,12 @@ class LanesUpdateResult(NamedTuple):
     """``(S,)`` each seed's mean policy entropy over its batch rows; NaN for TAMER."""
 
 
-def stack_lanes(arrays: list[np.ndarray], device: torch.device | str = "cpu",
-                dtype: torch.dtype | None = None) -> torch.Tensor:
-    """Stack per-seed arrays into one ``(S, ...)`` tensor on ``device``."""
-    tensor = torch.as_tensor(np.stack(arrays))
-    if dtype is not None:
-        tensor = tensor.to(dtype)
-    return tensor.to(device)
+def stack_batches(batches: list[FeedbackBatch]) -> LanesBatch:
+    """S single-seed batches of ``m`` events each as one :class:`LanesBatch`."""
+    m = len(batches[0].labels)
+    if any(len(b.labels) != m for b in batches):
+        raise ValueError("every seed's batch must hold the same number of events")
+    return LanesBatch(*(np.stack([getattr(b, name) for b in batches]) for name in LanesBatch._fields))
 
 
 def split_optimizer_state(optimizer: torch.optim.Optimizer, params: list[nn.Parameter],
@@ -145,21 +145,20 @@ class _StackedWindowLearner(_StackedNetwork):
         self.trace_weights = first.trace_weights.to(self.device)
         self.load_lane_states([learner.optimizer.state_dict() for learner in learners])
 
-    def batch_tensors(self, batches: list) -> dict[str, torch.Tensor]:
-        """Stacked ``(S, m * W, ...)`` tensors of S batches of ``m`` events each."""
-        m = len(batches[0].labels)
-        if any(len(b.labels) != m for b in batches):
-            raise ValueError("every seed's batch must hold the same number of events")
+    def batch_tensors(self, batches: list | LanesBatch) -> dict[str, torch.Tensor]:
+        """Stacked ``(S, m * W, ...)`` tensors of S batches of ``m`` events each (a list of S
+        :class:`candere.buffer.FeedbackBatch`, or their stacked :class:`LanesBatch`)."""
+        batch = stack_batches(batches) if isinstance(batches, list) else batches
         d = self.device
-        states = stack_lanes([b.states for b in batches], d)  # (S, m, W, in)
-        s, _, w, n_in = states.shape
-        mask = stack_lanes([b.mask for b in batches], d, torch.float32)  # (S, m, W)
-        labels = stack_lanes([b.labels for b in batches], d, torch.float32)  # (S, m)
+        states = torch.as_tensor(batch.states).to(d)  # (S, m, W, in)
+        s, m, w, n_in = states.shape
+        mask = torch.as_tensor(batch.mask).to(torch.float32).to(d)  # (S, m, W)
+        labels = torch.as_tensor(batch.labels).to(torch.float32).to(d)  # (S, m)
         weights = self.trace_weights[None, None, :] * mask * labels[:, :, None]
         return {
             "states": states.reshape(s, m * w, n_in),
-            "actions": stack_lanes([b.actions for b in batches], d).reshape(s, m * w),
-            "log_behaviour": stack_lanes([b.log_behaviour for b in batches], d).reshape(s, m * w),
+            "actions": torch.as_tensor(batch.actions).to(d).reshape(s, m * w),
+            "log_behaviour": torch.as_tensor(batch.log_behaviour).to(d).reshape(s, m * w),
             "mask": mask.reshape(s, m * w),
             "labels": labels[:, :, None].expand(s, m, w).reshape(s, m * w),
             "trace": (self.trace_weights[None, None, :] * mask).reshape(s, m * w),
@@ -192,7 +191,7 @@ class StackedCoach(_StackedWindowLearner):
         x = torch.as_tensor(inputs, dtype=torch.float32).to(self.device)
         return torch.softmax(self.network(x), dim=-1).cpu().numpy()
 
-    def losses(self, batches: list, current_obs: np.ndarray | None = None
+    def losses(self, batches: list | LanesBatch, current_obs: np.ndarray | None = None
                ) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-seed regularised COACH losses ``(S,)`` and the batch rows' mean entropies ``(S,)``
         (as :meth:`candere.learners.CoachLearner.loss` per seed; ``current_obs`` ``(S, in)``)."""
@@ -203,7 +202,7 @@ class StackedCoach(_StackedWindowLearner):
             if current_obs is None:
                 raise ValueError("entropy_placement 'current' needs the current observations")
             current = torch.as_tensor(np.asarray(current_obs, dtype=np.float32)).to(self.device)
-            states = torch.cat([states, current.reshape(len(batches), 1, -1)], dim=1)
+            states = torch.cat([states, current.reshape(states.shape[0], 1, -1)], dim=1)
         log_probs_all = F.log_softmax(self.network(states), dim=-1)
         if at_current:
             log_probs_all, log_probs_current = log_probs_all[:, :-1], log_probs_all[:, -1]
@@ -219,7 +218,7 @@ class StackedCoach(_StackedWindowLearner):
             losses = losses - self.entropy_coef * batch_entropy
         return losses, batch_entropy.detach()
 
-    def update(self, batches: list, current_obs: np.ndarray | None = None) -> LanesUpdateResult:
+    def update(self, batches: list | LanesBatch, current_obs: np.ndarray | None = None) -> LanesUpdateResult:
         """One optimiser step for every seed; each seed's loss and entropy ``(S,)``."""
         losses, entropy = self.losses(batches, current_obs)
         self.step_optimizer(losses.sum())
@@ -233,17 +232,17 @@ class StackedTamer(_StackedWindowLearner):
         super().__init__(learners, device)
         self.epsilon = learners[0].epsilon
 
-    def losses(self, batches: list) -> torch.Tensor:
+    def losses(self, batches: list | LanesBatch) -> torch.Tensor:
         """Per-seed credit-weighted squared errors ``(S,)``."""
         t = self.batch_tensors(batches)
         predicted = self.network(t["states"]).gather(2, t["actions"][:, :, None]).squeeze(2)
         return (t["trace"] * (predicted - t["labels"]) ** 2).sum(dim=1) / t["events"]
 
-    def update(self, batches: list, current_obs: np.ndarray | None = None) -> LanesUpdateResult:
+    def update(self, batches: list | LanesBatch, current_obs: np.ndarray | None = None) -> LanesUpdateResult:
         """One optimiser step for every seed; each seed's loss ``(S,)``, entropy NaN."""
         losses = self.losses(batches)
         self.step_optimizer(losses.sum())
-        return LanesUpdateResult(losses.detach().cpu().numpy(), np.full(len(batches), np.nan))
+        return LanesUpdateResult(losses.detach().cpu().numpy(), np.full(losses.shape[0], np.nan))
 
 
 class StackedClassifier(_StackedNetwork):
