@@ -54,10 +54,15 @@ def ready(run) -> None:
     run.advance(3)
 
 
-def seconds_per_step(run, steps: int) -> float:
-    start = time.perf_counter()
+CLOCKS = {"wall": time.perf_counter, "cpu": time.thread_time}
+"""``--clock``: wall time, or this thread's CPU time (the whole step runs on it with one torch
+thread), which a loaded machine's scheduling does not inflate."""
+
+
+def seconds_per_step(run, steps: int, clock=time.perf_counter) -> float:
+    start = clock()
     run.advance(steps)
-    return (time.perf_counter() - start) / steps
+    return (clock() - start) / steps
 
 
 def floor_seconds(settings: dict, rate_cache: dict) -> float:
@@ -102,6 +107,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300, help="timed steps at the local preset")
     parser.add_argument("--paper-steps", type=int, default=4, help="timed steps at the paper width")
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--clock", choices=sorted(CLOCKS), default="wall",
+                        help="time steps by wall clock or by this thread's CPU time")
     parser.add_argument("--only", default=None, help="comma-separated setting names")
     parser.add_argument("--whole-trial", type=int, default=0, metavar="S",
                         help="instead: time one whole local-preset trial of S batched seeds "
@@ -114,7 +121,7 @@ def main() -> None:
         return
     sizes = [int(s) for s in args.sizes.split(",")]
     names = list(SETTINGS) if args.only is None else [n.strip() for n in args.only.split(",")]
-    print(f"load average at start: {os.getloadavg()[0]:.1f} (2 cores)")
+    print(f"load average at start: {os.getloadavg()[0]:.1f} (2 cores); clock: {args.clock}")
     rate_cache: dict = {}
     for name in names:
         settings = SETTINGS[name]
@@ -128,7 +135,7 @@ def main() -> None:
         times: dict[str, list[float]] = {key: [] for key in runs}
         for _ in range(args.rounds):
             for key, run in runs.items():
-                times[key].append(seconds_per_step(run, steps))
+                times[key].append(seconds_per_step(run, steps, CLOCKS[args.clock]))
         floor = floor_seconds(settings, rate_cache)
         single = statistics.median(times["S=1"]) if "S=1" in times else None
         print(f"\n{name} (actor {settings['actor_hidden']}, batch {settings['batch_size']}), "

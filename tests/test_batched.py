@@ -11,12 +11,12 @@ import pytest
 import torch
 
 from candere.batched import BatchedRun, resolve_device
-from candere.buffer import FeedbackBatch
+from candere.buffer import FeedbackBatch, FeedbackBuffer, LanesStorage
 from candere.classifier import FeedbackClassifier
 from candere.config import RunConfig
 from candere.filter import NoiseFilter
 from candere.learners import CoachLearner, TamerLearner
-from candere.learners.stacked import StackedClassifier, StackedCoach, StackedTamer
+from candere.learners.stacked import StackedClassifier, StackedCoach, StackedTamer, stack_batches
 from candere.metrics import METRICS
 from candere.run import Run
 
@@ -312,3 +312,61 @@ def test_batched_runs_refuse_what_they_cannot_batch():
                                   "actor_hidden": (16,), "batch_size": 8, "pretrain_size": 5})
     with pytest.raises(ValueError, match="seed-batched runs do not support assumed_noise='estimate'"):
         BatchedRun(config, [0, 1])
+
+
+def fill(buffer: FeedbackBuffer, rng: np.random.Generator, events: int) -> None:
+    """Add ``events`` random events of 1..window steps to ``buffer``."""
+    for _ in range(events):
+        k = int(rng.integers(1, buffer.window + 1))
+        buffer.add(rng.normal(size=(k, buffer.obs_dim)).astype(np.float32), rng.integers(ACTIONS, size=k),
+                   np.log(rng.uniform(0.2, 0.9, size=k)).astype(np.float32), int(rng.choice([-1, 1])),
+                   int(rng.choice([-1, 1])))
+
+
+def test_lanes_storage_gathers_what_each_buffer_gathers():
+    rng = np.random.default_rng(4)
+    buffers = [FeedbackBuffer(30, WINDOW, OBS) for _ in range(3)]
+    for buffer in buffers:
+        fill(buffer, rng, 12)
+    storage = LanesStorage(buffers)
+    for buffer in buffers:  # the buffers go on storing (and wrap around) through their views
+        fill(buffer, rng, 25)
+    index = np.stack([rng.choice(buffer.size, size=EVENTS, replace=False) for buffer in buffers])
+    labels = rng.choice([-1, 1], size=index.shape)
+    got = storage.batch(index, labels)
+    states, actions, stored = storage.queried(index)
+    for k, buffer in enumerate(buffers):
+        expected = buffer.batch(index[k])
+        for name in ("states", "actions", "log_behaviour", "mask"):
+            np.testing.assert_array_equal(getattr(got, name)[k], getattr(expected, name))
+        np.testing.assert_array_equal(got.labels[k], labels[k])
+        np.testing.assert_array_equal(storage.batch(index).labels[k], expected.labels)
+        np.testing.assert_array_equal(states[k], expected.queried_states)
+        np.testing.assert_array_equal(actions[k], expected.queried_actions)
+        np.testing.assert_array_equal(stored[k], expected.labels)
+        np.testing.assert_array_equal(storage.truth(index)[k], buffer.truth(index[k]))
+    # restoring a buffer writes into the storage
+    saved = buffers[1].state_dict()
+    fill(buffers[1], rng, 5)
+    buffers[1].load_state_dict(saved)
+    np.testing.assert_array_equal(storage.batch(index).states[1], buffers[1].batch(index[1]).states)
+    np.testing.assert_array_equal(storage.batch(index).states[1][:, :, 0], saved["states"][index[1]][:, :, 0])
+
+
+def test_lanes_storage_refuses_buffers_of_different_shapes():
+    with pytest.raises(ValueError, match="equal shapes"):
+        LanesStorage([FeedbackBuffer(30, WINDOW, OBS), FeedbackBuffer(31, WINDOW, OBS)])
+
+
+def test_stacked_update_of_a_lanes_batch_equals_that_of_the_list():
+    rng = np.random.default_rng(6)
+    batches = [random_batch(rng) for _ in range(3)]
+    current = rng.normal(size=(3, OBS)).astype(np.float32)
+    for kind in ("coach", "tamer"):
+        twins = [(StackedCoach if kind == "coach" else StackedTamer)(build_learners(kind, [1, 2, 3]))
+                 for _ in range(2)]
+        from_list = twins[0].update(batches, current)
+        from_lanes = twins[1].update(stack_batches(batches), current)
+        np.testing.assert_array_equal(from_list.loss, from_lanes.loss)
+        for a, b in zip(twins[0].params, twins[1].params, strict=True):
+            assert torch.equal(a, b)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from candere.buffer import FeedbackBatch, FeedbackBuffer
@@ -90,3 +91,72 @@ def test_positive_feedback_raises_probability_of_the_action():
         learner.update(FeedbackBatch(s, np.array([[1]]), np.log([[p]]).astype(np.float32),
                                      np.ones((1, 1), bool), np.array([1])))
     assert learner.action_probabilities(s[:, 0])[0, 1] > before + 0.2
+
+
+def choice_reference(probs32: np.ndarray, rng: np.random.Generator) -> tuple[int, float]:
+    """The action draw as it was written before ``act_rows``: ``Generator.choice`` on the row
+    in float64 divided by its sum, and the log of the float64 probability floored at 1e-30."""
+    probs = probs32.astype(np.float64)
+    action = int(rng.choice(len(probs), p=probs / probs.sum()))
+    return action, float(np.log(max(probs[action], 1e-30)))
+
+
+def probability_rows(rng: np.random.Generator, n: int, n_actions: int) -> np.ndarray:
+    """``(n, n_actions)`` float32 rows as the actor gives them and harder ones: softmax rows
+    (sums off 1 in float32), rows with exact zeros, near-one-hot rows, unnormalised rows."""
+    logits = rng.normal(scale=rng.choice([0.1, 3.0, 30.0], size=(n, 1)), size=(n, n_actions))
+    rows = torch.softmax(torch.as_tensor(logits, dtype=torch.float32), dim=1).numpy()
+    quarter = n // 4
+    rows[:quarter, 0] = 0.0  # an impossible action
+    rows[rows.sum(axis=1) == 0, 1] = 1.0  # (not all of them)
+    rows[quarter:2 * quarter] *= np.float32(1.0 + 1e-6)  # unnormalised float32 rows
+    rows[2 * quarter:3 * quarter, -1] = np.float32(1e-38)  # a subnormal-floor probability
+    return rows
+
+
+def test_act_rows_draws_what_generator_choice_draws():
+    from candere.learners.coach import act_rows
+
+    source = np.random.default_rng(7)
+    for n_actions in (2, 3, 4, 7, 8, 9, 12):
+        rows = probability_rows(source, 1500, n_actions)
+        lanes = [np.random.default_rng(seed) for seed in range(5)]
+        twins = [np.random.default_rng(seed) for seed in range(5)]
+        for start in range(0, len(rows), len(lanes)):
+            block = rows[start:start + len(lanes)]
+            actions, log_probs = act_rows(block, lanes[:len(block)])
+            for k, row in enumerate(block):
+                action, log_prob = choice_reference(row, twins[k])
+                assert actions[k] == action
+                assert log_probs[k] == log_prob  # bit for bit
+        for rng, twin in zip(lanes, twins, strict=True):  # the same number of draws consumed
+            assert rng.bit_generator.state == twin.bit_generator.state
+
+
+def test_act_rows_uses_every_action_at_its_probability():
+    from candere.learners.coach import act_rows
+
+    rng = np.random.default_rng(3)
+    probs = np.array([[0.1, 0.6, 0.3]], dtype=np.float32)
+    counts = np.bincount([act_rows(probs, [rng])[0][0] for _ in range(20000)], minlength=3)
+    np.testing.assert_allclose(counts / 20000, [0.1, 0.6, 0.3], atol=0.015)
+
+
+def test_act_rows_raises_what_choice_raises_on_invalid_rows():
+    from candere.learners.coach import act_rows
+
+    rows = np.array([[0.5, 0.5], [np.nan, 1.0]], dtype=np.float32)
+    with pytest.raises(ValueError, match="contain NaN"):
+        np.random.default_rng(0).choice(2, p=rows[1].astype(np.float64) / rows[1].astype(np.float64).sum())
+    with pytest.raises(ValueError, match="contain NaN"):
+        act_rows(rows, [np.random.default_rng(0), np.random.default_rng(1)])
+
+
+def test_single_seed_act_is_act_rows_of_one_row():
+    torch.manual_seed(0)
+    learner = CoachLearner(obs_dim=3, n_actions=4, hidden=(8,))
+    obs = np.random.default_rng(0).normal(size=(200, 3)).astype(np.float32)
+    rng, twin = np.random.default_rng(5), np.random.default_rng(5)
+    for row in obs:
+        expected = choice_reference(learner.action_probabilities(row[None])[0], twin)
+        assert learner.act(row, rng) == expected
