@@ -4,6 +4,7 @@ beside new, with hand-computed means."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pandas as pd
 
@@ -45,9 +46,15 @@ def test_final_changes_means_counts_and_unlimited_budget():
 
 
 def test_same_folder_changes_nothing_and_missing_files_are_reported(tmp_path, capsys):
-    assert main(["docs/results", "docs/results", "--out", str(tmp_path / "c.md")]) == 0
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("claims.csv", "summary_tests.csv"):  # any analysis output's: same on both sides
+        (out / name).write_text(Path("docs/results", name).read_text())
+    finals([["cartpole", "candere_coach", 0.3, 1000, 30, 0.0, s, v]
+            for s, v in enumerate([600.0, 700.0, 800.0])]).to_csv(out / "final_returns.csv", index=False)
+    assert main([str(out), str(out), "--out", str(tmp_path / "c.md")]) == 0
     page = (tmp_path / "c.md").read_text()
     assert "## Claims whose status changed (0 of" in page
-    assert "| cartpole | candere_coach | 0.3 | 1000 | 30 | 0 | 646 (10) | 646 (10) | 0 |" in page
-    assert main([str(tmp_path), "docs/results"]) == 2
+    assert "| cartpole | candere_coach | 0.3 | 1000 | 30 | 0 | 700 (3) | 700 (3) | 0 |" in page
+    assert main([str(tmp_path), str(out)]) == 2
     assert "claims.csv: missing" in capsys.readouterr().err
