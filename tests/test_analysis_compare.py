@@ -10,6 +10,8 @@ import pandas as pd
 
 from analysis.compare import claim_changes, final_changes, main, status_counts
 
+RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
+
 
 def finals(rows):
     return pd.DataFrame(rows, columns=["domain", "algorithm", "noise", "budget", "pretrain_size",
@@ -49,7 +51,7 @@ def test_same_folder_changes_nothing_and_missing_files_are_reported(tmp_path, ca
     out = tmp_path / "out"
     out.mkdir()
     for name in ("claims.csv", "summary_tests.csv"):  # any analysis output's: same on both sides
-        (out / name).write_text(Path("docs/results", name).read_text())
+        (out / name).write_text((RESULTS / name).read_text())
     finals([["cartpole", "candere_coach", 0.3, 1000, 30, 0.0, s, v]
             for s, v in enumerate([600.0, 700.0, 800.0])]).to_csv(out / "final_returns.csv", index=False)
     assert main([str(out), str(out), "--out", str(tmp_path / "c.md")]) == 0
