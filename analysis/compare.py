@@ -12,7 +12,6 @@ only: nothing is rerun.
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from pathlib import Path
@@ -21,10 +20,8 @@ import pandas as pd
 
 from analysis.claims import STATUSES
 from analysis.summary import summary_table
-
-FINAL_KEYS = ("domain", "algorithm", "noise", "budget", "pretrain_size", "pretrain_noise",
-              "variant")
-"""The columns of ``final_returns.csv`` that name a condition (``variant`` where present)."""
+from candere.cli import OneLineParser, plain
+from tune_configs.figures import CONDITION_KEYS
 
 
 def _read(folder: Path, name: str) -> pd.DataFrame:
@@ -79,7 +76,7 @@ def final_changes(old: pd.DataFrame, new: pd.DataFrame) -> pd.DataFrame:
     """Per condition, the mean final return over its seeds and the seed count, old beside
     new: the condition keys, ``old_mean``, ``old_n``, ``new_mean``, ``new_n``, ``delta``
     (new - old; NaN where either side has no seed)."""
-    keys = [k for k in FINAL_KEYS if k in old.columns and k in new.columns]
+    keys = [k for k in CONDITION_KEYS if k in old.columns and k in new.columns]
 
     def per_condition(frame: pd.DataFrame) -> pd.DataFrame:
         frame = frame.assign(budget=frame["budget"].astype(float).fillna(math.inf))
@@ -95,8 +92,10 @@ def final_changes(old: pd.DataFrame, new: pd.DataFrame) -> pd.DataFrame:
 
 
 def _number(value: float) -> str:
-    return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.0f}" \
-        if abs(value) >= 10 else f"{value:.3g}"
+    """A mean or change as a table cell: ``-`` for NaN, whole numbers from 10 on."""
+    if math.isnan(value):
+        return "-"
+    return f"{value:.0f}" if abs(value) >= 10 else f"{value:.3g}"
 
 
 def _table(header: list[str], rows: list[list[str]]) -> list[str]:
@@ -140,7 +139,7 @@ def changes_markdown(old_dir: str | Path, new_dir: str | Path) -> str:
     lines += _table(["domain", "noise", "variant", "before", "after", "paper"],
                     [[r.domain, f"{r.noise:g}", r.variant, r.old, r.new, r.paper]
                      for r in cells[cells["changed"]].itertuples()])
-    keys = [k for k in FINAL_KEYS if k in finals.columns]
+    keys = [k for k in CONDITION_KEYS if k in finals.columns]
     lines += ["", "## Mean final return per condition, before and after", ""]
     lines += _table([*keys, "before (n)", "after (n)", "change"],
                     [[_key(getattr(r, k)) for k in keys]
@@ -151,8 +150,7 @@ def changes_markdown(old_dir: str | Path, new_dir: str | Path) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: ``python -m analysis.compare OLD_DIR NEW_DIR [--out FILE]``."""
-    parser = argparse.ArgumentParser(prog="python -m analysis.compare",
-                                     description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(prog="python -m analysis.compare", description=plain(__doc__.split("\n\n")[0]))
     parser.add_argument("old", help="an earlier output folder of `python -m analysis`")
     parser.add_argument("new", help="a later one")
     parser.add_argument("--out", help="write the page here (default: standard output)")

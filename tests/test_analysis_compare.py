@@ -24,7 +24,7 @@ def test_claim_changes_and_counts():
     new = pd.DataFrame({"id": ["a", "b", "d"], "source": ["f1", "f1", "f3"],
                         "status": ["supported", "contradicted", "missing"]})
     changes = claim_changes(old, new).set_index("id")
-    assert changes.loc["a", "changed"] == False  # noqa: E712 (numpy bool)
+    assert not changes.loc["a", "changed"]
     assert (changes.loc["b", "old"], changes.loc["b", "new"]) == ("missing", "contradicted")
     assert (changes.loc["c", "new"], changes.loc["d", "old"]) == ("absent", "absent")
     assert changes["changed"].sum() == 3

@@ -16,14 +16,14 @@ experiment's name). No Ray here.
 
 from __future__ import annotations
 
-import argparse
 import json
 import re
 import sys
 import tarfile
 from pathlib import Path
 
-from candere.tune.trial import DONE
+from candere.cli import OneLineParser, plain
+from candere.tune.trial import reached_last_step
 
 CHECKPOINT = re.compile(r"checkpoint_(\d+)$")
 
@@ -42,63 +42,52 @@ def trial_finished(trial_dir: Path) -> bool:
             continue
         if isinstance(row, dict):
             last = row
-    return bool(last) and last.get(DONE) is True
+    return reached_last_step(last)
 
 
-def kept_checkpoints(trial_dir: Path) -> list[Path]:
-    """The checkpoint folders of ``trial_dir`` a resume needs: none for a finished trial,
-    the newest for any other."""
-    if trial_finished(trial_dir):
-        return []
+def newest_checkpoint(trial_dir: Path) -> Path | None:
+    """The highest-numbered ``checkpoint_*`` folder of ``trial_dir``; ``None`` if it has none."""
     found = sorted((int(m.group(1)), p) for p in trial_dir.iterdir()
                    if p.is_dir() and (m := CHECKPOINT.match(p.name)))
-    return [found[-1][1]] if found else []
-
-
-def archive_members(experiment: Path) -> list[Path]:
-    """Every file of ``experiment`` that goes into the archive, sorted (see the module
-    docstring)."""
-    out = []
-    for path in sorted(experiment.iterdir()):
-        if path.is_file():
-            out.append(path)
-        elif path.is_dir() and not path.name.startswith("."):
-            keep = set(kept_checkpoints(path))
-            for inner in sorted(path.iterdir()):
-                if inner.is_file():
-                    out.append(inner)
-                elif inner in keep:
-                    out.extend(sorted(p for p in inner.rglob("*") if p.is_file()))
-    return out
+    return found[-1][1] if found else None
 
 
 def pack_experiment(experiment: str | Path, archive: str | Path) -> dict[str, int]:
-    """Write ``archive`` (gzip tar) from the experiment folder ``experiment``.
+    """Write ``archive`` (gzip tar) from the experiment folder ``experiment``: its own files,
+    every trial folder's files, and the newest checkpoint of each unfinished trial (each
+    trial's ``result.json`` is read once).
 
     Returns ``{"trials", "finished", "checkpoints", "files", "bytes"}``: trial folders,
     finished trials, checkpoints kept, files written and the archive's size in bytes."""
     experiment = Path(experiment)
     if not (experiment.is_dir() and any(experiment.glob("experiment_state-*.json"))):
         raise ValueError(f"{experiment}: not a Tune experiment folder (no experiment_state-*.json)")
-    trials = [p for p in experiment.iterdir() if p.is_dir() and (p / "params.json").is_file()]
-    members = archive_members(experiment)
+    members: list[Path] = []
+    trials = finished = kept = 0
+    for path in sorted(experiment.iterdir()):
+        if path.is_file():
+            members.append(path)
+            continue
+        if not path.is_dir() or path.name.startswith("."):
+            continue  # .orphans/: folders of trials that run again (analysis skips them too)
+        trials += (path / "params.json").is_file()
+        members.extend(sorted(p for p in path.iterdir() if p.is_file()))
+        if trial_finished(path):
+            finished += 1
+        elif (checkpoint := newest_checkpoint(path)) is not None:
+            kept += 1
+            members.extend(sorted(p for p in checkpoint.rglob("*") if p.is_file()))
     with tarfile.open(archive, "w:gz") as tar:
         for path in members:
             tar.add(path, arcname=str(Path(experiment.name) / path.relative_to(experiment)),
                     recursive=False)
-    return {
-        "trials": len(trials),
-        "finished": sum(trial_finished(t) for t in trials),
-        "checkpoints": sum(len(kept_checkpoints(t)) for t in trials),
-        "files": len(members),
-        "bytes": Path(archive).stat().st_size,
-    }
+    return {"trials": trials, "finished": finished, "checkpoints": kept, "files": len(members),
+            "bytes": Path(archive).stat().st_size}
 
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: ``python -m candere.tune.pack EXPERIMENT ARCHIVE``."""
-    parser = argparse.ArgumentParser(prog="python -m candere.tune.pack",
-                                     description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(prog="python -m candere.tune.pack", description=plain(__doc__.split("\n\n")[0]))
     parser.add_argument("experiment", help="an experiment folder (<storage>/<grid>-<preset>)")
     parser.add_argument("archive", help="the .tar.gz to write")
     args = parser.parse_args(argv)
