@@ -15,6 +15,12 @@ batch's window rows) divided by this machine's single-thread matrix-multiply rat
 in the same run on the update's layer shapes. Targets (issue 14): at the local preset a
 10-seed batch costs at most 2.5x a single seed per step; at the paper width the per-seed
 cost is within 1.3x of the floor.
+
+The "kernels" column is what the stacked actor update's own arithmetic costs at that S, as it
+runs here: one forward and backward of a :class:`candere.networks.StackedMLP` of the setting's
+sizes on ``(S, rows, obs)`` inputs (``rows`` as for the floor) and its stacked Adam step, timed
+with the same clock, no environment, buffer or filter. A batched step cannot cost less than
+that, so "kernels x Run" is the lowest "S x Run" this arithmetic allows.
 """
 
 from __future__ import annotations
@@ -33,6 +39,8 @@ from bench_coach_step import layer_shapes, matmul_rate, update_flops  # noqa: E4
 from candere.batched import BatchedRun  # noqa: E402
 from candere.config import RunConfig  # noqa: E402
 from candere.filter import selection_sizes  # noqa: E402
+from candere.learners.base import build_optimizer  # noqa: E402
+from candere.networks import StackedMLP, actor_network  # noqa: E402
 from candere.run import Run  # noqa: E402
 
 SETTINGS = {
@@ -65,18 +73,45 @@ def seconds_per_step(run, steps: int, clock=time.perf_counter) -> float:
     return (clock() - start) / steps
 
 
-def floor_seconds(settings: dict, rate_cache: dict) -> float:
+def update_rows(settings: dict) -> int:
+    """Window rows ``(state, action)`` of one seed's actor minibatch (after the filter)."""
     config = config_of(settings).resolved()
     m = config.batch_size
     if settings["algorithm"].startswith("candere"):
         n_clean, n_flip = selection_sizes(m, config.noise, config.relabel_rate)
         m = n_clean + n_flip
-    rows = m * config.window
+    return m * config.window
+
+
+def floor_seconds(settings: dict, rate_cache: dict) -> float:
+    config = config_of(settings).resolved()
+    rows = update_rows(settings)
     shapes = layer_shapes(4, tuple(config.actor_hidden), 2)
     key = (rows, tuple(shapes))
     if key not in rate_cache:
         rate_cache[key] = matmul_rate(rows, shapes)
     return update_flops(rows, shapes) / rate_cache[key]
+
+
+def kernel_seconds(settings: dict, lanes: int, clock, repeats: int = 20) -> float:
+    """Median time of the stacked actor update's arithmetic for ``lanes`` seeds: forward,
+    backward and Adam step of a :class:`StackedMLP` on ``(lanes, rows, 4)`` inputs."""
+    config = config_of(settings).resolved()
+    rows = update_rows(settings)
+    nets = [actor_network(4, tuple(config.actor_hidden), 2) for _ in range(lanes)]
+    network = StackedMLP(nets)
+    optimizer = build_optimizer("adam", network.ordered_parameters(), config.actor_lr)
+    x = torch.randn(lanes, rows, 4)
+    signs = torch.randn(lanes, rows)
+    times = []
+    for _ in range(repeats + 3):
+        start = clock()
+        loss = (signs * torch.log_softmax(network(x), dim=-1)[..., 0]).sum()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        times.append(clock() - start)
+    return statistics.median(times[3:])
 
 
 def whole_trial(seeds: int, algorithm: str) -> None:
@@ -138,17 +173,20 @@ def main() -> None:
                 times[key].append(seconds_per_step(run, steps, CLOCKS[args.clock]))
         floor = floor_seconds(settings, rate_cache)
         single = statistics.median(times["S=1"]) if "S=1" in times else None
+        run_step = statistics.median(times["single Run"])
+        kernel_repeats = 3 if name.startswith("paper") else 20
         print(f"\n{name} (actor {settings['actor_hidden']}, batch {settings['batch_size']}), "
               f"median of {args.rounds} rounds of {steps} steps; floor {floor * 1e3:.2f} ms per seed-step")
         print(f"  {'':11} {'ms/step':>9} {'ms/seed-step':>13} {'steps/s/seed':>13} {'x S=1 step':>11} "
-              f"{'x floor/seed':>12}")
+              f"{'x floor/seed':>12} {'kernels ms':>10} {'kernels x Run':>13}")
         for key, values in times.items():
             median = statistics.median(values)
             lanes = 1 if key == "single Run" else int(key[2:])
             per_seed = median / lanes
             relative = f"{median / single:11.2f}" if single else f"{'':11}"
+            kernels = kernel_seconds(settings, lanes, CLOCKS[args.clock], kernel_repeats)
             print(f"  {key:11} {median * 1e3:9.2f} {per_seed * 1e3:13.3f} {1 / per_seed:13.1f} "
-                  f"{relative} {per_seed / floor:12.2f}")
+                  f"{relative} {per_seed / floor:12.2f} {kernels * 1e3:10.2f} {kernels / run_step:13.2f}")
         print(f"  load average now: {os.getloadavg()[0]:.1f}")
 
 
