@@ -51,6 +51,9 @@ class StackedMLP(nn.Module):
         for layer in zip(*linears, strict=True):
             self.weights.append(nn.Parameter(torch.stack([lin.weight.detach() for lin in layer]).to(device)))
             self.biases.append(nn.Parameter(torch.stack([lin.bias.detach() for lin in layer]).to(device)))
+        # the forward's (weight, bias) pairs as a plain tuple: indexing a ParameterList costs
+        # a Python call per layer and step (the same Parameter objects; moved in place by .to)
+        self._layers = tuple(zip(self.weights, self.biases, strict=True))
 
     def ordered_parameters(self) -> list[nn.Parameter]:
         """Parameters in the order of a single MLP's ``parameters()``: w0, b0, w1, b1, ..."""
@@ -61,8 +64,8 @@ class StackedMLP(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(S, n, in)`` -> ``(S, n, out)``."""
-        last = len(self.weights) - 1
-        for i, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+        last = len(self._layers) - 1
+        for i, (weight, bias) in enumerate(self._layers):
             x = torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
             if i < last:
                 x = torch.relu_(x)  # in place: baddbmm's backward does not need its output
