@@ -14,7 +14,10 @@ Deduplication (the rules ``docs/analysis.md`` states):
    iterations wins (ties: the larger last ``env/steps``, then the folder path sorted last);
 3. one condition + seed found in several experiments (e.g. a single-figure run and
    ``paper_figures``) is aggregated once: the trial with the largest last ``env/steps`` wins
-   (ties: more iterations, then the experiment name sorted first).
+   (ties: more iterations, then the experiment name sorted first). Where the two copies
+   differ at the environment steps both reported (any metric but ``time/*``), a warning says
+   so: the same seed should give the same curve, so a difference means different code or
+   settings (:func:`disagreeing_duplicate_warnings`).
 
 Nothing is raised for a bad file: each problem becomes one warning string naming the file, the
 rest is still loaded. Only "no results at all" raises :class:`NoResultsError`.
@@ -400,6 +403,7 @@ def load_results(paths: str | Sequence[str], max_depth: int = 3) -> Results:
         )
     trials["order"] = range(len(trials))
     _mark_duplicates(trials, warnings)
+    warnings.extend(disagreeing_duplicate_warnings(trials, frames))
     warnings.extend(mixed_commit_warnings(trials[trials["status"] == "used"]))
 
     used = trials[trials["status"] == "used"]
@@ -414,7 +418,7 @@ def load_results(paths: str | Sequence[str], max_depth: int = 3) -> Results:
     metric_cols = [m for m in METRICS if m in wide.columns]
     wide = wide[[*ID_COLUMNS, "training_iteration", "step", *metric_cols]]
     wide = wide.sort_values([*ID_COLUMNS, "step"], na_position="first").reset_index(drop=True)
-    trials = trials.drop(columns="order")
+    trials = trials.drop(columns=["order", "duplicate_of"])
     keep = [c for c in (*ID_COLUMNS, "path", "rows", "last_step", "target_steps", "status", "commits")
             if c in trials.columns]
     return Results(wide=wide, trials=trials[keep], warnings=warnings)
@@ -440,14 +444,47 @@ def _mark_duplicates(trials: pd.DataFrame, warnings: list[str]) -> None:
     )
     keyed = pd.Series([repr(tuple(row)) for row in ranked[key_cols].itertuples(index=False)],
                       index=ranked.index)
+    trials["duplicate_of"] = -1
     for _, group in ranked.groupby(keyed, sort=False):
         best = group.index[0]
         for index in group.index[1:]:
             trials.loc[index, "status"] = "duplicate seed"
+            trials.loc[index, "duplicate_of"] = best
             warnings.append(
                 f"{trials.loc[index, 'path']}: same condition and seed as "
                 f"{trials.loc[best, 'path']} (more env steps); counted once"
             )
+
+
+def disagreeing_duplicate_warnings(trials: pd.DataFrame, frames: list[pd.DataFrame]) -> list[str]:
+    """One warning per ``duplicate seed`` trial whose reports differ from the counted copy's
+    at the environment steps both reported (every metric of :data:`METRICS` but ``time/*``,
+    NaN equal to NaN). ``trials``: after :func:`_mark_duplicates` (``duplicate_of``: the
+    index of the counted copy); ``frames``: each trial's report frame, by ``trials['order']``."""
+    out = []
+    for index in trials.index[trials["status"] == "duplicate seed"]:
+        best = trials.loc[index, "duplicate_of"]
+        mine = frames[int(trials.loc[index, "order"])]
+        kept = frames[int(trials.loc[best, "order"])]
+        metrics = [m for m in METRICS if m != STEP and not m.startswith("time/")
+                   and m in mine.columns and m in kept.columns]
+        both = mine[[STEP, *metrics]].merge(kept[[STEP, *metrics]], on=STEP, suffixes=("", "@kept"))
+        if both.empty:
+            continue
+        differ = []
+        for metric in metrics:
+            a, b = both[metric].to_numpy(float), both[f"{metric}@kept"].to_numpy(float)
+            rows = np.flatnonzero(~((a == b) | (np.isnan(a) & np.isnan(b))))
+            differ += [(both[STEP].iloc[r], metric, a[r], b[r]) for r in rows]
+        if differ:
+            step, metric, a, b = min(differ, key=lambda d: d[0])
+            out.append(
+                f"{trials.loc[index, 'path']}: same condition and seed as "
+                f"{trials.loc[best, 'path']}, but {len(differ)} of {len(both) * len(metrics)} "
+                f"values at their {len(both)} common steps differ (first: {metric} at step "
+                f"{int(step)}: {a:.6g} here, {b:.6g} counted); different code or settings?"
+            )
+    return out
 
 
 # --- reshaping -------------------------------------------------------------------------------

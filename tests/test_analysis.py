@@ -106,6 +106,26 @@ def messy_root(tmp_path: Path) -> Path:
 # --- loading ---------------------------------------------------------------------------------
 
 
+def test_equal_copies_of_a_seed_in_two_experiments_give_no_difference_warning(tmp_path: Path) -> None:
+    cond = FIGURES["fig:exp1"].panels[1].conditions()[0]
+    rows = rows_for([10.0 * i for i in range(10)])
+    for name, count in (("exp_a", 10), ("exp_b", 6)):
+        write_experiment_files(tmp_path / name)
+        timed = [{**row, "time/steps_per_second": 100.0 + count} for row in rows[:count]]
+        write_trial(tmp_path / name, 0, config_of(cond, 0), timed, trial_id=f"{name}_0")
+    results = load_results([str(tmp_path / "exp_a"), str(tmp_path / "exp_b")])
+    assert (results.trials["status"] == "duplicate seed").sum() == 1
+    assert not [w for w in results.warnings if "common steps differ" in w]  # time/* may differ
+    # one value changed at one common step: the copy is reported
+    changed = [dict(row) for row in rows[:6]]
+    changed[3]["filter/pure_ratio"] = 0.5
+    write_trial(tmp_path / "exp_b", 0, config_of(cond, 0), changed, trial_id="exp_b_0")
+    results = load_results([str(tmp_path / "exp_a"), str(tmp_path / "exp_b")])
+    differ = [w for w in results.warnings if "common steps differ" in w]
+    assert len(differ) == 1
+    assert "1 of" in differ[0] and "filter/pure_ratio at step 400: 0.5 here, nan counted" in differ[0]
+
+
 def test_load_applies_dedup_rules_and_reports_bad_files(messy_root: Path) -> None:
     results = load_results(str(messy_root))
     wide = results.wide
@@ -126,6 +146,10 @@ def test_load_applies_dedup_rules_and_reports_bad_files(messy_root: Path) -> Non
     assert "aaaaa_00001" in text and "result.json: last line is not valid JSON" in text
     assert "aaaaa_00007_7" in text and "eval/return_mean is NaN (or absent) in every row" in text
     assert "no result rows yet" in text and "exp_empty" in text
+    # exp_b's copy of seed 2 reports 999 where exp_a's reports 300: a warning names both
+    differ = [w for w in results.warnings if "common steps differ" in w]
+    assert len(differ) == 1 and "exp_b" in differ[0].split(":")[0] and "exp_a" in differ[0]
+    assert "5 of" in differ[0] and "eval/return_mean at step 100: 999 here, 300 counted" in differ[0]
     # tidy long frame
     long = results.long
     assert list(long.columns) == ["experiment", "trial_id", "domain", "algorithm", "noise",
