@@ -17,7 +17,7 @@ Deduplication (the rules ``docs/analysis.md`` states):
    (ties: more iterations, then the experiment name sorted first). Where the two copies
    differ at the environment steps both reported (any metric but ``time/*``), a warning says
    so: the same seed should give the same curve, so a difference means different code or
-   settings (:func:`disagreeing_duplicate_warnings`).
+   settings (:func:`analysis.dedup.disagreeing_duplicate_warnings`).
 
 Nothing is raised for a bad file: each problem becomes one warning string naming the file, the
 rest is still loaded. Only "no results at all" raises :class:`NoResultsError`.
@@ -37,20 +37,13 @@ import numpy as np
 import pandas as pd
 import pyarrow.fs as pafs
 
+from analysis.columns import ID_COLUMNS, LONG_COLUMNS, STEP
+from analysis.dedup import disagreeing_duplicate_warnings, mark_duplicates, mixed_commit_warnings
 from candere.metrics import METRICS
 from candere.provenance import COMMIT_KEY
 from candere.tune.batching import LANE_SEEDS, LANES
 from tune_configs.figures import CONDITION_KEYS
 from tune_configs.variants import DEFAULT_VARIANT
-
-STEP = "env/steps"
-"""The metric used as the x axis; it becomes the ``step`` column."""
-
-ID_COLUMNS = ("experiment", "trial_id", *CONDITION_KEYS, "seed")
-"""Columns that identify a trial (one seed of one condition) in every frame."""
-
-LONG_COLUMNS = (*ID_COLUMNS, "step", "metric", "value")
-"""Columns of the tidy long frame."""
 
 _TRIAL_FILES = ("params.json", "result.json", "progress.csv")
 _TRIAL_ID_RE = re.compile(r"_([0-9a-f]{5}_\d{5})_")
@@ -211,20 +204,6 @@ def _trial_frame(rows: list[dict]) -> pd.DataFrame:
     frame[metric_cols] = frame[metric_cols].apply(pd.to_numeric, errors="coerce")
     frame = frame.drop_duplicates("training_iteration", keep="last")
     return frame.sort_values("training_iteration").reset_index(drop=True)
-
-
-def mixed_commit_warnings(trials: pd.DataFrame) -> list[str]:
-    """One warning per experiment whose trials ran more than one commit of the code.
-
-    ``trials`` has columns ``experiment`` and ``commits`` (each a list of the commits seen in
-    one trial's rows; empty for results written before commits were recorded)."""
-    out = []
-    for experiment, group in trials.groupby("experiment", sort=True):
-        seen = sorted({c for commits in group["commits"] for c in commits})
-        if len(seen) > 1:
-            out.append(f"experiment {experiment} mixes {len(seen)} versions of the code "
-                       f"({', '.join(c[:12] for c in seen)}): a resumed grid ran changed code")
-    return out
 
 
 def read_trial(fs: pafs.FileSystem, trial_dir: str) -> tuple[dict, pd.DataFrame, list[str]]:
@@ -402,7 +381,7 @@ def load_results(paths: str | Sequence[str], max_depth: int = 3) -> Results:
             + (f" ({warnings[-1]})" if warnings else "")
         )
     trials["order"] = range(len(trials))
-    _mark_duplicates(trials, warnings)
+    mark_duplicates(trials, warnings)
     warnings.extend(disagreeing_duplicate_warnings(trials, frames))
     warnings.extend(mixed_commit_warnings(trials[trials["status"] == "used"]))
 
@@ -422,69 +401,6 @@ def load_results(paths: str | Sequence[str], max_depth: int = 3) -> Results:
     keep = [c for c in (*ID_COLUMNS, "path", "rows", "last_step", "target_steps", "status", "commits")
             if c in trials.columns]
     return Results(wide=wide, trials=trials[keep], warnings=warnings)
-
-
-def _mark_duplicates(trials: pd.DataFrame, warnings: list[str]) -> None:
-    """Apply dedup rules 2 and 3 in place on ``trials['status']``."""
-    used = trials["status"] == "used"
-    ranked = trials[used].assign(path_key=trials["path"]).sort_values(
-        ["rows", "last_step", "path_key"], ascending=[False, False, False]
-    )
-    for trial_id, group in ranked.groupby("trial_id", sort=False):
-        for index in group.index[1:]:
-            trials.loc[index, "status"] = "duplicate trial"
-            warnings.append(
-                f"{trials.loc[index, 'path']}: trial {trial_id} also in "
-                f"{trials.loc[group.index[0], 'path']} (more iterations); this copy ignored"
-            )
-    used = trials["status"] == "used"
-    key_cols = [*CONDITION_KEYS, "seed"]
-    ranked = trials[used].sort_values(
-        ["last_step", "rows", "experiment"], ascending=[False, False, True]
-    )
-    keyed = pd.Series([repr(tuple(row)) for row in ranked[key_cols].itertuples(index=False)],
-                      index=ranked.index)
-    trials["duplicate_of"] = -1
-    for _, group in ranked.groupby(keyed, sort=False):
-        best = group.index[0]
-        for index in group.index[1:]:
-            trials.loc[index, "status"] = "duplicate seed"
-            trials.loc[index, "duplicate_of"] = best
-            warnings.append(
-                f"{trials.loc[index, 'path']}: same condition and seed as "
-                f"{trials.loc[best, 'path']} (more env steps); counted once"
-            )
-
-
-def disagreeing_duplicate_warnings(trials: pd.DataFrame, frames: list[pd.DataFrame]) -> list[str]:
-    """One warning per ``duplicate seed`` trial whose reports differ from the counted copy's
-    at the environment steps both reported (every metric of :data:`METRICS` but ``time/*``,
-    NaN equal to NaN). ``trials``: after :func:`_mark_duplicates` (``duplicate_of``: the
-    index of the counted copy); ``frames``: each trial's report frame, by ``trials['order']``."""
-    out = []
-    for index in trials.index[trials["status"] == "duplicate seed"]:
-        best = trials.loc[index, "duplicate_of"]
-        mine = frames[int(trials.loc[index, "order"])]
-        kept = frames[int(trials.loc[best, "order"])]
-        metrics = [m for m in METRICS if m != STEP and not m.startswith("time/")
-                   and m in mine.columns and m in kept.columns]
-        both = mine[[STEP, *metrics]].merge(kept[[STEP, *metrics]], on=STEP, suffixes=("", "@kept"))
-        if both.empty:
-            continue
-        differ = []
-        for metric in metrics:
-            a, b = both[metric].to_numpy(float), both[f"{metric}@kept"].to_numpy(float)
-            rows = np.flatnonzero(~((a == b) | (np.isnan(a) & np.isnan(b))))
-            differ += [(both[STEP].iloc[r], metric, a[r], b[r]) for r in rows]
-        if differ:
-            step, metric, a, b = min(differ, key=lambda d: d[0])
-            out.append(
-                f"{trials.loc[index, 'path']}: same condition and seed as "
-                f"{trials.loc[best, 'path']}, but {len(differ)} of {len(both) * len(metrics)} "
-                f"values at their {len(both)} common steps differ (first: {metric} at step "
-                f"{int(step)}: {a:.6g} here, {b:.6g} counted); different code or settings?"
-            )
-    return out
 
 
 # --- reshaping -------------------------------------------------------------------------------

@@ -303,7 +303,7 @@ def test_command_writes_every_figure_table_and_report(messy_root: Path, tmp_path
 
 
 def test_an_experiment_that_mixes_code_versions_is_warned_about() -> None:
-    from analysis.load import mixed_commit_warnings
+    from analysis.dedup import mixed_commit_warnings
 
     trials = pd.DataFrame({"experiment": ["a", "a", "b", "b"],
                            "commits": [["c1" * 20], ["c1" * 20, "c2" * 20], ["c3" * 20], []]})
