@@ -20,7 +20,7 @@ import pandas as pd
 
 from analysis.claims import STATUSES
 from analysis.summary import summary_table
-from candere.cli import OneLineParser, plain
+from candere.cli import OneLineParser, bad_input, plain
 from tune_configs.figures import CONDITION_KEYS
 
 
@@ -158,8 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         page = changes_markdown(args.old, args.new)
     except FileNotFoundError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
+        return bad_input(parser.prog, str(error))
     if args.out:
         Path(args.out).write_text(page, encoding="utf-8")
     else:

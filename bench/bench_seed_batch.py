@@ -20,7 +20,8 @@ The "kernels" column is what the stacked actor update's own arithmetic costs at 
 runs here: one forward and backward of a :class:`candere.networks.StackedMLP` of the setting's
 sizes on ``(S, rows, obs)`` inputs (``rows`` as for the floor) and its stacked Adam step, timed
 with the same clock, no environment, buffer or filter. A batched step cannot cost less than
-that, so "kernels x Run" is the lowest "S x Run" this arithmetic allows.
+that, so "kernels x Run" is the lowest "S x Run" this arithmetic allows. The single ``Run``
+row shows the one-lane kernels (timed once, shared with S=1).
 """
 
 from __future__ import annotations
@@ -179,12 +180,15 @@ def main() -> None:
               f"median of {args.rounds} rounds of {steps} steps; floor {floor * 1e3:.2f} ms per seed-step")
         print(f"  {'':11} {'ms/step':>9} {'ms/seed-step':>13} {'steps/s/seed':>13} {'x S=1 step':>11} "
               f"{'x floor/seed':>12} {'kernels ms':>10} {'kernels x Run':>13}")
+        kernels_by_lanes: dict[int, float] = {}  # "single Run" shows the one-lane kernels of S=1
         for key, values in times.items():
             median = statistics.median(values)
             lanes = 1 if key == "single Run" else int(key[2:])
             per_seed = median / lanes
             relative = f"{median / single:11.2f}" if single else f"{'':11}"
-            kernels = kernel_seconds(settings, lanes, CLOCKS[args.clock], kernel_repeats)
+            if lanes not in kernels_by_lanes:
+                kernels_by_lanes[lanes] = kernel_seconds(settings, lanes, CLOCKS[args.clock], kernel_repeats)
+            kernels = kernels_by_lanes[lanes]
             print(f"  {key:11} {median * 1e3:9.2f} {per_seed * 1e3:13.3f} {1 / per_seed:13.1f} "
                   f"{relative} {per_seed / floor:12.2f} {kernels * 1e3:10.2f} {kernels / run_step:13.2f}")
         print(f"  load average now: {os.getloadavg()[0]:.1f}")

@@ -22,7 +22,7 @@ import sys
 import tarfile
 from pathlib import Path
 
-from candere.cli import OneLineParser, plain
+from candere.cli import OneLineParser, bad_input, plain
 from candere.tune.trial import reached_last_step
 
 CHECKPOINT = re.compile(r"checkpoint_(\d+)$")
@@ -94,8 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         counts = pack_experiment(args.experiment, args.archive)
     except ValueError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
+        return bad_input(parser.prog, str(error))
     print(f"{args.archive}: {counts['trials']} trials ({counts['finished']} finished), "
           f"{counts['checkpoints']} checkpoints kept, {counts['files']} files, "
           f"{counts['bytes'] / 1e6:.1f} MB")
