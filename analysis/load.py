@@ -42,7 +42,7 @@ from analysis.dedup import disagreeing_duplicate_warnings, mark_duplicates, mixe
 from candere.metrics import METRICS
 from candere.provenance import COMMIT_KEY
 from candere.tune.batching import LANE_SEEDS, LANES
-from tune_configs.figures import CONDITION_KEYS
+from tune_configs.figures import CONDITION_KEYS, NO_OVERRIDES
 from tune_configs.variants import DEFAULT_VARIANT
 
 _TRIAL_FILES = ("params.json", "result.json", "progress.csv")
@@ -175,8 +175,9 @@ def _find_condition(config: dict) -> tuple[dict, list[str]]:
             for key, inner in value.items():
                 flat.setdefault(key, inner)
     wanted = (*CONDITION_KEYS, "seed")
-    # Results written before variants existed have no ``variant``: they ran the defaults.
-    missing = [key for key in wanted if key not in flat and key != "variant"]
+    # Results written before variants (or grid overrides) existed have no ``variant``
+    # (``overrides``): they ran the defaults (no overrides).
+    missing = [key for key in wanted if key not in flat and key not in ("variant", "overrides")]
     return {key: flat.get(key) for key in wanted}, missing
 
 
@@ -189,6 +190,7 @@ def _normalise_condition(values: dict) -> dict:
     out["pretrain_size"] = int(out["pretrain_size"]) if out["pretrain_size"] is not None else 0
     out["seed"] = int(out["seed"]) if out["seed"] is not None else -1
     out["variant"] = str(out["variant"]) if out.get("variant") is not None else DEFAULT_VARIANT
+    out["overrides"] = str(out["overrides"]) if out.get("overrides") is not None else NO_OVERRIDES
     return out
 
 

@@ -48,6 +48,10 @@ SETTINGS = {
     "local candere_coach": {"algorithm": "candere_coach", "actor_hidden": (64, 64), "batch_size": 64},
     "local deep_coach": {"algorithm": "deep_coach", "actor_hidden": (64, 64), "batch_size": 64},
     "paper candere_coach": {"algorithm": "candere_coach", "actor_hidden": (1024, 1024), "batch_size": 256},
+    "paper linear2 candere_coach": {"algorithm": "candere_coach", "actor_hidden": (1024,),
+                                    "classifier_hidden": (64,), "batch_size": 256},
+    "paper linear2 deep_coach": {"algorithm": "deep_coach", "actor_hidden": (1024,),
+                                 "classifier_hidden": (64,), "batch_size": 256},
 }
 
 

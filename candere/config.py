@@ -177,7 +177,12 @@ class RunConfig:
         values = dict(values)
         for key in ("actor_hidden", "classifier_hidden"):
             if key in values and not isinstance(values[key], tuple):
-                values[key] = tuple(int(v) for v in values[key])
+                widths = values[key]
+                if not isinstance(widths, (list, tuple)) or not all(
+                        isinstance(v, int) and not isinstance(v, bool) for v in widths):
+                    raise ValueError(f"{key} must be a list of hidden-layer widths (integers "
+                                     f">= 1), got {widths!r}")
+                values[key] = tuple(widths)
         return cls(**values)
 
     def to_dict(self) -> dict:
@@ -201,6 +206,8 @@ class RunConfig:
                 raise ValueError(f"{name} must be in [0, 0.5), got {value}")
         if self.budget != DOMAIN_DEFAULT:
             check_budget(self.budget)
+        if isinstance(self.seed, bool) or int(self.seed) != self.seed or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed}")
         positive = ("frequency", "steps", "batch_size", "window", "buffer_capacity",
                     "eval_every", "eval_episodes")
         for name in positive:

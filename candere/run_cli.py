@@ -17,8 +17,6 @@ import json
 import math
 import shlex
 import sys
-import typing
-from collections.abc import Callable
 from contextlib import nullcontext
 from dataclasses import fields
 
@@ -35,6 +33,7 @@ from candere.cli import (
 )
 from candere.config import DOMAIN_DEFAULT, DOMAIN_HYPERPARAMETERS, FIELD_CHOICES, RunConfig
 from candere.domains import domain_names
+from candere.settings import WIDTH_FIELDS, SettingError, parse_assignment, parse_setting
 
 PROG = "python -m candere.run"
 PROGRESS_SMOOTHING = 0.3
@@ -70,36 +69,6 @@ def _domain_defaults(key: str) -> str:
     return ", ".join(f"{domain} {values[key]}" for domain, values in DOMAIN_HYPERPARAMETERS.items())
 
 
-def _budget(text: str) -> int | str | None:
-    """``--budget``: an integer >= 0, ``unlimited`` (also ``none``, ``inf``) or ``default``."""
-    if text.lower() in ("none", "unlimited", "inf"):
-        return None
-    if text == DOMAIN_DEFAULT:
-        return DOMAIN_DEFAULT
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not a budget; expected an integer >= 0 (labels), 'unlimited' or "
-            f"'default' (the domain's: {_domain_defaults('budget')})")
-    return value
-
-
-def _widths(text: str) -> tuple[int, ...]:
-    """``--actor-hidden``: comma-separated hidden-layer widths, each an integer >= 1."""
-    try:
-        widths = tuple(int(v) for v in text.split(","))
-    except ValueError:
-        widths = ()
-    if not widths or min(widths) < 1:
-        raise argparse.ArgumentTypeError(
-            f"{text!r}: expected comma-separated hidden-layer widths, each an integer >= 1 "
-            "(e.g. 256,256)")
-    return widths
-
-
 def _int_at_least(minimum: int):
     def parse(text: str) -> int:
         try:
@@ -114,54 +83,33 @@ def _int_at_least(minimum: int):
     return parse
 
 
-def _json_value(text: str):
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
-
-
 def apply_set_options(parser: argparse.ArgumentParser, values: dict, items: list[str]) -> None:
-    """Put each ``--set KEY=VALUE`` into ``values`` (VALUE parsed as JSON when it can be);
-    a malformed item is a one-line parser error."""
+    """Put each ``--set KEY=VALUE`` into ``values``, VALUE parsed as the field KEY's option
+    text (:func:`candere.settings.parse_setting`); a malformed item, an unknown key or a
+    value the field cannot take is a one-line parser error."""
     for item in items:
-        key, sep, value = item.partition("=")
-        if not sep:
-            parser.error(f"--set takes KEY=VALUE, got {item!r}")
-        values[key] = _json_value(value)
+        try:
+            key, value = parse_assignment(item)
+        except SettingError as error:
+            parser.error(str(error))
+        values[key] = value
+
+
+def parse_given(parser: argparse.ArgumentParser, given: dict[str, str]) -> dict:
+    """The typed options' texts (``{field: text}``) as values, each through the same parser
+    as ``--set`` (:func:`candere.settings.parse_setting`), so both spellings of a setting give
+    the same value or the same one-line error."""
+    values = {}
+    for name, text in given.items():
+        try:
+            values[name] = parse_setting(name, text)
+        except SettingError as error:
+            parser.error(str(error))
+    return values
 
 
 COMMAND_OPTIONS = ("set", "threads", "out", "no_progress")
 """The options that are not run settings (every other option is a RunConfig field)."""
-FIELD_TYPES = {"budget": _budget, "seed": _int_at_least(0), "actor_hidden": _widths,
-               "classifier_hidden": _widths}
-"""Fields whose option text needs its own parser (every other field's follows its type)."""
-_NONE_WORDS = ("none", "null")
-
-
-def _converter(name: str, hint) -> Callable[[str], object]:
-    """The option parser of field ``name`` of type ``hint``: each type of a union is tried in
-    order (``int``, ``float``, then ``str`` takes any text); ``none`` is ``None`` where allowed."""
-    if name in FIELD_TYPES:
-        return FIELD_TYPES[name]
-    members = typing.get_args(hint) or (hint,)
-    kinds = [kind for kind in members if kind is not type(None)]
-    nullable = len(kinds) < len(members)
-    words = [{int: "an integer", float: "a number", str: "a word"}[kind] for kind in kinds]
-    expected = " or ".join(words + (["none"] if nullable else []))
-
-    def convert(text: str):
-        if nullable and text.lower() in _NONE_WORDS:
-            return None
-        for kind in kinds:
-            try:
-                return kind(text)
-            except ValueError:
-                continue
-        raise argparse.ArgumentTypeError(f"{text!r}: expected {expected}")
-
-    convert.__name__ = expected
-    return convert
 
 
 def _option_text(value) -> str:
@@ -201,20 +149,20 @@ def build_parser() -> argparse.ArgumentParser:
         "run settings", "every field of RunConfig (candere/config.py); an option not given "
         "takes the field's default")
     docs = attribute_docs(RunConfig)
-    hints = typing.get_type_hints(RunConfig)
     choices = _choices()
     for field in fields(RunConfig):
         name = field.name
         metavar = ("{" + ",".join(choices[name]) + "}" if name in choices
-                   else "W[,W...]" if FIELD_TYPES.get(name) is _widths
-                   else "DIR" if name == "teacher_record" else None)
+                   else "W[,W...]" if name in WIDTH_FIELDS
+                   else "DIR" if name == "teacher_record" else name.upper())
+        # Texts, parsed after argparse by the one parser of each field (parse_given).
         settings.add_argument("--" + name.replace("_", "-"), dest=name, default=argparse.SUPPRESS,
-                              type=_converter(name, hints[name]), metavar=metavar,
-                              help=_field_help(name, docs[name], field.default))
+                              metavar=metavar, help=_field_help(name, docs[name], field.default))
     command = parser.add_argument_group("command options")
     command.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                         help="any RunConfig field by its name, e.g. --set batch_size=64 (value "
-                         "parsed as JSON when it can be; repeatable; applied after the options)")
+                         help="any RunConfig field by its name, e.g. --set batch_size=64 or --set "
+                         "actor_hidden=1024 (the same value text as the field's option; "
+                         "repeatable; applied after the options)")
     command.add_argument("--threads", type=_int_at_least(1), default=1,
                          help="torch threads (default: 1)")
     command.add_argument("--out", default=None,
@@ -233,7 +181,8 @@ def parse_config(argv: list[str] | None) -> tuple[RunConfig, argparse.Namespace]
     """
     parser = build_parser()
     args = parser.parse_args(argv)
-    given = {name: value for name, value in vars(args).items() if name not in COMMAND_OPTIONS}
+    given = parse_given(parser, {name: value for name, value in vars(args).items()
+                                 if name not in COMMAND_OPTIONS})
     values = {**_record_config(parser, given.get("teacher_record")), **given}
     apply_set_options(parser, values, args.set)
     try:

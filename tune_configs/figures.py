@@ -23,9 +23,14 @@ from candere.algorithms import ALGORITHM_LABELS as ALGORITHM_LABELS  # re-export
 from candere.domains import domain_names, get_domain
 from tune_configs.variants import DEFAULT_VARIANT
 
-CONDITION_KEYS = ("domain", "algorithm", "noise", "budget", "pretrain_size", "pretrain_noise", "variant")
+CONDITION_KEYS = ("domain", "algorithm", "noise", "budget", "pretrain_size", "pretrain_noise", "variant",
+                  "overrides")
 """The keys of one condition. ``budget`` is ``None`` for unlimited feedback; ``variant`` names
-the reading of the paper (:data:`tune_configs.variants.VARIANTS`; the figures run ``default``)."""
+the reading of the paper (:data:`tune_configs.variants.VARIANTS`; the figures run ``default``);
+``overrides`` is the label of a grid's ``--set`` / ``--size`` settings
+(:mod:`tune_configs.overrides`; :data:`NO_OVERRIDES` for none, as the figures define them)."""
+NO_OVERRIDES = ""
+"""The ``overrides`` of a trial run without ``--set`` or ``--size``."""
 
 DOMAIN_LABELS: dict[str, str] = {name: get_domain(name).label for name in domain_names()}
 """``{domain: the paper's name}``, a view of :attr:`candere.domains.Domain.label`."""
@@ -67,7 +72,7 @@ class Panel:
         out = []
         for value in self.hue_values:
             condition = {"noise": 0.0, "pretrain_noise": 0.0, "variant": DEFAULT_VARIANT,
-                         **self.fixed, self.hue: value}
+                         "overrides": NO_OVERRIDES, **self.fixed, self.hue: value}
             for key, default in domain_defaults(condition["domain"]).items():
                 condition.setdefault(key, default)
             out.append({key: condition[key] for key in CONDITION_KEYS})

@@ -23,7 +23,7 @@ from pathlib import Path
 from candere.algorithms import ALGORITHMS
 from candere.config import DOMAIN_DEFAULT, ESTIMATE, RunConfig
 from candere.domains import domain_names
-from candere.run_cli import _budget, _widths, apply_set_options
+from candere.run_cli import apply_set_options, parse_given
 
 TEACH_DEFAULTS = {"noise": 0.0, "assumed_noise": ESTIMATE, "actor_hidden": (64, 64), "batch_size": 64,
                   "steps": 100_000}
@@ -37,24 +37,25 @@ def parse(argv: list[str] | None) -> tuple[RunConfig, argparse.Namespace]:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--domain", default="cartpole", choices=domain_names())
     parser.add_argument("--algorithm", default="candere_coach", choices=list(ALGORITHMS))
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--budget", type=_budget, default=DOMAIN_DEFAULT,
+    parser.add_argument("--seed", default="0")
+    parser.add_argument("--budget", default=DOMAIN_DEFAULT,
                         help="max labels; 'unlimited'; 'default' = the domain's (CartPole 1000)")
-    parser.add_argument("--steps", type=int, default=TEACH_DEFAULTS["steps"],
+    parser.add_argument("--steps", default=str(TEACH_DEFAULTS["steps"]),
                         help="steps before the run ends")
-    parser.add_argument("--actor-hidden", type=_widths, default=None, help="e.g. 64,64 (the default)")
+    parser.add_argument("--actor-hidden", default=None, help="e.g. 64,64 (the default)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="any RunConfig field (value parsed as JSON when it can be)")
+                        help="any RunConfig field (the same value text as python -m candere.run's option)")
     parser.add_argument("--host", default="127.0.0.1", help="address to bind (default: this machine only)")
     parser.add_argument("--port", type=int, default=8000, help="0 picks a free port")
     parser.add_argument("--speed", type=float, default=4.0, help="environment steps per second")
     parser.add_argument("--out", type=Path, default=None,
                         help="record directory (default: teaching/<domain>-<algorithm>-<time>)")
     args = parser.parse_args(argv)
-    values = {**TEACH_DEFAULTS, "domain": args.domain, "algorithm": args.algorithm, "seed": args.seed,
-              "budget": args.budget, "steps": args.steps}
+    typed = {"seed": args.seed, "budget": args.budget, "steps": args.steps}
     if args.actor_hidden is not None:
-        values["actor_hidden"] = args.actor_hidden
+        typed["actor_hidden"] = args.actor_hidden
+    values = {**TEACH_DEFAULTS, "domain": args.domain, "algorithm": args.algorithm,
+              **parse_given(parser, typed)}
     apply_set_options(parser, values, args.set)
     if values.get("teacher_record") is not None:
         parser.error("a teaching run has a person as teacher; teacher_record is for python -m candere.run")

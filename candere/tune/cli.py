@@ -30,6 +30,7 @@ from candere.tune.cluster import ClusterError, connect
 from candere.tune.cost import grid_cpu_hours
 from candere.tune.storage import StorageError, check_writable, experiment_name
 from candere.tune.trial import split_config
+from tune_configs.overrides import SIZES, OverrideError, apply_overrides, overrides_suffix, parse_overrides
 
 EXIT_OK, EXIT_TRIALS_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -73,7 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="CPUs (and torch threads) per trial (default 1)")
     parser.add_argument("--seeds-per-trial", type=int, default=None, metavar="S",
                         help="run up to S seeds of a condition as one batched trial (results "
-                        "stay per seed); default: the preset's (smoke 1, local 10, paper 1)")
+                        "stay per seed); default: the preset's (smoke 1, local 10, paper 1), "
+                        "1 for an actor 1024 wide (e.g. --size linear2)")
     parser.add_argument("--device", default=None, choices=["cpu", "cuda", "auto"],
                         help="where a trial's networks live (default cpu; cuda when "
                         "--gpus-per-trial is set)")
@@ -90,6 +92,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seeds", default=None, metavar="A-B|A,B,...",
                         help="run these seeds instead of the preset's (e.g. 3-9 to add seeds to "
                         "a grid run at the local preset's 0-2); its own experiment, like --only")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="set a run setting (any RunConfig field but the condition keys and "
+                        "seed; the same value text as python -m candere.run's options, e.g. "
+                        "actor_hidden=1024) on every trial, on top of the preset and variant "
+                        "(repeatable); the overrides name their own experiment "
+                        "(<grid>-<preset>-set-actor_hidden=1024)")
+    parser.add_argument("--size", default=None, choices=list(SIZES),
+                        help="the paper's network and batch size under one reading of the "
+                        "appendix: linear2 = one hidden layer of 1024 (classifier 64), hidden2 = "
+                        "2x1024 (classifier 64x64), both batch 256; settings as --set gives "
+                        "them (an explicit --set of the same key wins)")
     parser.add_argument("--dry-run", action="store_true",
                         help="print the trials (one JSON config per line) and exit")
     parser.add_argument("--ray-temp-dir", default=None,
@@ -125,10 +138,11 @@ def seeds_suffix(seeds: tuple[int, ...] | None) -> str:
     return "-seeds" + ",".join(str(seed) for seed in seeds)
 
 
-def resolve_trials(name: str, preset_name: str, seeds: tuple[int, ...] | None = None
-                   ) -> tuple[object, object, list[dict]]:
+def resolve_trials(name: str, preset_name: str, seeds: tuple[int, ...] | None = None,
+                   overrides: dict | None = None) -> tuple[object, object, list[dict]]:
     """The grid, the preset (with ``seeds`` instead of its own, if given) and the validated
-    trial configs; :class:`InputError` if bad."""
+    trial configs, with ``overrides`` (:func:`tune_configs.overrides.parse_overrides`) on top;
+    :class:`InputError` if bad."""
     import dataclasses
 
     from tune_configs.grids import get_grid
@@ -142,14 +156,31 @@ def resolve_trials(name: str, preset_name: str, seeds: tuple[int, ...] | None = 
     preset = dataclasses.replace(preset, seeds=seeds if seeds is not None else grid.seeds_at(preset))
     # Explicitly: a grid with seeds of its own (reading_study) would otherwise run those.
     trials = grid.trials(preset, preset.seeds)
+    if overrides:
+        trials = apply_overrides(trials, overrides)
     for number, config in enumerate(trials):
         try:
             split_config(config)
         except (ValueError, TypeError) as error:
             condition = {k: config.get(k) for k in ("domain", "algorithm", "noise", "seed")}
-            raise InputError(f"grid {grid.name}, preset {preset.name}, trial {number} "
+            given = f" with --set {overrides}" if overrides else ""
+            raise InputError(f"grid {grid.name}, preset {preset.name}{given}, trial {number} "
                              f"{condition}: {error}") from None
     return grid, preset, trials
+
+
+UNBATCHED_WIDTH = 1024
+"""Actors this wide (widest hidden layer) run one seed per trial unless ``--seeds-per-trial``
+says otherwise: there a step is arithmetic-bound and a 10-seed batch costs more per seed than
+ten single-seed trials (``bench/bench_seed_batch.py``: (1024,) at S=10 1.76x a single ``Run``
+per seed; (1024, 1024) 0.97 of a seed's cost per extra seed; docs/performance.md)."""
+
+
+def default_seeds_per_trial(preset_value: int, trials: list[dict]) -> int:
+    """The preset's seeds per trial, or 1 if any trial's actor is :data:`UNBATCHED_WIDTH`
+    wide or wider (e.g. the local preset with ``--size linear2``)."""
+    widest = max((max(t.get("actor_hidden") or [0]) for t in trials), default=0)
+    return 1 if widest >= UNBATCHED_WIDTH else preset_value
 
 
 def parse_only(filters: list[str]) -> dict[str, list[str]]:
@@ -253,14 +284,19 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
     from candere.tune.experiment import ExperimentSpec, run_experiment
 
     seeds = parse_seeds(args.seeds) if args.seeds else None
-    grid, preset, trials = resolve_trials(args.name, args.preset, seeds)
+    try:
+        overrides = parse_overrides(args.set, args.size)
+    except OverrideError as error:
+        raise InputError(str(error)) from None
+    grid, preset, trials = resolve_trials(args.name, args.preset, seeds, overrides)
     only = parse_only(args.only)
     if only:
         trials = select_trials(trials, only)
         if not trials:
             raise InputError(f"--only {' '.join(args.only)} leaves none of the "
                              f"{grid.name} trials")
-    per_trial = args.seeds_per_trial if args.seeds_per_trial is not None else preset.seeds_per_trial
+    per_trial = (args.seeds_per_trial if args.seeds_per_trial is not None
+                 else default_seeds_per_trial(preset.seeds_per_trial, trials))
     if per_trial < 1:
         raise InputError(f"--seeds-per-trial must be >= 1, got {per_trial}")
     if args.gpus_per_trial < 0:
@@ -272,8 +308,9 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
     if args.dry_run:
         for config in trials:
             print(json.dumps(config))
-        print(f"{len(trials)} trials, about {grid_cpu_hours(trials, args.cpus_per_trial):.2f} "
-              f"CPU-hours", file=sys.stderr)
+        shown = f" with overrides {overrides_suffix(overrides)[5:]}" if overrides else ""
+        print(f"{len(trials)} trials{shown}, about "
+              f"{grid_cpu_hours(trials, args.cpus_per_trial):.2f} CPU-hours", file=sys.stderr)
         return EXIT_OK
     for option in ("max_concurrent", "cpus_per_trial"):
         value = getattr(args, option)
@@ -281,7 +318,8 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
             raise InputError(f"--{option.replace('_', '-')} must be >= 1, got {value}")
     if args.max_failures < 0:
         raise InputError(f"--max-failures must be >= 0, got {args.max_failures}")
-    name = experiment_name(grid.alias, preset.name) + seeds_suffix(seeds) + subset_suffix(only)
+    name = (experiment_name(grid.alias, preset.name) + overrides_suffix(overrides)
+            + seeds_suffix(seeds) + subset_suffix(only))
     if "://" not in args.storage and not os.path.isabs(args.storage) and (
             "runtime_resources" in os.getcwd()):
         print(f"warning: --storage {args.storage} is relative to a Ray job's temporary working "

@@ -27,6 +27,12 @@ TEACHER_LOAD_SECONDS = {"cartpole": 0.5, "doorkey": 1.2, "lunarlander": 7.5}
 """Loading a PPO expert, once per worker process and domain (reused across trials)."""
 ITERATION_OVERHEAD_SECONDS = 0.03
 """Tune's cost per iteration: result processing and a small checkpoint."""
+ONE_HIDDEN_LAYER_SHARE: dict[int, float] = {1024: 25.8 / 139.0}
+"""An actor of one hidden layer of this width (the ``linear2`` size: 1024, batch 256) costs
+this share of the two-hidden-layer step of the same width: a single-seed CartPole
+CANDERE-COACH step of 25.8 ms at (1024,) against 139 ms at (1024, 1024), measured with
+``bench/bench_seed_batch.py --only "paper linear2 candere_coach"`` (docs/performance.md).
+Other widths of one layer are priced as two layers (an overestimate)."""
 BATCH_MARGINAL: dict[int, float] = {16: 0.25, 64: 0.25, 256: 0.6, 1024: 0.97}
 """Seed batching (``lane_seeds``): each seed beyond the first adds this share of a single
 seed's step cost, per actor width. Measured with ``bench/bench_seed_batch.py`` at 2x64
@@ -40,11 +46,13 @@ def batch_factor(width: int, seeds: int) -> float:
     return 1.0 + BATCH_MARGINAL[nearest] * (max(1, seeds) - 1)
 
 
-def ms_per_step(domain: str, width: int) -> float:
-    """Milliseconds per env step for ``domain`` and actor ``width`` (nearest measured width)."""
+def ms_per_step(domain: str, width: int, layers: int = 2) -> float:
+    """Milliseconds per env step for ``domain`` and an actor of ``layers`` hidden layers of
+    ``width`` (nearest measured width; one layer by :data:`ONE_HIDDEN_LAYER_SHARE`)."""
     table = MS_PER_STEP.get(domain, MS_PER_STEP["cartpole"])
     nearest = min(table, key=lambda w: abs(math.log2(w) - math.log2(max(1, width))))
-    return table[nearest]
+    share = ONE_HIDDEN_LAYER_SHARE.get(nearest, 1.0) if layers == 1 else 1.0
+    return table[nearest] * share
 
 
 def trial_seconds(config: dict) -> float:
@@ -53,11 +61,12 @@ def trial_seconds(config: dict) -> float:
     :func:`batch_factor` times a single seed's step cost)."""
     config = complete_trial(config)
     width = int(max(config["actor_hidden"]))
+    layers = len(config["actor_hidden"])
     steps = int(config["steps"])
     iterations = math.ceil(steps / int(config["report_every"]))
     seeds = len(trial_seeds(config))
     return (SETUP_SECONDS * seeds
-            + steps * ms_per_step(config["domain"], width) * batch_factor(width, seeds) / 1000.0
+            + steps * ms_per_step(config["domain"], width, layers) * batch_factor(width, seeds) / 1000.0
             + iterations * ITERATION_OVERHEAD_SECONDS)
 
 

@@ -18,10 +18,12 @@ from dataclasses import fields
 
 from candere.config import RunConfig
 
-ORCHESTRATION_KEYS = ("report_every", "variant", "lane_seeds", "device")
+ORCHESTRATION_KEYS = ("report_every", "variant", "overrides", "lane_seeds", "device")
 """Tune config keys that are not run settings: ``report_every`` = environment steps per
 Tune iteration (default: the run's ``eval_every``); ``variant`` = the name of the reading
 whose settings the config already holds (``tune_configs.variants``), a label for analysis;
+``overrides`` = the label of the grid's ``--set`` / ``--size`` settings, also already in the
+config (``tune_configs.overrides``; ``""`` for none), a label for analysis as well;
 ``lane_seeds`` = the seeds of a batched trial (:mod:`candere.tune.batching`; the
 first equals ``seed``); ``device`` = where the (stacked) networks live, ``cpu`` (default),
 ``cuda`` or ``auto``."""
