@@ -46,6 +46,10 @@ def build_parser() -> OneLineParser:
     parser.add_argument("--n-resamples", type=int, default=2000, help="bootstrap resamples "
                         "(default 2000)")
     parser.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
+    parser.add_argument("--overrides", default="", metavar="LABEL|SIZE",
+                        help="report on the trials run with these grid overrides: their label "
+                        "as in the experiment folder after -set- (e.g. batch_size=256) or a "
+                        "size name (linear2, hidden2); default: the trials without overrides")
     parser.add_argument("--formats", default="png,pdf", help="figure formats, comma-separated "
                         f"from {', '.join(FORMATS)} (default png,pdf)")
     return parser
@@ -75,6 +79,10 @@ def parse_args(argv: Sequence[str] | None = None):
             args.labels = tuple(resolve_labels([n for n in args.labels.split(",") if n]))
         except ValueError as error:
             parser.error(f"--labels: {error}")
+    from tune_configs.overrides import SIZES, overrides_label
+
+    if args.overrides in SIZES:
+        args.overrides = overrides_label(SIZES[args.overrides].settings)
     if Path(args.out).exists() and not Path(args.out).is_dir():
         parser.error(f"--out {args.out}: is a file; expected a folder (created if needed)")
     return args
@@ -85,7 +93,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
     settings = Settings(smooth=args.smooth, stat=args.stat, last_frac=args.last_frac,
                         alpha=args.alpha, n_resamples=args.n_resamples, seed=args.seed,
-                        formats=args.formats, labels=args.labels, y_range=args.y_range)
+                        formats=args.formats, labels=args.labels, y_range=args.y_range,
+                        overrides=args.overrides)
     try:
         out = run_analysis(args.paths, args.out, settings)
     except NoResultsError as error:

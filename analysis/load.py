@@ -62,8 +62,8 @@ class Results:
     :data:`candere.metrics.METRICS` present in the files (NaN where absent).
     ``trials``: one row per trial folder found (also empty and dropped ones); columns
     :data:`ID_COLUMNS`, ``path``, ``rows``, ``last_step``, ``target_steps`` (config ``steps``
-    if set), ``status`` (``used`` / ``no results`` / ``duplicate trial`` / ``duplicate seed``
-    / ``bad config``).
+    if set), ``actor_hidden`` / ``batch_size`` (:func:`size_columns`), ``status`` (``used``
+    / ``no results`` / ``duplicate trial`` / ``duplicate seed`` / ``bad config``).
     ``warnings``: human-readable problems, each naming its file.
     """
 
@@ -179,6 +179,16 @@ def _find_condition(config: dict) -> tuple[dict, list[str]]:
     # (``overrides``): they ran the defaults (no overrides).
     missing = [key for key in wanted if key not in flat and key not in ("variant", "overrides")]
     return {key: flat.get(key) for key in wanted}, missing
+
+
+def size_columns(config: dict) -> dict:
+    """The run size of a trial config, for the size ladder (:mod:`analysis.size_ladder`):
+    ``actor_hidden`` as ``"64x64"`` (``""`` if the config does not say), ``batch_size``
+    (events; NaN if absent)."""
+    widths = config.get("actor_hidden")
+    batch = config.get("batch_size")
+    return {"actor_hidden": "x".join(str(int(w)) for w in widths) if isinstance(widths, list) else "",
+            "batch_size": float(batch) if isinstance(batch, (int, float)) else math.nan}
 
 
 def _normalise_condition(values: dict) -> dict:
@@ -315,6 +325,7 @@ def _trial_result(fs: pafs.FileSystem, trial_dir: str, rows: list[dict], config:
         return info, pd.DataFrame(), warnings
     info.update(_normalise_condition(condition))
     info["target_steps"] = config.get("steps")
+    info.update(size_columns(config))
 
     if frame.empty or STEP not in frame.columns:
         if not (frame.empty and warnings):  # an unreadable result.json is warned about once
@@ -400,7 +411,8 @@ def load_results(paths: str | Sequence[str], max_depth: int = 3) -> Results:
     wide = wide[[*ID_COLUMNS, "training_iteration", "step", *metric_cols]]
     wide = wide.sort_values([*ID_COLUMNS, "step"], na_position="first").reset_index(drop=True)
     trials = trials.drop(columns=["order", "duplicate_of"])
-    keep = [c for c in (*ID_COLUMNS, "path", "rows", "last_step", "target_steps", "status", "commits")
+    keep = [c for c in (*ID_COLUMNS, "path", "rows", "last_step", "target_steps", "actor_hidden",
+                        "batch_size", "status", "commits")
             if c in trials.columns]
     return Results(wide=wide, trials=trials[keep], warnings=warnings)
 

@@ -12,11 +12,12 @@ import pandas as pd
 from analysis.aggregate import aggregate_curves, coverage
 from analysis.claims import ClaimData, check_claims
 from analysis.figures import ALGORITHM_COLORS, draw_all, labels_with_results
-from analysis.load import load_results
+from analysis.load import NoResultsError, load_results
 from analysis.paper_claims import paper_claims
 from analysis.reading_study import write_reading_study
 from analysis.report import ReportInputs, write_report
 from analysis.scores import FINAL_FRAC, final_performance
+from analysis.size_ladder import draw_ladder, ladder_markdown, ladder_table
 from analysis.summary import (
     comparisons_markdown,
     summary_comparisons,
@@ -24,7 +25,7 @@ from analysis.summary import (
     summary_markdown,
     summary_table,
 )
-from tune_configs.figures import PURE_RATIO, RETURN
+from tune_configs.figures import NO_OVERRIDES, PURE_RATIO, RETURN
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,10 @@ class Settings:
     (:func:`analysis.figures.labels_with_results`)."""
     y_range: str = "domain"
     """Return axes: ``"domain"`` (the domain's return range) or ``"data"`` (autoscaled)."""
+    overrides: str = NO_OVERRIDES
+    """The grid overrides (:func:`tune_configs.overrides.overrides_label`) whose trials the
+    figures, claims, summary and reading study are of; ``""``: the trials run without
+    ``--set`` / ``--size``. The size ladder always uses every trial."""
 
 
 SMOKE_NOTE = ("Smoke preset (1 seed, a few hundred steps): a check that everything runs; "
@@ -67,12 +72,20 @@ def smoke_experiments(trials: pd.DataFrame) -> list[str]:
     return sorted(name for name in used if re.search(r"-smoke(?:-|$)", name))
 
 
-def complete_trials(results) -> pd.DataFrame:
-    """The rows of ``results.wide`` whose trial ran every planned step (``last_step`` reached
-    the config's ``steps``): a grid still running must not count half-run seeds."""
+def complete_trials(results, wide: pd.DataFrame | None = None) -> pd.DataFrame:
+    """The rows of ``wide`` (default ``results.wide``) whose trial ran every planned step
+    (``last_step`` reached the config's ``steps``): a grid still running must not count
+    half-run seeds."""
     trials = results.trials
     done = trials[(trials["status"] == "used") & (trials["last_step"] >= trials["target_steps"])]
-    return results.wide[results.wide["trial_id"].isin(done["trial_id"])]
+    wide = results.wide if wide is None else wide
+    return wide[wide["trial_id"].isin(done["trial_id"])]
+
+
+def overrides_view(wide: pd.DataFrame, overrides: str) -> pd.DataFrame:
+    """The rows of ``wide`` run with ``overrides``, relabelled as run without, so that the
+    figures' conditions (which say no overrides) select them."""
+    return wide[wide["overrides"] == overrides].assign(overrides=NO_OVERRIDES)
 
 
 def run_analysis(paths: Sequence[str], out_dir: str | Path,
@@ -83,24 +96,35 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
     settings = settings or Settings()
     out_dir = Path(out_dir)
     results = load_results(list(paths))  # NoResultsError before anything is created
+    present = sorted(set(results.wide["overrides"]))
+    if settings.overrides not in present:
+        raise NoResultsError(f"--overrides {settings.overrides!r}: no trials were run with these "
+                             f"overrides; present: {', '.join(repr(o) for o in present)}")
     out_dir.mkdir(parents=True, exist_ok=True)
-    curves = aggregate_curves(results.wide, (RETURN, PURE_RATIO), smooth=settings.smooth,
+    wide = overrides_view(results.wide, settings.overrides)
+    curves = aggregate_curves(wide, (RETURN, PURE_RATIO), smooth=settings.smooth,
                               n_resamples=settings.n_resamples, seed=settings.seed)
     labels = (list(settings.labels) if settings.labels is not None
               else labels_with_results(curves))
     smoke = smoke_experiments(results.trials)
-    finals = final_performance(results.wide, RETURN, settings.last_frac)
+    finals = final_performance(wide, RETURN, settings.last_frac)
     comparisons = summary_comparisons(finals, settings.alpha)
     table = summary_table(comparisons)
     (out_dir / "summary.md").write_text(summary_markdown(table), encoding="utf-8")
     (out_dir / "summary.tex").write_text(summary_latex(table), encoding="utf-8")
     claims = check_claims([c for c in paper_claims() if c.source in labels],
-                          ClaimData(results.wide, settings.last_frac, settings.alpha))
+                          ClaimData(wide, settings.last_frac, settings.alpha))
     figures = draw_all(curves, out_dir, settings.stat, settings.formats, labels=labels,
                        dpi=settings.dpi, y_range=settings.y_range,
                        note=SMOKE_NOTE if smoke else None)
-    study = write_reading_study(complete_trials(results), out_dir, settings.last_frac,
+    study = write_reading_study(complete_trials(results, wide), out_dir, settings.last_frac,
                                 settings.alpha, settings.n_resamples, settings.seed, ALGORITHM_COLORS)
+    ladder = ladder_table(results.trials, final_performance(complete_trials(results), RETURN,
+                                                            settings.last_frac),
+                          settings.n_resamples, settings.seed)
+    ladder.to_csv(out_dir / "size_ladder.csv", index=False)
+    (out_dir / "size_ladder.md").write_text(ladder_markdown(ladder), encoding="utf-8")
+    ladder_files = draw_ladder(ladder, out_dir, ALGORITHM_COLORS, settings.formats, settings.dpi)
     found = coverage(results.trials)
     results.long.to_csv(out_dir / "tidy.csv.gz", index=False)
     curves.to_csv(out_dir / "curves.csv", index=False)
@@ -109,15 +133,20 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
     claims.to_csv(out_dir / "claims.csv", index=False)
     found.to_csv(out_dir / "coverage.csv", index=False)
     report = write_report(ReportInputs(
-        paths=list(paths), wide=results.wide, coverage=found, claims=claims,
+        paths=list(paths), wide=wide, coverage=found, claims=claims,
         summary_markdown=summary_markdown(table),
         comparisons_markdown=comparisons_markdown(comparisons), figures=figures,
         warnings=results.warnings, settings=asdict(settings),
         notes=([f"{SMOKE_NOTE} ({', '.join(smoke)})"] if smoke else [])
-        + ([f"Reading study (variants other than the defaults): {study[0].name}"] if study else []),
+        + ([f"Reading study (variants other than the defaults): {study[0].name}"] if study else [])
+        + ([f"Grid overrides in the results: {', '.join(repr(o) for o in present)}; this report "
+            f"is of {settings.overrides!r} (python -m analysis --overrides ...); the size ladder "
+            f"(size_ladder.md) compares them all"] if present != [NO_OVERRIDES] else [])
+        + (["Size ladder: size_ladder.md"] if ladder_files else []),
     ), out_dir)
     return {"report": report, "figures": figures, "warnings": results.warnings,
-            "claims": claims, "summary": table, "smoke": smoke, "reading_study": study}
+            "claims": claims, "summary": table, "smoke": smoke, "reading_study": study,
+            "size_ladder": ladder, "overrides_present": present}
 
 
 def claims_overview(claims: pd.DataFrame) -> str:

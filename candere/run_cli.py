@@ -189,9 +189,12 @@ def parse_config(argv: list[str] | None) -> tuple[RunConfig, argparse.Namespace]
         config = RunConfig.from_dict(values)
         if config.teacher_record is not None:  # a record of another domain is refused here, with why
             from candere.domains import get_domain
-            from candere.teachers.record import RecordedTeacher
+            from candere.teachers.record import RecordedTeacher, RecordError
 
-            RecordedTeacher.load(config.teacher_record, get_domain(config.domain))
+            try:
+                RecordedTeacher.load(config.teacher_record, get_domain(config.domain))
+            except RecordError as error:
+                raise ValueError(f"teacher_record: {error}") from None
     except (ValueError, TypeError) as error:
         parser.error(str(error))
     if args.out is not None:
@@ -233,7 +236,7 @@ def _record_config(parser: argparse.ArgumentParser, directory: str | None) -> di
     try:
         return replay_defaults(directory)
     except RecordError as error:
-        parser.error(str(error))
+        parser.error(f"teacher_record: {error}")
 
 
 def _clean(metrics: dict) -> dict:

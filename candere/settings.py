@@ -14,7 +14,8 @@ How text becomes a value, by the field's type:
   ``algorithm``): one of them;
 * a union (``float | str | None``): ``none`` / ``null`` where ``None`` is allowed, then each
   member type in order (``int``, ``float``, then ``str`` takes any text);
-* ``assumed_noise``: a rate or ``estimate``.
+* ``assumed_noise``: a rate or ``estimate``;
+* a JSON string literal (``"sample"``) is read as its text.
 
 Range checks (``noise`` in [0, 0.5), widths >= 1, ...) stay in :meth:`RunConfig.validate`,
 whose messages also name the setting and the value.
@@ -130,6 +131,11 @@ def parse_setting(name: str, text: str) -> object:
         raise SettingError(f"unknown run setting {name!r}; known settings: "
                            f"{', '.join(sorted(setting_names()))}")
     text = str(text)
+    if len(text) >= 2 and text[0] == text[-1] == '"':
+        try:
+            text = str(json.loads(text))  # a JSON string literal, as "--set key=\"word\""
+        except json.JSONDecodeError:
+            pass
     if name in WIDTH_FIELDS:
         return _widths(name, text)
     if name == "budget":

@@ -35,15 +35,15 @@ def _one_line_error(capsys, argv: list[str]) -> str:
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--budget", "lots"], "argument --budget: 'lots' is not a budget; expected an integer >= 0"
+        (["--budget", "lots"], "budget='lots': expected an integer >= 0"
          " \\(labels\\), 'unlimited' or 'default'"),
-        (["--budget", "-3"], "argument --budget: '-3' is not a budget; expected an integer >= 0"),
+        (["--budget", "-3"], "budget='-3': expected an integer >= 0"),
         (["--threads", "0"], "argument --threads: '0': expected an integer >= 1"),
-        (["--actor-hidden", "0,0"], "argument --actor-hidden: '0,0': expected comma-separated "
+        (["--actor-hidden", "0,0"], "actor_hidden='0,0': expected comma-separated "
          "hidden-layer widths, each an integer >= 1"),
-        (["--actor-hidden", "64,x"], "argument --actor-hidden: '64,x'"),
-        (["--seed", "-1"], "argument --seed: '-1': expected an integer >= 0"),
-        (["--set", "actor_hidden=[0, 0]"], r"actor_hidden widths must be integers >= 1, got \[0, 0\]"),
+        (["--actor-hidden", "64,x"], "actor_hidden='64,x'"),
+        (["--seed", "-1"], "seed must be an integer >= 0, got -1"),
+        (["--set", "actor_hidden=[0, 0]"], r"actor_hidden='\[0, 0\]': expected comma-separated"),
         (["--noise", "0.7"], r"noise must be in \[0, 0.5\), got 0.7"),
         (["--nope"], "unrecognized arguments: --nope"),
     ],
@@ -199,13 +199,12 @@ def test_a_field_option_sets_what_set_sets(option, text, value):
     flag = "--" + option.replace("_", "-")
     by_option, _ = run_cli.parse_config([flag, text])
     assert getattr(by_option, option) == value
-    if option not in ("budget", "actor_hidden"):  # their command-line words are not JSON
-        by_set, _ = run_cli.parse_config(["--set", f"{option}={json.dumps(value)}"])
-        assert by_set == by_option
+    by_set, _ = run_cli.parse_config(["--set", f"{option}={text}"])  # the same text
+    assert by_set == by_option
 
 
 def test_bad_field_values_are_one_line_errors(capsys):
     err = _one_line_error(capsys, ["--batch-size", "lots"])
-    assert "argument --batch-size: 'lots': expected an integer" in err
+    assert "batch_size='lots': expected an integer" in err
     err = _one_line_error(capsys, ["--eval-policy", "best"])
-    assert "eval_policy must be one of greedy, sample, got 'best'" in err
+    assert "eval_policy='best': expected one of greedy, sample or none" in err

@@ -1,0 +1,144 @@
+"""The size ladder: fig:all_plot's CartPole algorithms at 30 % and 40 % noise against run size.
+
+A *rung* is one (actor hidden widths, minibatch size, horizon) at which fig:all_plot's CartPole
+conditions were run: the local preset (2x64, batch 64), or the same grid with overrides
+(``--set``, ``--size linear2`` = 1x1024 / 256, ``--size hidden2`` = 2x1024 / 256; see
+:mod:`tune_configs.overrides`). Per rung, algorithm and noise rate: the mean final return
+over seeds (:func:`analysis.scores.final_performance`, the last 10 % of each seed's steps) with
+its 95 % percentile-bootstrap interval (:func:`analysis.stats.bootstrap_ci`). Only complete
+trials (every planned step) of the default variant count. Rungs are ordered by the actor's
+hidden-layer weight count, then batch, then horizon, so the figure reads from small to large.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis.stats import bootstrap_ci
+from tune_configs.figures import ALGORITHM_LABELS, MAIN_COMPARISON
+from tune_configs.variants import DEFAULT_VARIANT
+
+LADDER_NOISES = (0.3, 0.4)
+LADDER_COLUMNS = ("rung", "actor_hidden", "batch_size", "steps", "noise", "algorithm", "n_seeds",
+                  "mean", "low", "high")
+
+
+def rung_label(actor_hidden: str, batch_size: float, steps: float) -> str:
+    """``"2x64 / b64 / 15k"``: layers x width (or the widths), minibatch, horizon in k steps."""
+    widths = [int(w) for w in actor_hidden.split("x") if w]
+    shape = (f"{len(widths)}x{widths[0]}" if widths and len(set(widths)) == 1
+             else "-".join(map(str, widths)) or "?")
+    return f"{shape} / b{int(batch_size)} / {int(steps) // 1000}k"
+
+
+def _weights(actor_hidden: str) -> int:
+    widths = [int(w) for w in actor_hidden.split("x") if w]
+    return sum(a * b for a, b in zip(widths, widths[1:], strict=False)) + sum(widths)
+
+
+def ladder_table(trials: pd.DataFrame, finals: pd.DataFrame, n_resamples: int = 2000,
+                 seed: int = 0) -> pd.DataFrame:
+    """One row per (rung, noise, algorithm) with columns :data:`LADDER_COLUMNS`.
+
+    ``trials``: :attr:`analysis.load.Results.trials` (its ``actor_hidden``, ``batch_size`` and
+    ``target_steps`` give each trial's rung); ``finals``: per-trial final returns
+    (:func:`analysis.scores.final_performance`) of complete trials; trials of other
+    conditions are ignored."""
+    if finals.empty:
+        return pd.DataFrame(columns=LADDER_COLUMNS)
+    sizes = trials[trials["status"] == "used"][["trial_id", "actor_hidden", "batch_size",
+                                                 "target_steps"]]
+    rows = finals.merge(sizes, on="trial_id", how="inner")
+    rows = rows[(rows["domain"] == "cartpole") & (rows["variant"] == DEFAULT_VARIANT)
+                & rows["algorithm"].isin(MAIN_COMPARISON) & (rows["pretrain_size"] == 30)
+                & (rows["budget"] == 1000) & (rows["pretrain_noise"] == 0.0)
+                & rows["noise"].round(6).isin(LADDER_NOISES) & rows["final"].notna()
+                & (rows["actor_hidden"] != "")]
+    records = []
+    keys = ["actor_hidden", "batch_size", "target_steps", "noise", "algorithm"]
+    for (hidden, batch, steps, noise, algorithm), group in rows.groupby(keys, sort=False):
+        values = group["final"].to_numpy(float)
+        point, low, high = bootstrap_ci(values[None, :], n_resamples=n_resamples, seed=seed)
+        records.append({"rung": rung_label(hidden, batch, steps), "actor_hidden": hidden,
+                        "batch_size": int(batch), "steps": int(steps), "noise": float(noise),
+                        "algorithm": algorithm, "n_seeds": len(values), "mean": float(point[0]),
+                        "low": float(low[0]), "high": float(high[0])})
+    table = pd.DataFrame(records, columns=LADDER_COLUMNS)
+    if table.empty:
+        return table
+    order = {a: i for i, a in enumerate(MAIN_COMPARISON)}
+    table["_w"] = table["actor_hidden"].map(_weights)
+    table["_a"] = table["algorithm"].map(order)
+    table = table.sort_values(["_w", "batch_size", "steps", "noise", "_a"])
+    return table.drop(columns=["_w", "_a"]).reset_index(drop=True)
+
+
+def draw_ladder(table: pd.DataFrame, out_dir: str | Path, colors: dict, formats=("png",),
+                dpi: int = 120) -> list[Path]:
+    """``size_ladder.<format>``: one panel per noise rate, rungs on x, mean final return with its
+    interval per algorithm (offset sideways so the intervals do not hide each other). Returns
+    the written files ([] for an empty table)."""
+    if table.empty:
+        return []
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rungs = list(dict.fromkeys(table["rung"]))
+    fig, axes = plt.subplots(1, len(LADDER_NOISES), figsize=(5.2 * len(LADDER_NOISES), 3.8),
+                             sharey=True, squeeze=False)
+    algorithms = [a for a in MAIN_COMPARISON if a in set(table["algorithm"])]
+    width = 0.8 / max(1, len(algorithms))
+    for ax, noise in zip(axes[0], LADDER_NOISES, strict=True):
+        part = table[np.isclose(table["noise"], noise)]
+        for i, algorithm in enumerate(algorithms):
+            rows = part[part["algorithm"] == algorithm]
+            x = np.array([rungs.index(r) for r in rows["rung"]]) + (i - (len(algorithms) - 1) / 2) * width
+            ax.errorbar(x, rows["mean"], yerr=[rows["mean"] - rows["low"], rows["high"] - rows["mean"]],
+                        fmt="o", capsize=3, color=colors.get(algorithm),
+                        label=ALGORITHM_LABELS.get(algorithm, algorithm))
+            for xi, n in zip(x, rows["n_seeds"], strict=True):
+                ax.annotate(f"{n}", (xi, 0), xytext=(0, 2), textcoords="offset points",
+                            ha="center", fontsize=6, color="0.4")
+        ax.set_xticks(range(len(rungs)), rungs, rotation=20, ha="right", fontsize=8)
+        ax.set_title(f"CartPole, {noise:.0%} noise (N = 30, budget 1000)")
+        ax.set_ylim(0, 1050)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0][0].set_ylabel("Final return (mean, 95% CI)")
+    axes[0][-1].legend(fontsize=7, loc="upper right")
+    fig.suptitle("Size ladder: actor / minibatch / horizon (numbers at the bottom: seeds)", fontsize=9)
+    fig.tight_layout()
+    out_dir = Path(out_dir)
+    paths = []
+    for fmt in formats:
+        path = out_dir / f"size_ladder.{fmt}"
+        fig.savefig(path, dpi=dpi)
+        paths.append(path)
+    plt.close(fig)
+    return paths
+
+
+def ladder_markdown(table: pd.DataFrame) -> str:
+    """The ladder as a Markdown table: one row per rung and noise, one column per algorithm
+    (``mean [low, high] (n)``)."""
+    if table.empty:
+        return "No fig:all_plot CartPole results with a known size.\n"
+    algorithms = [a for a in MAIN_COMPARISON if a in set(table["algorithm"])]
+    lines = ["| rung | noise | " + " | ".join(ALGORITHM_LABELS.get(a, a) for a in algorithms) + " |",
+             "| --- | --- |" + " --- |" * len(algorithms)]
+    for (rung, noise), group in table.groupby(["rung", "noise"], sort=False):
+        cells = []
+        for algorithm in algorithms:
+            row = group[group["algorithm"] == algorithm]
+            if row.empty:
+                cells.append("")
+                continue
+            r = row.iloc[0]
+            interval = "" if np.isnan(r["low"]) else f" [{r['low']:.0f}, {r['high']:.0f}]"
+            cells.append(f"{r['mean']:.0f}{interval} ({r['n_seeds']})")
+        lines.append(f"| {rung} | {noise:.0%} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
