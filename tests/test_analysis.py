@@ -311,3 +311,16 @@ def test_an_experiment_that_mixes_code_versions_is_warned_about() -> None:
     assert len(warnings) == 1
     assert warnings[0].startswith("experiment a mixes 2 versions of the code (c1c1c1c1c1c1, c2c2c2c2c2c2)")
 
+
+
+def test_report_names_folders_under_the_working_directory_relative_to_it(tmp_path: Path,
+                                                                         monkeypatch) -> None:
+    """A committed report names ``results/...``, not one machine's folders."""
+    from analysis.report import relative_to_cwd
+
+    monkeypatch.chdir(tmp_path)
+    inside = f"{tmp_path.resolve()}/results/exp/trial_a: same condition and seed as " \
+             f"{tmp_path.resolve()}/results/other/trial_b"
+    assert relative_to_cwd(inside) == ("results/exp/trial_a: same condition and seed as "
+                                       "results/other/trial_b")
+    assert relative_to_cwd("/elsewhere/results/x") == "/elsewhere/results/x"
