@@ -1,0 +1,80 @@
+"""What the README states and can be checked cheaply: the main job's size, the grid names
+and presets it names, the results at a glance."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from candere.tune import cli
+from candere.tune.batching import trial_seeds
+from tune_configs.grids import get_grid, grids
+from tune_configs.presets import presets
+
+ROOT = Path(__file__).resolve().parent.parent
+README = (ROOT / "README.md").read_text(encoding="utf-8")
+
+
+def main_job() -> tuple[str, str]:
+    """The grid and preset `scripts/main.sh` runs by default."""
+    script = (ROOT / "scripts" / "main.sh").read_text(encoding="utf-8")
+    grid = re.search(r"^grid=\$\{GRID:-([^}]+)\}", script, re.M).group(1)
+    preset = re.search(r"^preset=\$\{PRESET:-([^}]+)\}", script, re.M).group(1)
+    return grid, preset
+
+
+def test_the_readme_is_short():
+    assert len(README.splitlines()) <= 150
+
+
+def test_the_main_job_is_what_the_readme_says(capsys):
+    grid, preset = main_job()
+    said = README.split("**`scripts/main.sh`**", 1)[1].split("\n- ", 1)[0]
+    assert f"`{grid}`" in said and f"`{preset}` preset" in said
+    assert cli.main([grid, "--preset", preset, "--dry-run"]) == 0
+    captured = capsys.readouterr()
+    trials = [json.loads(line) for line in captured.out.splitlines()]
+    seeds = {seed for config in trials for seed in trial_seeds(config)}
+    conditions, n_seeds = map(int, re.search(r"(\d+) conditions x (\d+) seeds", said).groups())
+    assert conditions == len(get_grid(grid).conditions)
+    assert n_seeds == len(seeds)
+    assert int(re.search(r"as (\d+) seed-batched trials", said).group(1)) == len(trials)
+    cpu_hours = re.search(r"([\d.]+) CPU-hours", said).group(1)
+    assert f"about {cpu_hours} CPU-hours" in captured.err
+    folder = f"{grid.replace(':', '_')}-{preset}"
+    assert f"results/{folder}/" in said and f"figures/{folder}/" in said
+
+
+def test_every_grid_and_preset_the_readme_names_exists():
+    names = re.findall(r"python -m candere\.tune ([\w:]+)", README)
+    assert names, "no grid named"
+    for name in names:
+        if name != "list":
+            get_grid(name)  # raises for an unknown name or alias
+    for preset in re.findall(r"--preset (\w+)", README) + re.findall(r"`(\w+)` \(\d+ seeds?,", README):
+        assert preset in presets(), preset
+    assert set(grids()) >= {"fig:exp1", "fig:all_plot", "paper_figures"}
+
+
+def test_the_presets_the_readme_describes_have_those_seed_counts():
+    for name, count in re.findall(r"`(\w+)` \((\d+) seeds?,", README):
+        assert len(presets()[name].seeds) == int(count), name
+
+
+@pytest.mark.parametrize("page", ["README.md"])
+def test_the_claim_counts_are_those_of_the_committed_results(page):
+    text = (ROOT / page).read_text(encoding="utf-8")
+    claims = list(csv.DictReader((ROOT / "docs/results/claims.csv").open(encoding="utf-8")))
+    counts = {s: sum(c["status"] == s for c in claims) for s in
+              ("supported", "contradicted", "inconclusive")}
+    row = re.search(r"\| (\d+) \| (\d+) \| (\d+) \| (\d+) \| (\d+) of (\d+) \|", text)
+    assert row, f"{page}: no results-at-a-glance row"
+    total, supported, contradicted, inconclusive, agree, compared = map(int, row.groups())
+    assert (total, supported, contradicted, inconclusive) == (
+        len(claims), counts["supported"], counts["contradicted"], counts["inconclusive"])
+    summary = (ROOT / "docs/results/summary.md").read_text(encoding="utf-8")
+    assert f"{agree} of {compared} compared cells agree" in summary
