@@ -65,7 +65,7 @@ def test_the_presets_the_readme_describes_have_those_seed_counts():
         assert len(presets()[name].seeds) == int(count), name
 
 
-@pytest.mark.parametrize("page", ["README.md"])
+@pytest.mark.parametrize("page", ["README.md", "docs/reproduction.md"])
 def test_the_claim_counts_are_those_of_the_committed_results(page):
     text = (ROOT / page).read_text(encoding="utf-8")
     claims = list(csv.DictReader((ROOT / "docs/results/claims.csv").open(encoding="utf-8")))
