@@ -311,3 +311,28 @@ def test_seeds_option_replaces_the_grids_own_seeds_and_the_presets(grid_name):
     assert sorted({t["seed"] for t in trials}) == list(held_out)
     grouped = cli.group_seeds(trials, 10)
     assert {tuple(t["lane_seeds"]) for t in grouped} == {held_out}
+
+
+def test_a_searcher_state_cut_short_by_a_kill_is_rewritten_from_the_experiment_state(tmp_path):
+    import pickle
+
+    import pyarrow.fs as pafs
+
+    from candere.tune.searcher import TrialListSearcher, repair_state
+
+    trials = [{"seed": s} for s in range(5)]
+    fs = pafs.LocalFileSystem()
+    searcher = TrialListSearcher(trials)
+    good = tmp_path / "searcher-state-2026-01-01_00-00-00.pkl"
+    searcher.save(str(good))
+    assert repair_state(fs, str(tmp_path), trials, 3) is None  # readable: left alone
+    newest = tmp_path / "searcher-state-2026-01-02_00-00-00.pkl"
+    newest.write_bytes(pickle.dumps({"trials": trials, "next_index": 4})[:7])  # cut short
+    assert repair_state(fs, str(tmp_path), trials, 3) == str(newest)
+    restored = TrialListSearcher([])
+    restored.restore_from_dir(str(tmp_path))  # Tune's own way: the newest file
+    assert restored.trials == trials and restored.next_index == 3
+    assert [restored.suggest(f"t{i}")["seed"] for i in range(2)] == [3, 4]
+    newest.write_bytes(b"")  # empty
+    repair_state(fs, str(tmp_path), trials, 9)
+    assert pickle.loads(newest.read_bytes())["next_index"] == 5  # never past the list

@@ -11,14 +11,16 @@ finish, and :class:`Outcome` lists it.
 from __future__ import annotations
 
 import os
+import posixpath
 from dataclasses import dataclass, field
 
 from ray import tune
 
 from candere.tune.progress import ProgressLine
 from candere.tune.results import DedupJsonLoggerCallback
-from candere.tune.searcher import TrialListSearcher
+from candere.tune.searcher import TrialListSearcher, repair_state
 from candere.tune.storage import (
+    filesystem,
     join,
     known_trial_ids,
     move_orphans,
@@ -104,6 +106,8 @@ def _tuner(spec: ExperimentSpec) -> tuple[tune.Tuner, bool, list[str]]:
         known = known_trial_ids(spec.storage, spec.name)
         if known is not None:
             orphans = move_orphans(spec.storage, spec.name, known)
+            fs, root = filesystem(spec.storage)
+            repair_state(fs, posixpath.join(root, spec.name), spec.trials, len(known))
             tuner = tune.Tuner.restore(spec.path, trainable, resume_unfinished=True,
                                        resume_errored=True)
             return tuner, True, orphans

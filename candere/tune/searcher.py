@@ -56,3 +56,31 @@ class TrialListSearcher(Searcher):
         """Load a state written by :meth:`save`."""
         with open(checkpoint_path, "rb") as handle:
             self.set_state(pickle.load(handle))
+
+
+def repair_state(fs, folder: str, trials: list[dict], handed_out: int) -> str | None:
+    """Rewrite the newest ``searcher-state-*.pkl`` in ``folder`` (a pyarrow filesystem path)
+    if it cannot be unpickled (a kill of the driver while Tune wrote it leaves it empty or
+    cut short), as the state of a searcher that handed out the first ``handed_out`` of
+    ``trials``: the trials the readable experiment state lists, since this searcher hands
+    them out in order. Returns the repaired file's path, or ``None`` if none needed it."""
+    import posixpath
+
+    import pyarrow.fs as pafs
+
+    infos = fs.get_file_info(pafs.FileSelector(folder, allow_not_found=True))
+    states = sorted(i.path for i in infos if posixpath.basename(i.path).startswith("searcher-state-")
+                    and i.path.endswith(".pkl"))
+    if not states:
+        return None
+    with fs.open_input_stream(states[-1]) as stream:
+        data = stream.read()
+    try:
+        pickle.loads(data)
+        return None
+    except (EOFError, pickle.UnpicklingError, AttributeError, ValueError, IndexError):
+        pass
+    state = {"trials": [copy.deepcopy(t) for t in trials], "next_index": min(handed_out, len(trials))}
+    with fs.open_output_stream(states[-1]) as stream:
+        stream.write(pickle.dumps(state))
+    return states[-1]
