@@ -43,6 +43,9 @@ class Selection:
     ``None`` when no classifier ranked the batch (:class:`PassThroughFilter`)."""
     losses: np.ndarray | None
     """Per-pair cross entropy ``(m,)`` that ranked the batch (``None``: not ranked)."""
+    peers: tuple[np.ndarray, np.ndarray] | None = None
+    """Co-teaching only: the small-loss indices chosen by each of its two classifiers (each
+    trains the other); ``None`` for the other filters."""
 
     @property
     def index(self) -> np.ndarray:
@@ -80,6 +83,10 @@ class PassThroughFilter:
     def train_online(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray) -> float:
         """No classifier: returns 0."""
         return 0.0
+
+    def after_update(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray,
+                     selection: Selection) -> None:
+        """Nothing to do after the learner's update."""
 
     def state_dict(self) -> None:
         """No state (a run's saved ``filter`` entry is ``None``)."""
@@ -138,12 +145,18 @@ class NoiseFilter:
         if self.estimator is not None:
             self.estimator.observe(predicted_labels(self.classifier, states, actions), labels)
 
-    def select(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray) -> Selection:
-        """Rank pairs ``(m, obs_dim)``, ``(m,)``, ``(m,)`` by loss; choose ``B_c`` and ``B_n``."""
+    def ranking(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """The classifier's per-pair cross entropy ``(m,)`` of the given labels and its
+        predicted labels ``(m,)`` in {-1, +1}, for pairs ``(m, obs_dim)``, ``(m,)``."""
         with torch.no_grad():
             logits = self.classifier(torch.as_tensor(states), torch.as_tensor(actions))
             losses = cross_entropy_per_sample(logits, torch.as_tensor(labels)).numpy()
-        predicted = np.where(logits.argmax(dim=1).numpy() == 1, 1, -1)
+        return losses, np.where(logits.argmax(dim=1).numpy() == 1, 1, -1)
+
+    def select(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray) -> Selection:
+        """Rank pairs ``(m, obs_dim)``, ``(m,)``, ``(m,)`` by loss; choose ``B_c`` and ``B_n``."""
+        losses, predicted = self.ranking(states, actions, labels)
         order = np.argsort(losses, kind="stable")
         n_clean, n_flip = selection_sizes(len(labels), self.noise_rate, self.relabel_rate)
         if not self.relabel:
@@ -163,6 +176,12 @@ class NoiseFilter:
         loss.backward()
         self.optimizer.step()
         return loss.item()
+
+    def after_update(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray,
+                     selection: Selection) -> None:
+        """A hook after the learner's update on the batch's queried pairs ``(m, obs_dim)``,
+        ``(m,)``, stored labels ``(m,)`` and ``selection``: nothing here (online training is
+        :meth:`train_online`); Co-teaching trains its two classifiers in it."""
 
     def state_dict(self) -> dict:
         """Classifier weights and optimiser state."""
@@ -197,6 +216,8 @@ def selection_metrics(selection: Selection, stored: np.ndarray, truth: np.ndarra
     ``stored`` and ``truth`` are the batch's stored and true labels, shape ``(m,)``. A
     selection no classifier made (``predicted`` ``None``) has NaN flip and classifier metrics.
     """
+    if np.asarray(selection.labels).dtype.kind == "f":
+        return soft_selection_metrics(selection, stored, truth)
     wrong = stored != truth
     filtered_truth = truth[selection.index]
     n_flipped, n_wrong = len(selection.flipped), int(wrong.sum())
@@ -214,6 +235,42 @@ def selection_metrics(selection: Selection, stored: np.ndarray, truth: np.ndarra
         if ranked else float("nan"),
         "filter/positive_share": float(np.mean(selection.labels > 0))
         if len(selection.labels) else float("nan"),
+    }
+
+
+def _weighted_share(weights: np.ndarray, hits: np.ndarray) -> float:
+    """``sum(weights * hits) / sum(weights)``; NaN when the weights sum to 0."""
+    total = float(weights.sum())
+    return float(np.sum(weights * hits) / total) if total > 0 else float("nan")
+
+
+def soft_selection_metrics(selection: Selection, stored: np.ndarray, truth: np.ndarray) -> dict:
+    """:func:`selection_metrics` of a selection with real-valued labels (the posterior filter's
+    expected true labels, :mod:`candere.posterior`): each filtered pair counts with weight
+    ``|label|`` and says ``sign(label)``, so the pure ratios and the positive share are
+    ``|label|``-weighted shares (for labels in {-1, +1} the hard values); the flipped pairs
+    are those whose label's sign opposes the stored label."""
+    labels = np.asarray(selection.labels, dtype=np.float64)
+    weights, signs = np.abs(labels), np.sign(labels)
+    filtered_truth = truth[selection.index]
+    wrong = stored != truth
+    n_flipped, n_wrong = len(selection.flipped), int(wrong.sum())
+    ranked = selection.predicted is not None
+    class_ratios = {}
+    for key, value in (("filter/pure_ratio_true_positive", 1), ("filter/pure_ratio_true_negative", -1)):
+        members = filtered_truth == value
+        class_ratios[key] = _weighted_share(weights[members], signs[members] == value)
+    return {
+        "filter/pure_ratio": _weighted_share(weights, signs == filtered_truth),
+        **class_ratios,
+        "filter/raw_pure_ratio": float(np.mean(~wrong)),
+        "filter/kept_share": len(selection.index) / len(stored),
+        "filter/flip_precision": float(wrong[selection.flipped].mean()) if n_flipped else float("nan"),
+        "filter/flip_recall": float(wrong[selection.flipped].sum() / n_wrong)
+        if n_wrong and ranked else float("nan"),
+        "filter/classifier_accuracy": float(np.mean(selection.predicted == truth))
+        if ranked else float("nan"),
+        "filter/positive_share": _weighted_share(weights, signs > 0),
     }
 
 
