@@ -45,11 +45,12 @@ from tune_configs.figures import (
     Panel,
 )
 
-ALGORITHM_LINESTYLES: dict[str, str] = {
+ALGORITHM_LINESTYLES: dict[str, str | tuple] = {
     "deep_coach": "--", "deep_coach_preload": "-.", "deep_tamer": "--",
-    "deep_tamer_preload": "-.",
+    "deep_tamer_preload": "-.", "classifier_policy": (0, (1, 1)), "behaviour_cloning": (0, (1, 1)),
 }
-"""Baselines are dashed (a second cue besides colour); CANDERE variants solid."""
+"""Baselines are dashed (a second cue besides colour), the references without feedback densely
+dotted; CANDERE variants and the other learners solid."""
 
 METRIC_LABELS = {RETURN: "Evaluation return", PURE_RATIO: "Pure ratio"}
 HUE_NAMES = {"algorithm": "Algorithm", "noise": "Noise", "budget": "Budget",

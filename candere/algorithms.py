@@ -10,6 +10,12 @@ with one of the two ways the baselines use the pretraining data:
 - ``*_preload``: the pretraining dataset's labelled pairs are placed in the buffer;
 - ``candere_*``: the pretraining dataset pretrains the classifier of the noise filter.
 
+Beyond the paper (docs/beyond.md): learners that put the classifier to another use
+(``selection``: posterior label weights, Co-teaching, class-wise small-loss selection, or the
+frozen classifier pretrained on mixed-policy states), and two references that take no
+feedback at all (``reference``: the pretrained classifier acting alone, and the actor
+behaviour-cloned on the clean set).
+
 Each algorithm's record (:class:`AlgorithmSpec`) also holds how figures and tables show it:
 the paper's name (``label``) and one colour-blind-safe colour (``color``), the same in every
 figure. :data:`ALGORITHMS` is the one list of algorithms; other modules read it.
@@ -36,10 +42,51 @@ class AlgorithmSpec:
     """Pretraining pairs placed in the feedback buffer."""
     clean_start: bool = False
     """The first ``pretrain_size * n_actions`` labels are noise-free."""
+    selection: str = field(default="small_loss", kw_only=True)
+    """How the noise filter uses its classifier (one of :data:`SELECTIONS`; with
+    ``noise_filter``): ``small_loss`` keeps the lowest-loss share and, with ``relabel``, flips
+    the highest-loss pairs (CANDERE); ``class_wise`` keeps the lowest-loss share within each
+    label class; ``posterior`` keeps every pair, weighted by its expected true label;
+    ``co_teaching`` ranks with two classifiers, each training on the other's small-loss share."""
+    pretrain_sampler: str | None = field(default=None, kw_only=True)
+    """The pretraining-state sampler the algorithm stands for (``None``: the run's
+    ``pretrain_sampler``); it replaces the run's ``appendix`` default, an explicit other
+    sampler wins (``candere.config.RunConfig.resolved``)."""
+    reference: str | None = field(default=None, kw_only=True)
+    """A reference without feedback (one of :data:`REFERENCES`; ``None``: a learner): the
+    teacher is never asked (the feedback channel's budget is 0) and the policy is the
+    pretrained classifier's ``argmax_a P(+1 | s, a)`` (``classifier``) or the actor
+    behaviour-cloned on the pretraining set's +1 pairs (``cloning``)."""
     label: str = field(kw_only=True)
     """The paper's name, for legends and tables, e.g. ``"CANDERE-COACH (w/o AR)"``."""
     color: str = field(kw_only=True)
     """Hex colour of the algorithm's curves (``"#rrggbb"``), the same in every figure."""
+
+    def __post_init__(self) -> None:
+        if self.selection not in SELECTIONS:
+            raise ValueError(f"unknown selection {self.selection!r}; allowed: {', '.join(SELECTIONS)}")
+        if self.reference not in (None, *REFERENCES):
+            raise ValueError(f"unknown reference {self.reference!r}; allowed: None, {', '.join(REFERENCES)}")
+
+    @property
+    def uses_pretraining(self) -> bool:
+        """Whether the run builds the pretraining dataset (filter, preload or a reference)."""
+        return self.noise_filter or self.preload or self.reference is not None
+
+    @property
+    def uses_feedback(self) -> bool:
+        """Whether the teacher is asked at all (every algorithm but the references)."""
+        return self.reference is None
+
+
+SELECTIONS = ("small_loss", "class_wise", "posterior", "co_teaching")
+"""The noise filter's uses of its classifier (:attr:`AlgorithmSpec.selection`)."""
+REFERENCES = ("classifier", "cloning")
+"""The references without feedback (:attr:`AlgorithmSpec.reference`)."""
+_MIXED = "mixed_policy"
+"""The sampler of the learners beyond the paper: states of 50 % expert / 50 % random
+trajectories (the appendix's for DoorKey and LunarLander; for CartPole the diagnosis's,
+docs/reproduction.md "Why the 40 % CartPole claims fail here")."""
 
 
 # Colours: seaborn's "colorblind" palette (Okabe-Ito family) plus black; a TAMER variant takes
@@ -65,6 +112,23 @@ ALGORITHMS: dict[str, AlgorithmSpec] = {
     "candere_tamer_no_ar_no_ot": AlgorithmSpec("tamer", noise_filter=True,
                                                label="CANDERE-TAMER (w/o AR, w/o OT)",
                                                color="#fbafe4"),
+    # Beyond the paper (docs/beyond.md); colours from Paul Tol's muted palette.
+    "frozen_mixed_coach": AlgorithmSpec("coach", noise_filter=True, pretrain_sampler=_MIXED,
+                                        label="Frozen mixed-policy classifier COACH",
+                                        color="#332288"),
+    "posterior_coach": AlgorithmSpec("coach", noise_filter=True, selection="posterior",
+                                     pretrain_sampler=_MIXED, label="Posterior-weighted COACH",
+                                     color="#882255"),
+    "coteaching_coach": AlgorithmSpec("coach", noise_filter=True, online=True,
+                                      selection="co_teaching", pretrain_sampler=_MIXED,
+                                      label="Co-teaching COACH", color="#44aa99"),
+    "classwise_coach": AlgorithmSpec("coach", noise_filter=True, selection="class_wise",
+                                     pretrain_sampler=_MIXED, label="Class-wise small-loss COACH",
+                                     color="#117733"),
+    "classifier_policy": AlgorithmSpec("coach", reference="classifier", pretrain_sampler=_MIXED,
+                                       label="Classifier alone (reference)", color="#ddcc77"),
+    "behaviour_cloning": AlgorithmSpec("coach", reference="cloning", pretrain_sampler=_MIXED,
+                                       label="Behaviour cloning (reference)", color="#aa4499"),
 }
 """Every algorithm by its config name (``RunConfig.algorithm``), in the order of the CLI."""
 

@@ -34,6 +34,14 @@ filter's sizes depend on the batch size only), which the stacked update checks.
 The state of a batched run is the list of its lanes' single-seed states
 (:meth:`Run.state_dict` format, the stacked weights and optimiser states sliced per seed),
 so save / restore / continue is bit for bit. No Ray here.
+
+Beyond the paper (docs/beyond.md): the filters other than CANDERE's (posterior weights,
+class-wise selection, Co-teaching) rank every lane's minibatch with the stacked classifier(s)
+and then apply the single-seed rule lane by lane (``rank``), since their kept counts or
+weights differ between lanes; the lanes' filtered batches are padded to one size with events
+that count for nothing (mask all False, label 0), and each lane's loss is normalised by its own
+event count. Co-teaching's second classifiers are stacked too. The references take no feedback,
+so nothing is stacked: each lane runs as the single-seed run it is (bit for bit).
 """
 
 from __future__ import annotations
@@ -46,14 +54,15 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from candere.buffer import LanesStorage
+from candere.buffer import LanesBatch, LanesStorage
 from candere.config import ESTIMATE, EVAL_POLICIES, RunConfig
-from candere.filter import NoiseFilter, lanes_selection_metrics, selection_sizes
+from candere.coteaching import CoTeachingFilter
+from candere.filter import NoiseFilter, Selection, lanes_selection_metrics, selection_sizes
 from candere.learners import CoachLearner
 from candere.learners.coach import act_rows
 from candere.learners.stacked import StackedClassifier, StackedCoach, StackedTamer
 from candere.metrics import EVAL_METRICS
-from candere.run import NAN, Run
+from candere.run import NAN, Run, filter_metrics
 
 
 class LanesSelection(NamedTuple):
@@ -108,12 +117,25 @@ class BatchedRun:
         self.lanes = [Run(dataclasses.replace(base, seed=seed), teacher=teacher) for seed in seeds]
         self.config = dataclasses.replace(self.lanes[0].config, seed=seeds[0])
         self.device = resolve_device(device)
+        self.static = not self.lanes[0].spec.uses_feedback
+        """A reference (no feedback, no update): each lane advances as its own single-seed run."""
+        self.learner = self.classifier = self.peer = None
+        if self.static:
+            return
         learners = [lane.learner for lane in self.lanes]
         self.coach = isinstance(learners[0], CoachLearner)
         self.learner = (StackedCoach if self.coach else StackedTamer)(learners, self.device)
         filters = [lane.noise_filter for lane in self.lanes]
         self.classifier = (StackedClassifier(filters, self.device)
                            if isinstance(filters[0], NoiseFilter) else None)
+        self.per_lane = isinstance(filters[0], NoiseFilter) and type(filters[0]) is not NoiseFilter
+        """A filter beyond the paper's: the selection rule applied lane by lane (:meth:`_update_per_lane`)."""
+        if self.per_lane and filters[0].online:
+            raise ValueError(f"seed-batched runs do not support online training of the "
+                             f"{self.lanes[0].spec.selection} filter (its lanes keep batches of "
+                             "different sizes); use one seed per trial")
+        if isinstance(filters[0], CoTeachingFilter):
+            self.peer = StackedClassifier([f.peer for f in filters], self.device)
         self._policy_rngs = [lane.rngs["policy"] for lane in self.lanes]
         self.storage = LanesStorage([lane.buffer for lane in self.lanes])
 
@@ -161,6 +183,9 @@ class BatchedRun:
         """One minibatch update of every lane (see :meth:`Run._update`)."""
         index = np.stack([lane._sample_index() for lane in self.lanes])  # (S, m) into each buffer
         states, actions, stored = self.storage.queried(index)
+        if self.per_lane:
+            self._update_per_lane(index, states, actions, stored, current_obs)
+            return
         clean, flipped, labels, predicted = self._select(states, actions, stored)
         kept = np.concatenate([clean, flipped], axis=1)  # (S, k) into each minibatch
         filtered = self.storage.batch(np.take_along_axis(index, kept, axis=1), labels)
@@ -175,6 +200,53 @@ class BatchedRun:
                                          np.ascontiguousarray(filtered.labels[:, :n]))
         for k, lane in enumerate(self.lanes):
             lane._count_update(metrics[k], result.loss[k], result.entropy[k])
+
+    def _update_per_lane(self, index: np.ndarray, states: np.ndarray, actions: np.ndarray,
+                         stored: np.ndarray, current_obs: np.ndarray) -> None:
+        """:meth:`_update` for the filters beyond the paper's: the stacked classifier(s) rank
+        the lanes' minibatches ``index`` ``(S, m)`` (queried ``states`` ``(S, m, in)``,
+        ``actions`` and ``stored`` labels ``(S, m)``); each lane's filter chooses with its own
+        rule (``rank``); the padded filtered batches train the stacked learner; Co-teaching's
+        stacked classifiers cross-train."""
+        s = len(self.lanes)
+        losses, classes = self.classifier.losses(states, actions, stored)  # (S, m) each
+        if self.peer is not None:
+            losses = np.stack([losses, self.peer.losses(states, actions, stored)[0]], axis=1)
+        predicted = np.where(classes == 1, 1, -1)
+        selections = [lane.noise_filter.rank(losses[k], stored[k], predicted[k])
+                      for k, lane in enumerate(self.lanes)]
+        filtered = self._padded_batch(index, selections)
+        truth = self.storage.truth(index)
+        metrics = [filter_metrics(lane.noise_filter, selections[k], stored[k], truth[k])
+                   for k, lane in enumerate(self.lanes)]
+        result = self.learner.update(filtered, current_obs)
+        if self.peer is not None:
+            if self.lanes[0].noise_filter.cross_training:
+                rows = np.arange(s)[:, None]
+                mine = np.stack([sel.peers[0] for sel in selections])
+                theirs = np.stack([sel.peers[1] for sel in selections])
+                self.classifier.train_online(states[rows, theirs], actions[rows, theirs],
+                                             stored[rows, theirs])
+                self.peer.train_online(states[rows, mine], actions[rows, mine], stored[rows, mine])
+            for lane in self.lanes:
+                lane.noise_filter.count_update()
+        for k, lane in enumerate(self.lanes):
+            lane._count_update(metrics[k], result.loss[k], result.entropy[k])
+
+    def _padded_batch(self, index: np.ndarray, selections: list[Selection]) -> LanesBatch:
+        """The lanes' filtered batches (events ``index[k, sel.index]`` with ``sel.labels``) as
+        one :class:`LanesBatch` of the largest kept count; shorter lanes are padded with
+        events whose mask is all False and label 0 (they count for nothing)."""
+        s, width = len(selections), max(len(sel.index) for sel in selections)
+        soft = any(np.asarray(sel.labels).dtype.kind == "f" for sel in selections)
+        kept = np.zeros((s, width), dtype=np.int64)
+        labels = np.zeros((s, width), dtype=np.float64 if soft else np.int64)
+        valid = np.zeros((s, width), dtype=bool)
+        for k, sel in enumerate(selections):
+            n = len(sel.index)
+            kept[k, :n], labels[k, :n], valid[k, :n] = sel.index, sel.labels, True
+        batch = self.storage.batch(np.take_along_axis(index, kept, axis=1), labels)
+        return batch if valid.all() else batch._replace(mask=batch.mask & valid[:, :, None])
 
     def _select(self, states: np.ndarray, actions: np.ndarray, stored: np.ndarray) -> LanesSelection:
         """Every lane's :meth:`NoiseFilter.select` (one batched classifier forward), or every
@@ -237,6 +309,8 @@ class BatchedRun:
 
     def evaluate(self) -> list[dict[str, float]]:
         """Every lane's :meth:`Run.evaluate` (greedy and sampled), batched."""
+        if self.static:
+            return [lane.evaluate() for lane in self.lanes]
         by_policy = {policy: self._episode_returns(policy) for policy in EVAL_POLICIES}
         out = []
         for k, lane in enumerate(self.lanes):
@@ -260,6 +334,8 @@ class BatchedRun:
         (the keys of :meth:`Run.advance`; ``time/steps_per_second`` is per seed)."""
         if n_steps < 1:
             raise ValueError(f"n_steps must be >= 1, got {n_steps}")
+        if self.static:
+            return [lane.advance(n_steps) for lane in self.lanes]
         start = time.perf_counter()
         for _ in range(n_steps):
             self._env_step()
@@ -275,24 +351,31 @@ class BatchedRun:
 
     def sync_lanes(self) -> None:
         """Write the stacked networks into the lanes' own networks."""
-        self.learner.sync_lanes()
-        if self.classifier is not None:
-            self.classifier.sync_lanes()
+        for stacked in (self.learner, self.classifier, self.peer):
+            if stacked is not None:
+                stacked.sync_lanes()
 
     def state_dict(self) -> dict:
         """``{"seeds", "lanes"}``: each lane's state in :meth:`Run.state_dict` format."""
+        if self.static:
+            return {"seeds": list(self.seeds), "lanes": [lane.state_dict() for lane in self.lanes]}
         self.sync_lanes()
         learner_opt = self.learner.lane_states()
         filter_opt = self.classifier.lane_states() if self.classifier is not None else None
+        peer_opt = self.peer.lane_states() if self.peer is not None else None
         lanes = []
         for k, lane in enumerate(self.lanes):
             state = lane.state_dict()
             state["learner"] = {"network": {n: t.clone() for n, t in state["learner"]["network"].items()},
                                 "optimizer": learner_opt[k]}
             if filter_opt is not None:
-                state["filter"] = {"classifier": {n: t.clone()
+                state["filter"] = {**state["filter"],
+                                   "classifier": {n: t.clone()
                                                   for n, t in state["filter"]["classifier"].items()},
                                    "optimizer": filter_opt[k]}
+            if peer_opt is not None:
+                state["filter"].update(peer={n: t.clone() for n, t in state["filter"]["peer"].items()},
+                                       peer_optimizer=peer_opt[k])
             lanes.append(state)
         return {"seeds": list(self.seeds), "lanes": lanes}
 
@@ -303,12 +386,18 @@ class BatchedRun:
             raise ValueError(f"the saved state holds seeds {state['seeds']}, this run {self.seeds}")
         for lane, lane_state in zip(self.lanes, state["lanes"], strict=True):
             lane.load_state_dict(lane_state)
+        if self.static:
+            return
         self.learner.load_from_lanes([lane.learner.network for lane in self.lanes],
                                      [lane.learner.optimizer.state_dict() for lane in self.lanes])
         if self.classifier is not None:
             self.classifier.load_from_lanes(
                 [lane.noise_filter.classifier.net for lane in self.lanes],
                 [lane.noise_filter.optimizer.state_dict() for lane in self.lanes])
+        if self.peer is not None:
+            self.peer.load_from_lanes(
+                [lane.noise_filter.peer.classifier.net for lane in self.lanes],
+                [lane.noise_filter.peer.optimizer.state_dict() for lane in self.lanes])
 
     def save(self, path: str | Path) -> None:
         """Write :meth:`state_dict` to ``path`` (torch.save)."""

@@ -12,7 +12,7 @@ import dataclasses
 from dataclasses import dataclass, fields
 
 from candere.algorithms import get_algorithm
-from candere.domains import DomainDefaults, check_sampler, domain_names, get_domain
+from candere.domains import APPENDIX_SAMPLER, DomainDefaults, check_sampler, domain_names, get_domain
 from candere.feedback import check_budget
 from candere.noise import NOISE_KINDS
 
@@ -87,7 +87,9 @@ class RunConfig:
     """Label-noise rate of the pretraining dataset (paper's noisy-pretraining study)."""
     pretrain_sampler: str = "appendix"
     """Pretraining-state distribution: ``appendix`` (the paper's, per domain) or a name of
-    ``candere.domains.STATE_SAMPLERS`` (``mixed_policy``, ``uniform_box``)."""
+    ``candere.domains.STATE_SAMPLERS`` (``mixed_policy``, ``uniform_box``). An algorithm that
+    names a sampler of its own (``AlgorithmSpec.pretrain_sampler``) takes it instead of
+    ``appendix``; CartPole's appendix box is also ``uniform_box``."""
     seed: int = 0
     """Seed of every random draw of the run: the same seed and settings give the same numbers."""
     steps: int = 30_000
@@ -145,6 +147,10 @@ class RunConfig:
     clean_start_unit: str = "pairs"
     """Deep COACH's noise-free start: ``pairs`` (pretrain_size * n_actions labels, the labels
     CANDERE's classifier learns from) or ``states`` (pretrain_size labels)."""
+
+    coteaching_warmup: int = 1000
+    """Co-teaching (``coteaching_coach``): updates over which the remember rate falls linearly
+    from 1 to 1 - p (Han et al. 2018's T_k); 0: 1 - p from the first update."""
 
     tamer_epsilon: float = 0.1
     """Deep TAMER: probability of a uniformly random action during training."""
@@ -245,11 +251,15 @@ class RunConfig:
         if self.pretrain_loss not in (None, *PRETRAIN_LOSSES):
             raise ValueError(f"pretrain_loss must be cross_entropy or focal, got {self.pretrain_loss!r}")
         spec = get_algorithm(self.algorithm)
-        if spec.noise_filter or spec.preload:
+        if spec.uses_pretraining:
             if self.pretrain_size == 0:
                 raise ValueError(f"{self.algorithm} needs a pretraining dataset: pretrain_size must be >= 1")
         if self.noise_model == "asymmetric" and self.noise_negative is None:
             raise ValueError("asymmetric noise needs noise_negative (the flip rate of -1 labels)")
+        if int(self.coteaching_warmup) != self.coteaching_warmup or self.coteaching_warmup < 0:
+            raise ValueError(f"coteaching_warmup must be an integer >= 0, got {self.coteaching_warmup}")
+        if self.teacher_record is not None and not spec.uses_feedback:
+            raise ValueError(f"{self.algorithm} takes no feedback: teacher_record must be None")
         if self.teacher_record is not None and not isinstance(self.teacher_record, str):
             raise ValueError(f"teacher_record must be a directory path (a string), "
                              f"got {self.teacher_record!r}")
@@ -274,5 +284,8 @@ class RunConfig:
             changes["min_buffer"] = self.events_per_batch
         if self.observation is None:
             changes["observation"] = get_domain(self.domain).default_input
+        sampler = get_algorithm(self.algorithm).pretrain_sampler
+        if sampler is not None and self.pretrain_sampler == APPENDIX_SAMPLER:
+            changes["pretrain_sampler"] = sampler  # the algorithm's, unless another was named
         return dataclasses.replace(self, **changes)
 

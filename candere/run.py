@@ -25,12 +25,15 @@ import torch
 from candere.algorithms import get_algorithm
 from candere.buffer import FeedbackBuffer
 from candere.classifier import FeedbackClassifier, pretrain_classifier
+from candere.classwise import ClassWiseFilter
 from candere.config import ESTIMATE, EVAL_POLICIES, RunConfig
+from candere.coteaching import CoTeachingFilter
 from candere.datasets import build_pretraining_dataset
 from candere.domains import get_domain
 from candere.feedback import FeedbackChannel
 from candere.filter import NoiseFilter, PassThroughFilter, Selection, selection_metrics
 from candere.learners import CoachLearner, TamerLearner
+from candere.learners.references import ClassifierPolicy, behaviour_clone
 from candere.metrics import EVAL_METRICS, FILTER_METRICS
 from candere.noise import (
     AsymmetricNoise,
@@ -40,6 +43,7 @@ from candere.noise import (
     margin_uncertainty,
 )
 from candere.noise_estimate import NoiseRateEstimator, cross_validated_accuracy
+from candere.posterior import PosteriorFilter
 
 NAN = float("nan")
 _STREAMS = ("env", "policy", "channel", "sample", "pretrain", "eval", "torch", "noise", "estimate")
@@ -81,6 +85,24 @@ def build_learner(config: RunConfig, domain, input_dim: int | None = None):
         input_dim, domain.n_actions, config.actor_hidden, config.actor_lr,
         config.window, config.trace_decay, config.tamer_epsilon, config.actor_optimizer,
     )
+
+
+def build_filter(config: RunConfig, classifier: FeedbackClassifier,
+                 noise_rate: float | NoiseRateEstimator, peer: FeedbackClassifier | None = None
+                 ) -> NoiseFilter:
+    """The noise filter of the (resolved) config's algorithm, by its ``selection``
+    (:data:`candere.algorithms.SELECTIONS`), around the pretrained ``classifier`` (and
+    Co-teaching's second one, ``peer``); ``noise_rate``: the assumed p or its estimator."""
+    spec = get_algorithm(config.algorithm)
+    online = spec.online and config.classifier_online_data != "none"
+    if spec.selection == "posterior":
+        return PosteriorFilter(classifier, noise_rate)
+    if spec.selection == "co_teaching":
+        return CoTeachingFilter(classifier, peer, noise_rate, config.coteaching_warmup,
+                                cross_training=online, online_lr=config.classifier_online_lr)
+    kind = ClassWiseFilter if spec.selection == "class_wise" else NoiseFilter
+    return kind(classifier, noise_rate, config.relabel_rate, relabel=spec.relabel, online=online,
+                online_lr=config.classifier_online_lr)
 
 
 def filter_metrics(noise_filter: NoiseFilter | PassThroughFilter, selection: Selection, stored: np.ndarray,
@@ -145,6 +167,8 @@ class Run:
             torch.manual_seed(torch_seed)
             self.learner = build_learner(config, domain, learner_input.dim)
             classifier = FeedbackClassifier(learner_input.dim, domain.n_actions, config.classifier_hidden)
+            peer = (FeedbackClassifier(learner_input.dim, domain.n_actions, config.classifier_hidden)
+                    if self.spec.selection == "co_teaching" else None)
 
         noise = build_noise_model(config, domain, self.teacher, rngs["noise"])
         clean_first = 0
@@ -155,14 +179,15 @@ class Run:
             from candere.teachers.record import RecordedTeacher
 
             source = RecordedTeacher.load(config.teacher_record, domain)
+        budget = config.budget if self.spec.uses_feedback else 0  # a reference asks nothing
         self.channel = FeedbackChannel(
-            self.teacher, noise, rngs["channel"], config.frequency, config.budget, clean_first, source
+            self.teacher, noise, rngs["channel"], config.frequency, budget, clean_first, source
         )
         self.buffer = FeedbackBuffer(config.buffer_capacity, config.window, learner_input.dim)
 
         self.noise_filter: NoiseFilter | PassThroughFilter = PassThroughFilter()
         self.pretrain_losses: list[float] = []
-        if self.spec.noise_filter or self.spec.preload:
+        if self.spec.uses_pretraining:
             dataset = build_pretraining_dataset(
                 domain, self.teacher, config.pretrain_size, rngs["pretrain"], config.pretrain_noise,
                 config.pretrain_sampler,
@@ -171,21 +196,27 @@ class Run:
             if self.spec.preload:
                 self.buffer.add_pairs(pair_inputs, dataset.actions, dataset.labels,
                                       dataset.true_labels, domain.n_actions)
-            if self.spec.noise_filter:
+            recipe = {"epochs": config.classifier_pretrain_epochs, "lr": config.classifier_pretrain_lr,
+                      "batch_size": config.classifier_pretrain_batch}
+            if self.spec.reference == "cloning":
+                self.pretrain_losses = behaviour_clone(self.learner.network, pair_inputs, dataset.actions,
+                                                       dataset.labels, rngs["pretrain"], **recipe)
+            if self.spec.noise_filter or self.spec.reference == "classifier":
                 self.pretrain_losses = pretrain_classifier(
                     classifier, pair_inputs, dataset.actions, dataset.labels, rngs["pretrain"],
-                    epochs=config.classifier_pretrain_epochs, lr=config.classifier_pretrain_lr,
-                    batch_size=config.classifier_pretrain_batch, loss=config.pretrain_loss,
-                    focal_gamma=config.focal_gamma,
+                    **recipe, loss=config.pretrain_loss, focal_gamma=config.focal_gamma,
                 )
+            if self.spec.reference == "classifier":
+                self.learner = ClassifierPolicy(classifier)
+            if self.spec.noise_filter:
                 assumed = config.assumed_noise if config.assumed_noise is not None else noise.mean_rate
                 if assumed == ESTIMATE:
                     assumed = self._noise_estimator(dataset, pair_inputs, learner_input.dim)
-                self.noise_filter = NoiseFilter(
-                    classifier, assumed, config.relabel_rate, relabel=self.spec.relabel,
-                    online=self.spec.online and config.classifier_online_data != "none",
-                    online_lr=config.classifier_online_lr,
-                )
+                if peer is not None:
+                    pretrain_classifier(peer, pair_inputs, dataset.actions, dataset.labels,
+                                        rngs["pretrain"], **recipe, loss=config.pretrain_loss,
+                                        focal_gamma=config.focal_gamma)
+                self.noise_filter = build_filter(config, classifier, assumed, peer)
 
         self.eval_seeds = [int(s) for s in rngs["eval"].integers(2**31 - 1, size=config.eval_episodes)]
         self.env = domain.make_env()
@@ -268,7 +299,8 @@ class Run:
         (Deep COACH's entropy bonus at the current state)."""
         batch, truth = self._sample_batch()  # truth: metrics only, never passed to filter or learner
         stored = batch.labels
-        selection = self.noise_filter.select(batch.queried_states, batch.queried_actions, stored)
+        queried = (batch.queried_states, batch.queried_actions)
+        selection = self.noise_filter.select(*queried, stored)
         batch = batch.subset(selection.index).with_labels(selection.labels)
         metrics = filter_metrics(self.noise_filter, selection, stored, truth)
         result = self.learner.update(batch, current_obs)
@@ -276,6 +308,7 @@ class Run:
             online = batch if self.config.classifier_online_data == "filtered" else \
                 batch.subset(np.arange(len(selection.clean)))  # B_c comes first in the batch
             self.noise_filter.train_online(online.queried_states, online.queried_actions, online.labels)
+        self.noise_filter.after_update(*queried, stored, selection)
         self._count_update(metrics, result.loss, result.entropy)
 
     def _count_update(self, metrics: dict, loss: float, entropy: float) -> None:

@@ -45,3 +45,11 @@ def _one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="session")
+def cartpole_teacher():
+    """The committed CartPole expert, loaded once per session (runs built with it skip the load)."""
+    from candere.teachers import Teacher
+
+    return Teacher.load("cartpole")

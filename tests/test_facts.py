@@ -152,7 +152,8 @@ OTHER_PER_DOMAIN_TABLES = {
 """Modules allowed a dict keyed by domain names, and why it is not a second home of a fact."""
 OTHER_PER_ALGORITHM_TABLES = {
     "candere/algorithms.py": "the algorithm records themselves",
-    "analysis/figures.py": "line styles of the four baselines (dashed), a rule of the figures",
+    "analysis/figures.py": "line styles of the baselines (dashed) and references (dotted), a "
+                           "rule of the figures",
     "analysis/synthetic.py": "made-up skills of fake results for tests",
 }
 """Modules allowed a dict keyed by algorithm names, and why."""

@@ -301,3 +301,19 @@ PAPER_SUMMARY = {
 def paper_figures_conditions() -> list[dict]:
     """The union of every figure's conditions, each once."""
     return unique_conditions(c for fig in FIGURES.values() for c in fig.conditions())
+
+BEYOND_LEARNERS = ("frozen_mixed_coach", "posterior_coach", "coteaching_coach", "classwise_coach")
+"""The learners beyond the paper (docs/beyond.md), each a registered algorithm."""
+BEYOND_REFERENCES = ("classifier_policy", "behaviour_cloning")
+"""The references without feedback: what the clean pretraining set alone is worth."""
+BEYOND = Figure(
+    "beyond",
+    "Beyond the paper: the paper's four algorithms, the learners from the diagnosis and the "
+    "references without feedback (docs/beyond.md).",
+    tuple(_comparison(d, n, MAIN_COMPARISON + BEYOND_LEARNERS + BEYOND_REFERENCES)
+          for d, n in (("cartpole", 0.3), ("cartpole", 0.4), ("doorkey", 0.3), ("lunarlander", 0.3))),
+    notes="fig:all_plot's CartPole conditions (N = 30, budget 1000), DoorKey and LunarLander at "
+    "30 % noise with their defaults. Not in FIGURES: not a figure of the paper, so neither "
+    "paper_figures nor the claim checks include it.",
+)
+"""The ``beyond`` grid's conditions and the figure ``python -m analysis`` draws of them."""

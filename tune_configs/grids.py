@@ -13,7 +13,7 @@ import functools
 import json
 from dataclasses import dataclass
 
-from tune_configs.figures import FIGURES, paper_figures_conditions, unique_conditions
+from tune_configs.figures import BEYOND, FIGURES, paper_figures_conditions, unique_conditions
 from tune_configs.presets import Preset
 from tune_configs.variants import VARIANTS
 
@@ -27,6 +27,9 @@ CartPole conditions (30 % and 40 % noise, N = 30, budget 1000), 10 seeds."""
 READING_STUDY_SEEDS = tuple(range(10))
 """The seeds that choose a reading (docs/reading_study.md); the chosen reading is reported
 again on held-out seeds (``--seeds 100-109``)."""
+BEYOND_GRID = "beyond"
+"""The learners beyond the paper and the references (docs/beyond.md) on fig:all_plot's CartPole
+conditions, DoorKey and LunarLander at 30 %: seeds 0-9 choose, ``--seeds 100-109`` report."""
 CARTPOLE_FIGURE_LABELS = (
     "fig:exp1", "fig:all_plot", "fig:abaltion_ot_n30_pr", "fig:reward_CP_CANOR_N30",
     "fig:pure_ratio_CP_CANOR_N30", "fig:CANDERE_noisy_dataset", "fig:candere_tamaer", "tab:summary",
@@ -81,8 +84,8 @@ class Grid:
 
 @functools.cache
 def grids() -> dict[str, Grid]:
-    """Every grid by its name: each figure label of ``FIGURES``, ``paper_figures`` and
-    ``cartpole_figures``."""
+    """Every grid by its name: each figure label of ``FIGURES``, ``paper_figures``,
+    ``cartpole_figures``, ``reading_study`` and ``beyond``."""
     out = {
         label: Grid(label, figure.caption, tuple(figure.conditions()))
         for label, figure in FIGURES.items()
@@ -104,6 +107,8 @@ def grids() -> dict[str, Grid]:
         "(tune_configs/variants.py) on fig:all_plot's CartPole conditions, 10 seeds",
         tuple(reading_study_conditions()), seeds=READING_STUDY_SEEDS,
     )
+    out[BEYOND_GRID] = Grid(BEYOND_GRID, BEYOND.caption, tuple(BEYOND.conditions()),
+                            seeds=READING_STUDY_SEEDS)
     return out
 
 

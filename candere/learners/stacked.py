@@ -147,7 +147,9 @@ class _StackedWindowLearner(_StackedNetwork):
 
     def batch_tensors(self, batches: list | LanesBatch) -> dict[str, torch.Tensor]:
         """Stacked ``(S, m * W, ...)`` tensors of S batches of ``m`` events each (a list of S
-        :class:`candere.buffer.FeedbackBatch`, or their stacked :class:`LanesBatch`)."""
+        :class:`candere.buffer.FeedbackBatch`, or their stacked :class:`LanesBatch`), and
+        ``events``: each seed's count of real events (a scalar ``m`` when every seed has
+        ``m``; events whose mask is all False are padding)."""
         batch = stack_batches(batches) if isinstance(batches, list) else batches
         d = self.device
         states = torch.as_tensor(batch.states).to(d)  # (S, m, W, in)
@@ -155,6 +157,10 @@ class _StackedWindowLearner(_StackedNetwork):
         mask = torch.as_tensor(batch.mask).to(torch.float32).to(d)  # (S, m, W)
         labels = torch.as_tensor(batch.labels).to(torch.float32).to(d)  # (S, m)
         weights = self.trace_weights[None, None, :] * mask * labels[:, :, None]
+        # Every real event has its queried (last) slot; padded events (a filter that keeps a
+        # different number of events per seed) have none and count for nothing.
+        real = mask[:, :, -1].sum(dim=1)  # (S,)
+        events = (torch.tensor(float(m), device=d) if bool((real == m).all()) else real)
         return {
             "states": states.reshape(s, m * w, n_in),
             "actions": torch.as_tensor(batch.actions).to(d).reshape(s, m * w),
@@ -163,7 +169,7 @@ class _StackedWindowLearner(_StackedNetwork):
             "labels": labels[:, :, None].expand(s, m, w).reshape(s, m * w),
             "trace": (self.trace_weights[None, None, :] * mask).reshape(s, m * w),
             "signed": weights.reshape(s, m * w),
-            "events": torch.tensor(float(m), device=d),
+            "events": events,
         }
 
     @torch.no_grad()
