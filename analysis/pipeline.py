@@ -11,7 +11,8 @@ import pandas as pd
 
 from analysis.aggregate import aggregate_curves, coverage
 from analysis.claims import ClaimData, check_claims
-from analysis.figures import ALGORITHM_COLORS, draw_all, labels_with_results
+from analysis.figures import ALGORITHM_COLORS, draw_all, labels_with_results, plot_figure, save_figure
+from analysis.information import write_information
 from analysis.load import load_results
 from analysis.paper_claims import paper_claims
 from analysis.reading_study import write_reading_study
@@ -24,7 +25,7 @@ from analysis.summary import (
     summary_markdown,
     summary_table,
 )
-from tune_configs.figures import PURE_RATIO, RETURN
+from tune_configs.figures import BEYOND, PURE_RATIO, RETURN
 
 
 @dataclass(frozen=True)
@@ -101,6 +102,10 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
                        note=SMOKE_NOTE if smoke else None)
     study = write_reading_study(complete_trials(results), out_dir, settings.last_frac,
                                 settings.alpha, settings.n_resamples, settings.seed, ALGORITHM_COLORS)
+    information = write_information(complete_trials(results), out_dir, settings.last_frac,
+                                    settings.n_resamples, settings.seed, settings.formats,
+                                    settings.dpi, SMOKE_NOTE if smoke else None)
+    beyond = draw_beyond(curves, out_dir, settings, SMOKE_NOTE if smoke else None)
     found = coverage(results.trials)
     results.long.to_csv(out_dir / "tidy.csv.gz", index=False)
     curves.to_csv(out_dir / "curves.csv", index=False)
@@ -114,10 +119,27 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
         comparisons_markdown=comparisons_markdown(comparisons), figures=figures,
         warnings=results.warnings, settings=asdict(settings),
         notes=([f"{SMOKE_NOTE} ({', '.join(smoke)})"] if smoke else [])
-        + ([f"Reading study (variants other than the defaults): {study[0].name}"] if study else []),
+        + ([f"Reading study (variants other than the defaults): {study[0].name}"] if study else [])
+        + ([f"Teacher information (return against teacher bits, docs/analysis.md): "
+            f"{', '.join(p.name for p in information)}"] if information else [])
+        + ([f"Beyond the paper (docs/beyond.md): {', '.join(p.name for p in beyond)}"] if beyond else []),
     ), out_dir)
     return {"report": report, "figures": figures, "warnings": results.warnings,
-            "claims": claims, "summary": table, "smoke": smoke, "reading_study": study}
+            "claims": claims, "summary": table, "smoke": smoke, "reading_study": study,
+            "information": information, "beyond": beyond}
+
+
+def draw_beyond(curves: pd.DataFrame, out_dir: Path, settings: Settings,
+                note: str | None = None) -> list[Path]:
+    """Draw the ``beyond`` grid's panels (:data:`tune_configs.figures.BEYOND`) as
+    ``beyond.<format>`` when the curves hold a learner or reference of it beyond the
+    paper's; returns the written paths (none otherwise)."""
+    from tune_configs.figures import BEYOND_LEARNERS, BEYOND_REFERENCES
+
+    if curves.empty or not curves["algorithm"].isin(BEYOND_LEARNERS + BEYOND_REFERENCES).any():
+        return []
+    fig, _ = plot_figure(BEYOND, curves, settings.stat, y_range=settings.y_range, note=note)
+    return save_figure(fig, out_dir, BEYOND.label, settings.formats, settings.dpi)
 
 
 def claims_overview(claims: pd.DataFrame) -> str:
