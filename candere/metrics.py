@@ -15,6 +15,11 @@ only keys listed here. Keys are ``prefix/name``:
 
 Window metrics (``filter/*``, ``learner/loss``, ``train/*``) average over the steps since
 the previous report and are NaN when nothing happened in that window (e.g. no update yet).
+The posterior filter (``posterior_coach``) gives its labels real weights in [-1, 1]: its
+pure ratios and positive share count each pair with weight ``|label|`` by the label's sign,
+and its flipped pairs are those whose weight's sign opposes the stored label
+(``candere.filter.soft_selection_metrics``).
+
 Metrics computed from the ground-truth label (``feedback/wrong_share``, ``filter/pure_ratio``,
 ``filter/raw_pure_ratio``, ``filter/flip_*``, ``filter/classifier_accuracy``) are for
 evaluation only; no learning code reads the truth.
@@ -82,7 +87,12 @@ TRUTH_BASED = (
     "filter/flip_recall",
     "filter/classifier_accuracy",
 )
-"""Metrics computed from the ground-truth label: for evaluation only."""
+"""The posterior filter (``posterior_coach``) gives its labels real weights in [-1, 1]: its
+pure ratios and positive share count each pair with weight ``|label|`` by the label's sign,
+and its flipped pairs are those whose weight's sign opposes the stored label
+(``candere.filter.soft_selection_metrics``).
+
+Metrics computed from the ground-truth label: for evaluation only."""
 
 FILTER_METRICS = tuple(key for key in METRICS if key.startswith("filter/"))
 EVAL_METRICS = tuple(key for key in METRICS if key.startswith("eval/"))

@@ -178,3 +178,20 @@ def test_the_posterior_filter_with_an_estimated_noise_rate_runs(cartpole_teacher
     metrics = run.advance(120)
     assert 0.0 <= metrics["filter/estimated_noise"] <= 0.49
     assert np.isfinite(metrics["filter/pure_ratio"])
+
+
+def test_the_beyond_grid_holds_the_issues_conditions(capsys):
+    from candere.tune import cli
+    from tune_configs.figures import FIGURES, MAIN_COMPARISON
+
+    grid = get_grid("beyond")
+    assert grid.seeds_at(get_preset("local")) == tuple(range(10))
+    assert grid.seeds_at(get_preset("smoke")) == (0,)
+    places = {(c["domain"], c["noise"], c["pretrain_size"], c["budget"]) for c in grid.conditions}
+    assert places == {("cartpole", 0.3, 30, 1000), ("cartpole", 0.4, 30, 1000),
+                      ("doorkey", 0.3, 12, 500), ("lunarlander", 0.3, 150, 5000)}
+    cartpole = [c for c in FIGURES["fig:all_plot"].conditions() if c["domain"] == "cartpole"]
+    assert all(c in grid.conditions for c in cartpole)  # fig:all_plot's CartPole conditions
+    assert {c["algorithm"] for c in grid.conditions} == set(MAIN_COMPARISON + NEW)
+    assert cli.main(["beyond", "--preset", "smoke", "--dry-run"]) == 0
+    assert len(capsys.readouterr().out.strip().splitlines()) == 40
