@@ -63,7 +63,7 @@ USED = "feedback/used"
 BITS_COLUMNS = ("labels", "clean_labels", "noisy_labels", "bits_per_noisy_label", "pretraining_bits",
                 "clean_label_bits", "noisy_label_bits", "teacher_bits")
 """Columns of :func:`teacher_bits` (label counts; bits)."""
-DODGE = 1.06
+DODGE = 1.03
 """The largest sideways spread (a factor on the bits axis) of points that share their bits."""
 SCORE_COLUMNS = ("n_seeds", "final", "final_low", "final_high", "area", "area_low", "area_high")
 """Return scores of :func:`information_table`: mean and 95 % bootstrap CI over seeds."""
@@ -288,7 +288,7 @@ def plot_information(table: pd.DataFrame, note: str | None = None):
     axes)`` (``axes`` shape ``(domains, 2)``)."""
     from matplotlib.figure import Figure as MplFigure
     from matplotlib.lines import Line2D
-    from matplotlib.ticker import FuncFormatter
+    from matplotlib.ticker import FuncFormatter, LogFormatter
 
     from analysis.figures import ordered_marker
 
@@ -314,7 +314,8 @@ def plot_information(table: pd.DataFrame, note: str | None = None):
                             color=ALGORITHM_COLORS.get(point["algorithm"], "0.3"))
             ax.set_xscale("log")
             ax.xaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
-            ax.xaxis.set_minor_formatter(FuncFormatter(lambda value, _: ""))
+            # within a decade only minor ticks fall in range: label them too, plainly
+            ax.xaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(2, 0.4)))
             ax.set_xlabel("Teacher bits (pretraining + clean labels + noisy labels' capacity)")
             ax.set_ylabel(f"{'Final return' if score == 'final' else 'Area under the curve (mean return)'}")
             what = "final return" if score == "final" else "area under the curve"

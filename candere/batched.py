@@ -117,8 +117,8 @@ class BatchedRun:
         self.lanes = [Run(dataclasses.replace(base, seed=seed), teacher=teacher) for seed in seeds]
         self.config = dataclasses.replace(self.lanes[0].config, seed=seeds[0])
         self.device = resolve_device(device)
+        # a reference (no feedback, no update): each lane advances as its own single-seed run
         self.static = not self.lanes[0].spec.uses_feedback
-        """A reference (no feedback, no update): each lane advances as its own single-seed run."""
         self.learner = self.classifier = self.peer = None
         if self.static:
             return
@@ -128,8 +128,8 @@ class BatchedRun:
         filters = [lane.noise_filter for lane in self.lanes]
         self.classifier = (StackedClassifier(filters, self.device)
                            if isinstance(filters[0], NoiseFilter) else None)
+        # a filter beyond the paper's: its selection rule applied lane by lane (_update_per_lane)
         self.per_lane = isinstance(filters[0], NoiseFilter) and type(filters[0]) is not NoiseFilter
-        """A filter beyond the paper's: the selection rule applied lane by lane (:meth:`_update_per_lane`)."""
         if self.per_lane and filters[0].online:
             raise ValueError(f"seed-batched runs do not support online training of the "
                              f"{self.lanes[0].spec.selection} filter (its lanes keep batches of "
