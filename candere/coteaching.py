@@ -78,6 +78,9 @@ class CoTeachingFilter(NoiseFilter):
         super().__init__(classifier, noise_rate, relabel_rate=0.0, relabel=False, online=False,
                          online_lr=online_lr)
         remember_rate(0, 0.0, warmup)  # validates warmup
+        if peer is None or peer is classifier:
+            raise ValueError("co-teaching needs a second classifier of its own (peer), got "
+                             f"{'None' if peer is None else 'the first classifier again'}")
         self.peer = _Peer(peer, online_lr)
         self.warmup = int(warmup)
         self.cross_training = cross_training

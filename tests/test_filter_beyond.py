@@ -178,6 +178,8 @@ def test_coteaching_rank_by_hand():
     assert len(selection.flipped) == 0
     with pytest.raises(ValueError, match=r"two classifiers' losses \(2, m\), got \(3, 4\)"):
         filt.rank(np.zeros((3, 4)), np.ones(4), np.ones(4))
+    with pytest.raises(ValueError, match="needs a second classifier of its own .peer., got None"):
+        CoTeachingFilter(FixedLogitClassifier(), None, 0.3, 10)
 
 
 def test_each_coteaching_classifier_trains_on_the_others_choice():
