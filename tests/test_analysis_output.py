@@ -79,7 +79,8 @@ def test_smoke_job_draws_its_one_figure_marked_and_claims_missing_too_few_seeds(
     out = tmp_path / "figures"
     assert main([str(exp), "--out", str(out), "--formats", "png", "--n-resamples", "50"]) == 0
     printed = capsys.readouterr().out
-    assert sorted(p.name for p in out.glob("*.png")) == ["fig_exp1.png"]  # not 17 figures
+    # not 17 figures: its one, and the return against teacher bits that every analysis draws
+    assert sorted(p.name for p in out.glob("*.png")) == ["fig_exp1.png", "teacher_information.png"]
     assert "figures: 1 (fig:exp1); claims of these figures: 5 missing: too few seeds" in printed
     assert "smoke runs are not results" in printed and "0/0" not in printed
     claims = pd.read_csv(out / "claims.csv")
@@ -94,7 +95,7 @@ def test_labels_option_names_the_figures(tmp_path, capsys):
     out = tmp_path / "figures"
     assert main([str(exp), "--out", str(out), "--formats", "png", "--n-resamples", "50",
                  "--labels", "fig_exp1,fig:budget_study"]) == 0
-    assert sorted(p.name for p in out.glob("*.png")) == ["fig_budget_study.png", "fig_exp1.png"]
+    assert sorted(p.name for p in out.glob("fig_*.png")) == ["fig_budget_study.png", "fig_exp1.png"]
     assert "smoke" not in capsys.readouterr().out
     assert labels_with_results(pd.read_csv(out / "curves.csv")) == ["fig:exp1"]
 
