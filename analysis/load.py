@@ -437,14 +437,19 @@ def to_long(wide: pd.DataFrame, metrics: Iterable[str] | None = None) -> pd.Data
 def select_condition(frame: pd.DataFrame, condition: dict) -> pd.DataFrame:
     """Rows of ``frame`` whose condition columns equal ``condition`` (a dict over
     :data:`CONDITION_KEYS` or a subset); ``budget=None`` matches unlimited (NaN) rows and
-    float keys match within 1e-9."""
+    float keys match within 1e-9; an empty text (no ``overrides``) also matches NaN, as
+    ``pandas.read_csv`` reads it back, and a frame without an ``overrides`` column."""
     mask = pd.Series(True, index=frame.index)
     for key, value in condition.items():
+        if key == "overrides" and key not in frame.columns and value == NO_OVERRIDES:
+            continue  # a frame made before grid overrides existed: none were used
         column = frame[key]
         if key == "budget" and value is None:
             mask &= column.isna()
         elif isinstance(value, (int, float)) and not isinstance(value, bool):
             mask &= np.isclose(column.astype(float), float(value), rtol=0, atol=1e-9)
+        elif isinstance(value, str):  # a frame read back from CSV has NaN for "" (no overrides)
+            mask &= column.astype(object).where(column.notna(), "").astype(str) == value
         else:
             mask &= column == value
     return frame[mask]

@@ -11,7 +11,8 @@ import pandas as pd
 
 from analysis.aggregate import aggregate_curves, coverage
 from analysis.claims import ClaimData, check_claims
-from analysis.figures import ALGORITHM_COLORS, draw_all, labels_with_results
+from analysis.figures import ALGORITHM_COLORS, draw_all, labels_with_results, plot_figure, save_figure
+from analysis.information import write_information
 from analysis.load import NoResultsError, load_results
 from analysis.paper_claims import paper_claims
 from analysis.reading_study import write_reading_study
@@ -25,7 +26,7 @@ from analysis.summary import (
     summary_markdown,
     summary_table,
 )
-from tune_configs.figures import NO_OVERRIDES, PURE_RATIO, RETURN
+from tune_configs.figures import BEYOND, NO_OVERRIDES, PURE_RATIO, RETURN
 
 
 @dataclass(frozen=True)
@@ -125,6 +126,10 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
     ladder.to_csv(out_dir / "size_ladder.csv", index=False)
     (out_dir / "size_ladder.md").write_text(ladder_markdown(ladder), encoding="utf-8")
     ladder_files = draw_ladder(ladder, out_dir, ALGORITHM_COLORS, settings.formats, settings.dpi)
+    information = write_information(complete_trials(results, wide), out_dir, settings.last_frac,
+                                    settings.n_resamples, settings.seed, settings.formats,
+                                    settings.dpi, SMOKE_NOTE if smoke else None)
+    beyond = draw_beyond(curves, out_dir, settings, SMOKE_NOTE if smoke else None)
     found = coverage(results.trials)
     results.long.to_csv(out_dir / "tidy.csv.gz", index=False)
     curves.to_csv(out_dir / "curves.csv", index=False)
@@ -142,11 +147,28 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
         + ([f"Grid overrides in the results: {', '.join(repr(o) for o in present)}; this report "
             f"is of {settings.overrides!r} (python -m analysis --overrides ...); the size ladder "
             f"(size_ladder.md) compares them all"] if present != [NO_OVERRIDES] else [])
-        + (["Size ladder: size_ladder.md"] if ladder_files else []),
+        + (["Size ladder: size_ladder.md"] if ladder_files else [])
+        + ([f"Teacher information (return against teacher bits, docs/analysis.md): "
+            f"{', '.join(p.name for p in information)}"] if information else [])
+        + ([f"Beyond the paper (docs/beyond.md): {', '.join(p.name for p in beyond)}"] if beyond else []),
     ), out_dir)
     return {"report": report, "figures": figures, "warnings": results.warnings,
             "claims": claims, "summary": table, "smoke": smoke, "reading_study": study,
-            "size_ladder": ladder, "overrides_present": present}
+            "information": information, "beyond": beyond, "size_ladder": ladder,
+            "overrides_present": present}
+
+
+def draw_beyond(curves: pd.DataFrame, out_dir: Path, settings: Settings,
+                note: str | None = None) -> list[Path]:
+    """Draw the ``beyond`` grid's panels (:data:`tune_configs.figures.BEYOND`) as
+    ``beyond.<format>`` when the curves hold a learner or reference of it beyond the
+    paper's; returns the written paths (none otherwise)."""
+    from tune_configs.figures import BEYOND_LEARNERS, BEYOND_REFERENCES
+
+    if curves.empty or not curves["algorithm"].isin(BEYOND_LEARNERS + BEYOND_REFERENCES).any():
+        return []
+    fig, _ = plot_figure(BEYOND, curves, settings.stat, y_range=settings.y_range, note=note)
+    return save_figure(fig, out_dir, BEYOND.label, settings.formats, settings.dpi)
 
 
 def claims_overview(claims: pd.DataFrame) -> str:

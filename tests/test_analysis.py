@@ -153,7 +153,7 @@ def test_load_applies_dedup_rules_and_reports_bad_files(messy_root: Path) -> Non
     # tidy long frame
     long = results.long
     assert list(long.columns) == ["experiment", "trial_id", "domain", "algorithm", "noise",
-                                  "budget", "pretrain_size", "pretrain_noise", "variant", "seed",
+                                  "budget", "pretrain_size", "pretrain_noise", "variant", "overrides", "seed",
                                   "step", "metric", "value"]
     # results written before variants existed ran the defaults
     assert set(long["variant"]) == {"default"}

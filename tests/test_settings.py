@@ -18,6 +18,7 @@ from tune_configs.overrides import (
     apply_overrides,
     overrides_label,
     overrides_suffix,
+    parse_label,
     parse_overrides,
     size_name,
 )
@@ -59,6 +60,7 @@ CASES: dict[str, tuple[str, object, str, str]] = {
     "relabel_rate": ("0.5", 0.5, "1.5", "relabel_rate must be in [0, 1], got 1.5"),
     "classifier_online_data": ("clean", "clean", "dirty", "expected one of filtered, clean, none"),
     "clean_start_unit": ("states", "states", "atoms", "expected one of pairs, states"),
+    "coteaching_warmup": ("10", 10, "-1", "coteaching_warmup must be an integer >= 0, got -1"),
     "tamer_epsilon": ("0.2", 0.2, "x", "expected a number"),
     "eval_every": ("50", 50, "-5", "eval_every must be an integer >= 1, got -5"),
     "eval_policy": ("sample", "sample", "best", "expected one of greedy, sample or none"),
@@ -130,6 +132,8 @@ def test_overrides_label_is_canonical_and_a_size_is_its_settings():
                                               "classifier_hidden": (64, 64)}
     assert parse_overrides(["batch_size=64"], "linear2")["batch_size"] == 64  # --set wins
     assert set(SIZES) == {"linear2", "hidden2"}
+    for given in (settings, spelled, {"actor_lr": 1e20, "frequency": 5}, {}):
+        assert parse_label(overrides_label(given)) == given
 
 
 @pytest.mark.parametrize(("items", "size", "message"), [

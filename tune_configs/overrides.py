@@ -19,6 +19,7 @@ as one of its conditions; an *override* is a one-off change of any setting for a
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 from candere.settings import SettingError, parse_assignment, setting_text
@@ -87,6 +88,18 @@ def overrides_label(settings: dict) -> str:
     return "+".join(f"{key}={setting_text(settings[key])}" for key in sorted(settings))
 
 
+def parse_label(label: str) -> dict:
+    """The settings of an :func:`overrides_label` (its inverse); ``{}`` for ``""``. A ``+``
+    inside a value (``1e+20``) is kept: items split only where ``+`` starts ``key=``."""
+    if not label:
+        return {}
+    settings = {}
+    for item in re.split(r"\+(?=[a-z_]+=)", label):
+        key, value = parse_assignment(item, option="overrides label")
+        settings[key] = value
+    return settings
+
+
 def overrides_suffix(settings: dict) -> str:
     """Experiment folder-name suffix: ``-set-<label>``; ``""`` without overrides."""
     return f"-set-{overrides_label(settings)}" if settings else ""
@@ -109,4 +122,4 @@ def apply_overrides(trials: list[dict], settings: dict) -> list[dict]:
 
 
 __all__ = ["NO_OVERRIDES", "OVERRIDES", "SIZES", "OverrideError", "Size", "apply_overrides",
-           "overrides_label", "overrides_suffix", "parse_overrides", "size_name"]
+           "overrides_label", "overrides_suffix", "parse_label", "parse_overrides", "size_name"]
