@@ -8,7 +8,9 @@
 #                  imports torch, so CANDERE_VENV=<an env with its own torch> keeps that torch.
 #   CANDERE_TORCH_INDEX  a pip index for the torch install only, e.g.
 #                  https://download.pytorch.org/whl/cpu for the CPU build on any Linux machine
-# Re-running is cheap: the package is reinstalled only when pyproject.toml changes.
+# Re-running is cheap: the package is reinstalled only when pyproject.toml changes. The extras:
+# test, cluster (ray[default]), teach (the teaching page) and track (tensorboard, mlflow, wandb
+# for --logger: about 40 s and 310 MB more on a fresh environment).
 # The browser test of the teaching page needs Debian's chromium (/usr/bin/chromium): as root it
 # is installed with apt-get when missing (Playwright drives it; `playwright install` cannot
 # download browsers here).
@@ -24,7 +26,7 @@ fi
 stamp="$venv/.candere-installed"
 want=$(sha256sum pyproject.toml | cut -d' ' -f1)
 if [[ ! -f "$stamp" || "$(cat "$stamp")" != "$want" ]]; then
-  "$py" -m pip install -q -e ".[test,cluster,teach]"
+  "$py" -m pip install -q -e ".[test,cluster,teach,track]"
   echo "$want" > "$stamp"
 fi
 if [[ ! -x /usr/bin/chromium && $(id -u) == 0 ]] && command -v apt-get >/dev/null; then

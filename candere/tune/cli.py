@@ -13,7 +13,8 @@ from their last checkpoints and no trial or result row is repeated. Exit codes: 
 trial finished; 1 some trial kept failing (its error is printed) or the run was stopped
 (Ctrl-C) before every trial finished (rerun to resume); 2 bad input (unknown
 grid or preset, a setting out of range, an unreachable ``--address``, a storage location
-that cannot be written), reported before any trial starts.
+that cannot be written, a ``--logger`` whose package is missing or whose MLflow server does
+not answer), reported before any trial starts.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ from candere.cli import OneLineParser, plain
 from candere.tune.batching import group_seeds
 from candere.tune.cluster import ClusterError, connect
 from candere.tune.cost import grid_cpu_hours
-from candere.tune.storage import StorageError, check_writable, experiment_name
+from candere.tune.storage import StorageError, check_writable, experiment_name, join
+from candere.tune.tracking import TrackingError, add_arguments, loggers_from_args
 from candere.tune.trial import split_config
 from tune_configs.overrides import SIZES, OverrideError, apply_overrides, overrides_suffix, parse_overrides
 
@@ -109,6 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="temp/session folder of the local Ray (default Ray's own)")
     parser.add_argument("-v", "--verbose", action="store_true",
                         help="show Ray's warnings and the trials' output")
+    add_arguments(parser)  # --logger, --mlflow-uri (candere/tune/tracking.py)
     return parser
 
 
@@ -326,8 +329,9 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
               f"directory; pass an absolute path or a URI to keep the results", file=sys.stderr)
     try:
         check_writable(args.storage, name)
+        loggers = loggers_from_args(args, name, join(args.storage, name))
         where = connect(args.address, temp_dir=args.ray_temp_dir, quiet=not args.verbose)
-    except (StorageError, ClusterError) as error:
+    except (StorageError, ClusterError, TrackingError) as error:
         raise InputError(str(error)) from None
     if not args.verbose:
         logging.getLogger("ray").setLevel(logging.ERROR)
@@ -344,7 +348,7 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
         checkpoint_every=preset.checkpoint_every, keep_checkpoints=preset.keep_checkpoints,
         max_concurrent=args.max_concurrent, cpus_per_trial=args.cpus_per_trial,
         max_failures=args.max_failures, reuse_actors=not args.no_reuse_actors,
-        gpus_per_trial=args.gpus_per_trial,
+        gpus_per_trial=args.gpus_per_trial, loggers=loggers,
     )
     if trainable is not None:
         spec.trainable = trainable

@@ -49,6 +49,9 @@ class ExperimentSpec:
     """GPUs per trial (a fraction lets several trials share one card)."""
     trainable: type = CandereTrainable
     progress_interval: float = 30.0
+    loggers: list = field(default_factory=list)
+    """``--logger`` callbacks (:mod:`candere.tune.loggers`); a resume uses this run's, not the
+    ones the experiment started with."""
 
     @property
     def path(self) -> str:
@@ -110,6 +113,7 @@ def _tuner(spec: ExperimentSpec) -> tuple[tune.Tuner, bool, list[str]]:
             repair_state(fs, posixpath.join(root, spec.name), spec.trials, len(known))
             tuner = tune.Tuner.restore(spec.path, trainable, resume_unfinished=True,
                                        resume_errored=True)
+            use_loggers(tuner, spec.loggers)
             return tuner, True, orphans
         # Killed before Tune saved a readable experiment state (none yet, or the only one
         # cut short mid-write): Tune cannot restore it, so the experiment starts afresh and
@@ -132,7 +136,7 @@ def _tuner(spec: ExperimentSpec) -> tuple[tune.Tuner, bool, list[str]]:
             verbose=0,
             callbacks=[DedupJsonLoggerCallback(),
                        ProgressLine(spec.name, len(spec.trials), total_steps,
-                                    spec.progress_interval)],
+                                    spec.progress_interval), *spec.loggers],
             failure_config=tune.FailureConfig(max_failures=spec.max_failures),
             checkpoint_config=tune.CheckpointConfig(
                 num_to_keep=spec.keep_checkpoints,
@@ -142,6 +146,20 @@ def _tuner(spec: ExperimentSpec) -> tuple[tune.Tuner, bool, list[str]]:
         ),
     )
     return tuner, False, orphans
+
+
+def use_loggers(tuner: tune.Tuner, loggers: list) -> None:
+    """Make a restored tuner log with ``loggers`` (this command's ``--logger``) instead of the
+    ones its experiment was started with: Tune restores the callbacks with the experiment,
+    and the loggers come after the ``result.json`` writer, which cleans a trial's file first."""
+    from candere.tune.loggers import SeriesLogger
+
+    local = getattr(tuner, "_local_tuner", None)  # Tune's own; a Ray Client tuner has none
+    if local is None:
+        return
+    run_config = local.get_run_config()
+    kept = [c for c in (run_config.callbacks or []) if not isinstance(c, SeriesLogger)]
+    run_config.callbacks = kept + list(loggers)
 
 
 def _last_line(text: str) -> str:

@@ -79,6 +79,10 @@ def trial_folder_name(trial_id: str, config: dict) -> str:
     return "_".join(parts)
 
 
+LOGGER_FOLDERS = ("tensorboard", "wandb")
+"""Folders of an experiment that ``--logger`` writes (not trial folders)."""
+
+
 def trial_id_of_folder(folder: str) -> str:
     """The trial id a folder named by :func:`trial_folder_name` starts with."""
     return folder.split("_", 1)[0]
@@ -119,13 +123,15 @@ def move_orphans(storage: str, name: str, known: set[str]) -> list[str]:
 
     A driver killed between creating a trial and saving the experiment state leaves such a
     folder; the resumed experiment creates that trial again, so the old folder would be a
-    duplicate. Folders are moved, not deleted (analysis does not enter dot-folders).
+    duplicate. Folders are moved, not deleted (analysis does not enter dot-folders); the
+    ``--logger`` folders (:data:`LOGGER_FOLDERS`) stay.
     """
     fs, root = filesystem(storage)
     folder = posixpath.join(root, name)
     moved = []
     for info in fs.get_file_info(pafs.FileSelector(folder, allow_not_found=True)):
-        if info.type != pafs.FileType.Directory or info.base_name.startswith("."):
+        if (info.type != pafs.FileType.Directory or info.base_name.startswith(".")
+                or info.base_name in LOGGER_FOLDERS):
             continue
         if trial_id_of_folder(info.base_name) not in known:
             target = posixpath.join(folder, ".orphans", info.base_name)
