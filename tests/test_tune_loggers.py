@@ -422,6 +422,14 @@ def test_bad_logger_options_are_exit_2(tmp_path, capsys, no_ray):
 # --- real drivers: SIGKILL and resume; a tracking server that goes away ----------------------
 
 
+def _iterations_per_file(folder: Path) -> dict[str, list[list[int]]]:
+    """``{run: [the iterations of each of its event files, in order]}`` (one file per driver)."""
+    from candere.tune.loggers import event_file_iterations
+
+    return {run.name: [sorted(event_file_iterations(f)) for f in sorted(run.glob("events.out.*"))]
+            for run in sorted(folder.iterdir())}
+
+
 def test_sigkill_and_resume_of_a_batched_grid_logs_every_seeds_iterations_once_to_each_tool(
         monkeypatch, mlflow_server):
     for package in ("tensorboard", "wandb"):
@@ -489,6 +497,8 @@ def test_sigkill_and_resume_of_a_batched_grid_logs_every_seeds_iterations_once_t
 
         found = _wandb_iterations(experiment / "wandb")
         assert len(found) == 4 and all(its == [1, 2, 3] for its in found.values()), found
+        print("iterations per driver (TensorBoard event files of each run):",
+              _iterations_per_file(experiment / "tensorboard"))
     finally:
         kill_sessions(sids)
         shutil.rmtree(base, ignore_errors=True)

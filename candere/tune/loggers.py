@@ -247,21 +247,28 @@ def _records(path: str):
             yield data
 
 
-def event_iterations(folder: str | Path) -> set[int]:
-    """Iterations (values of the ``training_iteration`` scalar) in a run folder's event files."""
+def event_file_iterations(path: str | Path) -> set[int]:
+    """Iterations (values of the ``training_iteration`` scalar) in one event file."""
     from tensorboardX.proto.event_pb2 import Event
 
     found = set()
+    for data in _records(str(path)):
+        event = Event()
+        try:
+            event.ParseFromString(data)
+        except Exception:  # noqa: BLE001 - a damaged record is not an iteration
+            continue
+        for value in event.summary.value:
+            if value.tag == ITERATION:
+                found.add(int(round(value.simple_value)))
+    return found
+
+
+def event_iterations(folder: str | Path) -> set[int]:
+    """Iterations in all the event files of a run folder."""
+    found: set[int] = set()
     for path in sorted(glob.glob(os.path.join(folder, "events.out.tfevents.*"))):
-        for data in _records(path):
-            event = Event()
-            try:
-                event.ParseFromString(data)
-            except Exception:  # noqa: BLE001 - a damaged record is not an iteration
-                continue
-            for value in event.summary.value:
-                if value.tag == ITERATION:
-                    found.add(int(round(value.simple_value)))
+        found |= event_file_iterations(path)
     return found
 
 
