@@ -132,6 +132,14 @@ def test_parse_loggers_takes_repeats_and_commas_and_rejects_unknown_names():
         parse_loggers(["neptune"])
 
 
+def test_the_command_line_loads_no_logger_package_until_a_logger_is_asked_for():
+    from tests.import_probe import run_fresh
+
+    _, loaded = run_fresh("import candere.tune.cli, candere.tune.tracking",
+                          ("ray", "mlflow", "wandb", "tensorboardX", "tensorboard"))
+    assert loaded == []
+
+
 def test_series_keys_are_the_condition_keys():
     assert set(SERIES_KEYS) == set(CONDITION_KEYS) - {tracking.OVERRIDES}
 

@@ -381,7 +381,9 @@ class MLflowLogger(SeriesLogger):
             client = MlflowClient(tracking_uri=self.uri)
             name = self._experiment_name()
             found = client.get_experiment_by_name(name)
-            self._experiment_id = found.experiment_id if found else client.create_experiment(name)
+            # the MLflow 3 UI opens an experiment of this kind on its runs table
+            self._experiment_id = found.experiment_id if found else client.create_experiment(
+                name, tags={"mlflow.experimentKind": "custom_model_development"})
             self._client = client
         return self._client
 
