@@ -1,10 +1,11 @@
 """Cost of ``--logger`` (prints its figures; not a test).
 
-    python bench/bench_loggers.py                 # both measurements, about 5 minutes on 2 cores
-    python bench/bench_loggers.py --calls-only    # measurement 1 only (about a minute)
+    PYTHONPATH=. python bench/bench_loggers.py               # both, about 10 minutes on 2 cores
+    PYTHONPATH=. python bench/bench_loggers.py --calls-only  # measurement 1 only (a few minutes)
 
-1. the driver's time per iteration in each logger's callback (``log_trial_result``), for a
-   single-seed trial and a 10-seed batched one, with the metrics of a real CartPole run; MLflow
+1. the driver's time per iteration in each logger's callback (``log_trial_result``, results
+   ``--gap`` seconds apart as a trial's iterations are), for a single-seed trial and a 10-seed
+   batched one, with the metrics of a real CartPole run; MLflow
    against a local ``mlflow server`` (SQLite store) that this script starts on 127.0.0.1, W&B in
    offline mode;
 2. wall time of the smoke grid ``fig:ablation_ot_n30`` (3 trials, 3 iterations each) without a
@@ -92,22 +93,28 @@ def real_rows(iterations: int, seeds: list[int] | None) -> tuple[dict, list[dict
     return config, rows
 
 
-def time_calls(factory, config: dict, rows: list[dict], folder: Path) -> float:
-    """Milliseconds per ``log_trial_result`` call (after the trial's start)."""
+def time_calls(factory, config: dict, rows: list[dict], folder: Path, gap: float = 0.0) -> float:
+    """Milliseconds per iteration the driver spends in the callback: the ``log_trial_result``
+    calls, ``gap`` seconds apart (a trial's iteration time), and the trial's end (which waits
+    for what is still in flight); the trial's start is not counted."""
     trial = BenchTrial("bench", config, folder / "trial")
     callback = factory()
     callback.log_trial_start(trial)
-    start = time.perf_counter()
+    took = 0.0
     for row in rows:
+        time.sleep(gap)
+        start = time.perf_counter()
         callback.log_trial_result(row["training_iteration"], trial, row)
-    took = time.perf_counter() - start
+        took += time.perf_counter() - start
     trial.last_result = rows[-1]
+    start = time.perf_counter()
     callback.log_trial_end(trial)
+    took += time.perf_counter() - start
     assert callback.failure is None, callback.failure
     return 1000 * took / len(rows)
 
 
-def measure_calls(iterations: int) -> None:
+def measure_calls(iterations: int, gap: float) -> None:
     """Measurement 1."""
     from candere.tune.loggers import MLflowLogger, TensorBoardLogger, WandbLogger
 
@@ -115,6 +122,9 @@ def measure_calls(iterations: int) -> None:
     base = Path(tempfile.mkdtemp(prefix="bl"))
     uri, server = start_mlflow_server(base)
     try:
+        config, rows = real_rows(3, None)  # warm-up: the server's first requests import lazily
+        time_calls(lambda: MLflowLogger("warm-up", str(base / "warm-up"), uri), config, rows,
+                   base / "warm-up")
         for label, seeds in (("1 seed", None), ("10 seeds", list(range(10)))):
             config, rows = real_rows(iterations, seeds)
             for name, factory in (
@@ -123,7 +133,7 @@ def measure_calls(iterations: int) -> None:
                     ("wandb", lambda f: WandbLogger("bench", str(f)))):
                 folder = base / f"{name}-{label.replace(' ', '')}"
                 ms = time_calls(lambda folder=folder, factory=factory: factory(folder), config, rows,
-                                folder)
+                                folder, gap)
                 print(f"{name:12} {label:9} {ms:8.2f} ms per iteration "
                       f"({len(rows[0]) if not seeds else len(rows[0]['lanes']['0'])} metrics a seed)",
                       flush=True)
@@ -167,8 +177,10 @@ def main() -> None:
     parser.add_argument("--calls-only", action="store_true")
     parser.add_argument("--iterations", type=int, default=30)
     parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--gap", type=float, default=0.5,
+                        help="seconds between a trial's results in measurement 1 (default 0.5)")
     args = parser.parse_args()
-    measure_calls(args.iterations)
+    measure_calls(args.iterations, args.gap)
     if not args.calls_only:
         measure_grid(args.repeats)
 

@@ -12,7 +12,8 @@ reported just before a kill reach the tool too, and a re-reported iteration (Tun
 the iterations after the checkpoint its experiment state knows) is skipped. A restored run
 continues bit-for-bit, so the tool's copy and ``result.json``'s equal in every metric but
 the wall-clock ones. Each iteration is written as one record (TensorBoard: one event per
-iteration; MLflow: one ``log_batch``), flushed before the next result.
+iteration, flushed before the next result; MLflow: one ``log_batch``, sent in the background
+while the trial runs on).
 
 **Never stopping a grid.** The first error a tool raises (a tracking server gone, a full
 disk) is printed once (``--logger NAME: ...``) and turns that logger off for the rest of the
@@ -363,6 +364,7 @@ class MLflowLogger(SeriesLogger):
         super()._reset()
         self._client = None
         self._experiment_id: str | None = None
+        self._pending: dict[str, object] = {}
 
     def where(self, experiment_dir: str) -> str:
         """The tracking URI and MLflow experiment (created here if new)."""
@@ -409,19 +411,32 @@ class MLflowLogger(SeriesLogger):
 
     def write(self, handle, series: Series, iteration: int, step: int,
               metrics: dict[str, float]) -> None:
-        """One ``log_batch`` with every metric of the iteration (``training_iteration`` too)."""
+        """One ``log_batch`` with every metric of the iteration (``training_iteration`` too),
+        sent in the background (MLflow's ``synchronous=False``) once the run's previous one
+        has succeeded: the driver waits for the server only when it is slower than the
+        iterations, and a failure surfaces (raises) at the run's next iteration or end."""
         from mlflow.entities import Metric
 
+        self._settle(handle)
         now = int(time.time() * 1000)
         batch = [Metric(key, value, now, step) for key, value in metrics.items() if key != ITERATION]
         batch.append(Metric(ITERATION, float(iteration), now, step))
-        self.client().log_batch(handle, metrics=batch)
+        self._pending[handle] = self.client().log_batch(handle, metrics=batch, synchronous=False)
+
+    def _settle(self, run_id: str) -> None:
+        """Wait for the run's request in flight; raises if it failed."""
+        pending = self._pending.pop(run_id, None)
+        if pending is not None:
+            pending.wait()
 
     def abandon(self, handle: object) -> None:
-        """Nothing: the tracking server failed, another request would wait for it again."""
+        """Forget the run: the tracking server failed, another request would wait for it."""
+        self._pending.pop(handle, None)
 
     def close_series(self, handle, series: Series | None, status: str) -> None:
-        """FINISHED, FAILED or KILLED (a stopped trial; its run is set running on resume)."""
+        """FINISHED, FAILED or KILLED (a stopped trial; its run is set running on resume),
+        after its last iteration arrived."""
+        self._settle(handle)
         state = {FINISHED: "FINISHED", FAILED: "FAILED"}.get(status, "KILLED")
         self.client().set_terminated(handle, status=state)
 
