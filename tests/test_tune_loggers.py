@@ -241,7 +241,7 @@ def test_a_tool_that_fails_is_reported_once_and_turned_off(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
     assert err[0].startswith("--logger fake: logging trial t1's iteration 2 failed (ConnectionError: "
-                             "Connection refused); this logger is off")
+                             "server gone; Connection refused); this logger is off")
     assert [row[0] for row in callback.rows] == [1]
 
 
@@ -335,10 +335,14 @@ def test_mlflow_holds_each_iteration_once_after_a_new_driver(tmp_path, monkeypat
     monkeypatch.delenv("MLFLOW_EXPERIMENT_NAME", raising=False)
     config = _smoke_trial(lane_seeds=[0, 1])
     name = f"exp-{tmp_path.name}"
+    # an earlier driver killed right after creating seed 0's run, before its parameters
+    seed0 = trial_series(config, name, str(tmp_path / "exp"))[0]
+    client = mlflow.MlflowClient(uri)
+    client.create_run(client.create_experiment(name), run_name=seed0.name,
+                      tags={**seed0.tags, "candere.series": seed0.key})
     _two_drivers(lambda: MLflowLogger(name, str(tmp_path / "exp"), uri), tmp_path, config)
     runs = _mlflow_runs(uri, name)
     assert sorted(r.info.run_name for r in runs) == [s.name for s in trial_series(config, "e", "/")]
-    client = mlflow.MlflowClient(uri)
     for run in runs:
         seed = int(run.data.tags["seed"])
         history = client.get_metric_history(run.info.run_id, "training_iteration")

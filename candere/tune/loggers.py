@@ -391,23 +391,27 @@ class MLflowLogger(SeriesLogger):
 
     def open_series(self, series: Series, trial: Trial) -> tuple[object, set[int]]:
         """The run tagged with the series' key (set running again), or a new one with its
-        tags and parameters; the iterations its ``training_iteration`` history holds."""
+        tags; its parameters (those a kill right after the run's creation left out); the
+        iterations its ``training_iteration`` history holds."""
         from mlflow.entities import Param
 
         client = self.client()
         found = client.search_runs([self._experiment_id], max_results=1,
                                    filter_string=f"tags.`candere.series` = '{series.key}'")
         if found:
-            run_id = found[0].info.run_id
+            run_id, held = found[0].info.run_id, set(found[0].data.params)
             client.update_run(run_id, status="RUNNING")
             history = client.get_metric_history(run_id, ITERATION)
-            return run_id, {int(round(metric.value)) for metric in history}
-        run = client.create_run(self._experiment_id, run_name=series.name,
-                                tags={**series.tags, "candere.series": series.key})
-        params = [Param(key, str(value)[:6000]) for key, value in flat_params(series.params).items()]
+            logged = {int(round(metric.value)) for metric in history}
+        else:
+            run = client.create_run(self._experiment_id, run_name=series.name,
+                                    tags={**series.tags, "candere.series": series.key})
+            run_id, held, logged = run.info.run_id, set(), set()
+        params = [Param(key, str(value)[:6000]) for key, value in flat_params(series.params).items()
+                  if key not in held]
         for start in range(0, len(params), self.MAX_PARAMS):
-            client.log_batch(run.info.run_id, params=params[start:start + self.MAX_PARAMS])
-        return run.info.run_id, set()
+            client.log_batch(run_id, params=params[start:start + self.MAX_PARAMS])
+        return run_id, logged
 
     def write(self, handle, series: Series, iteration: int, step: int,
               metrics: dict[str, float]) -> None:
