@@ -284,6 +284,7 @@ def _two_drivers(callback_factory, tmp_path: Path, config: dict,
         first.log_trial_result(row["training_iteration"], trial, row)
     if close_first:
         first.on_experiment_end([])
+        time.sleep(1.1)  # W&B names an offline run's folder by the second it starts in
     second = callback_factory()  # as after a kill: nothing of the first driver's state
     second.setup()
     second.log_trial_start(trial)
@@ -374,6 +375,9 @@ def test_wandb_offline_holds_each_iteration_once_after_a_new_driver(tmp_path, mo
     config = _smoke_trial(lane_seeds=[0, 1])
     experiment = tmp_path / "exp"
     _two_drivers(lambda: WandbLogger("exp", str(experiment)), tmp_path, config, close_first=True)
+    import wandb
+
+    wandb.teardown()  # as at a driver's exit: W&B's service writes out what it still holds
     found = _wandb_iterations(experiment / "wandb")
     assert sorted(found) == sorted(s.run_id for s in trial_series(config, "exp", str(experiment)))
     assert all(iterations == [1, 2, 3] for iterations in found.values()), found
