@@ -457,11 +457,14 @@ def test_sigkill_and_resume_of_a_batched_grid_logs_every_seeds_iterations_once_t
 
     base = Path(tempfile.mkdtemp(prefix="rl", dir="/tmp"))
     storage = base / "results"
-    name = "fig_ablation_ot_n30-smoke-seeds0-1-only-algorithm=deep_coach+candere_coach_no_ar"
+    # 10 iterations a trial (--set steps=1000), so the kill lands inside a trial and the resume
+    # re-reports iterations the tools already hold
+    name = "fig_ablation_ot_n30-smoke-set-steps=1000-seeds0-1-only-algorithm=deep_coach+candere_coach_no_ar"
     experiment = storage / name
+    iterations = list(range(1, 11))
     command = [sys.executable, "-m", "candere.tune", "fig:ablation_ot_n30", "--preset", "smoke",
                "--seeds", "0-1", "--seeds-per-trial", "2", "--storage", str(storage),
-               "--only", "algorithm=deep_coach,candere_coach_no_ar",
+               "--only", "algorithm=deep_coach,candere_coach_no_ar", "--set", "steps=1000",
                "--ray-temp-dir", f"{base}/ray", "--logger", "tensorboard,mlflow", "--logger", "wandb"]
     uri, _ = mlflow_server
     sids: list[int] = []
@@ -471,6 +474,10 @@ def test_sigkill_and_resume_of_a_batched_grid_logs_every_seeds_iterations_once_t
             monkeypatch.setenv(key, value)  # the drivers inherit them
         monkeypatch.delenv("WANDB_DIR", raising=False)
         first = _start_and_await_results(command, experiment, 1, sids, quiet=True)
+        deadline = time.monotonic() + 120  # a reported iteration, so the kill lands mid-grid
+        while not any(len(p.read_text().splitlines()) >= 2 for p in experiment.glob("*/result.json")):
+            assert first.poll() is None and time.monotonic() < deadline, "no iteration reported"
+            time.sleep(0.1)
         os.kill(first.pid, signal.SIGKILL)
         first.wait()
         kill_sessions([first.pid])
@@ -485,7 +492,7 @@ def test_sigkill_and_resume_of_a_batched_grid_logs_every_seeds_iterations_once_t
         for params in experiment.glob("*/params.json"):
             config = json.loads(params.read_text())
             rows = [json.loads(line) for line in (params.parent / "result.json").read_text().splitlines()]
-            assert [r["training_iteration"] for r in rows] == [1, 2, 3]
+            assert [r["training_iteration"] for r in rows] == iterations
             for one, seed in zip(trial_series(config, name, str(experiment)), (0, 1), strict=True):
                 lanes = [r[LANES][str(seed)] for r in rows]
                 expected[one.name] = [(lane["env/steps"], lane["eval/return_mean"]) for lane in lanes]
@@ -494,7 +501,7 @@ def test_sigkill_and_resume_of_a_batched_grid_logs_every_seeds_iterations_once_t
         for folder in sorted((experiment / "tensorboard").iterdir()):
             acc = event_accumulator.EventAccumulator(str(folder))
             acc.Reload()
-            assert [e.value for e in acc.Scalars("training_iteration")] == [1.0, 2.0, 3.0], folder.name
+            assert [e.value for e in acc.Scalars("training_iteration")] == iterations, folder.name
             steps, values = zip(*expected.pop(folder.name), strict=True)
             points = acc.Scalars("eval/return_mean")
             assert [e.step for e in points] == list(steps), folder.name
@@ -506,13 +513,13 @@ def test_sigkill_and_resume_of_a_batched_grid_logs_every_seeds_iterations_once_t
         client = mlflow.MlflowClient(uri)
         for run in runs:
             history = client.get_metric_history(run.info.run_id, "training_iteration")
-            assert sorted(m.value for m in history) == [1.0, 2.0, 3.0], run.info.run_name
+            assert sorted(m.value for m in history) == iterations, run.info.run_name
             assert run.info.status == "FINISHED"
             assert {k: run.data.tags[k] for k in ("domain", "noise", "seed")} == {
                 "domain": "cartpole", "noise": "0.3", "seed": run.data.params["seed"]}
 
         found = _wandb_iterations(experiment / "wandb")
-        assert len(found) == 4 and all(its == [1, 2, 3] for its in found.values()), found
+        assert len(found) == 4 and all(its == iterations for its in found.values()), found
         print("iterations per driver (TensorBoard event files of each run):",
               _iterations_per_file(experiment / "tensorboard"))
     finally:
