@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from candere.metrics import without_time
+
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync"]
@@ -115,8 +117,8 @@ def main(argv: list[str] | None = None) -> int:
                     "--no-progress", "--out", str(replay_out)], check=True)
     taught = [json.loads(line) for line in (args.out / "reports.jsonl").read_text().splitlines()]
     replayed = [json.loads(line) for line in replay_out.read_text().splitlines()]
+    replayed = [without_time(report) for report in replayed]
     for report in replayed:
-        report.pop("time/steps_per_second")
         report.pop("feedback/record_mismatches")
     for report in taught:
         report.pop("feedback/record_mismatches")

@@ -53,7 +53,7 @@ from candere.learners import CoachLearner
 from candere.learners.coach import act_rows
 from candere.learners.stacked import StackedClassifier, StackedCoach, StackedTamer
 from candere.metrics import EVAL_METRICS
-from candere.run import NAN, Run
+from candere.run import NAN, Run, _WindowStats
 
 
 class LanesSelection(NamedTuple):
@@ -95,6 +95,7 @@ class BatchedRun:
     def __init__(self, config: RunConfig, seeds, teacher=None, device: str | None = "cpu"):
         from candere.teachers import Teacher
 
+        built = time.perf_counter()
         seeds = [int(s) for s in seeds]
         if not seeds or len(set(seeds)) != len(seeds):
             raise ValueError(f"seeds must be distinct and at least one, got {seeds}")
@@ -116,6 +117,9 @@ class BatchedRun:
                            if isinstance(filters[0], NoiseFilter) else None)
         self._policy_rngs = [lane.rngs["policy"] for lane in self.lanes]
         self.storage = LanesStorage([lane.buffer for lane in self.lanes])
+        self._clock = _WindowStats()
+        """The batch's seconds per part since the last report (the lanes' own stay unused)."""
+        self._setup_seconds = time.perf_counter() - built
 
     @property
     def steps(self) -> int:
@@ -141,6 +145,7 @@ class BatchedRun:
                          for lane, out in zip(self.lanes, outputs, strict=True)])
 
     def _env_step(self) -> None:
+        start = time.perf_counter()
         inputs = np.stack([lane.encode(lane.obs) for lane in self.lanes])  # (S, in)
         outputs = self.learner.outputs(inputs[:, None])[:, 0]  # (S, A)
         if self.coach:
@@ -152,6 +157,7 @@ class BatchedRun:
                       for k, lane in enumerate(self.lanes))
         due = [lane._record_step(inputs[k], action, log_prob)
                for k, (lane, (action, log_prob)) in enumerate(zip(self.lanes, chosen, strict=True))]
+        self._clock.lap("env", start)
         if any(due):
             if not all(due):
                 raise RuntimeError("the lanes of a batched run must start updating at the same step")
@@ -159,22 +165,30 @@ class BatchedRun:
 
     def _update(self, current_obs: np.ndarray) -> None:
         """One minibatch update of every lane (see :meth:`Run._update`)."""
+        lap, clock = self._clock.lap, time.perf_counter()
         index = np.stack([lane._sample_index() for lane in self.lanes])  # (S, m) into each buffer
         states, actions, stored = self.storage.queried(index)
+        clock = lap("update", clock)
         clean, flipped, labels, predicted = self._select(states, actions, stored)
+        clock = lap("filter", clock)
         kept = np.concatenate([clean, flipped], axis=1)  # (S, k) into each minibatch
         filtered = self.storage.batch(np.take_along_axis(index, kept, axis=1), labels)
+        clock = lap("update", clock)
         metrics = lanes_selection_metrics(clean, flipped, labels, predicted, stored,
                                           self.storage.truth(index))
+        clock = lap("filter", clock)
         result = self.learner.update(filtered, current_obs)
+        clock = lap("update", clock)
         if self.lanes[0].noise_filter.online and kept.shape[1] > 0:
             # B_c comes first in every filtered batch; "clean" trains on it alone (Run._update)
             n = kept.shape[1] if self.config.classifier_online_data == "filtered" else clean.shape[1]
             self.classifier.train_online(np.ascontiguousarray(filtered.states[:, :n, -1]),
                                          np.ascontiguousarray(filtered.actions[:, :n, -1]),
                                          np.ascontiguousarray(filtered.labels[:, :n]))
+            clock = lap("filter", clock)
         for k, lane in enumerate(self.lanes):
             lane._count_update(metrics[k], result.loss[k], result.entropy[k])
+        lap("update", clock)
 
     def _select(self, states: np.ndarray, actions: np.ndarray, stored: np.ndarray) -> LanesSelection:
         """Every lane's :meth:`NoiseFilter.select` (one batched classifier forward), or every
@@ -257,17 +271,28 @@ class BatchedRun:
 
     def advance(self, n_steps: int) -> list[dict[str, float]]:
         """Take ``n_steps`` environment steps in every lane; each lane's metrics, in seed order
-        (the keys of :meth:`Run.advance`; ``time/steps_per_second`` is per seed)."""
+        (the keys of :meth:`Run.advance`; ``time/steps_per_second`` is per seed, the other
+        ``time/*`` values are each seed's share of the batch's seconds: divided by S)."""
         if n_steps < 1:
             raise ValueError(f"n_steps must be >= 1, got {n_steps}")
         start = time.perf_counter()
+        self._clock = _WindowStats()
         for _ in range(n_steps):
             self._env_step()
             if self.steps % self.config.eval_every == 0:
+                clock = time.perf_counter()
                 self.evaluate()
-        elapsed = time.perf_counter() - start
+                self._clock.lap("eval", clock)
+        reported = time.perf_counter()
+        elapsed = reported - start
         reports = [lane._report(n_steps) for lane in self.lanes]
+        share = 1.0 / len(self.lanes)
+        times = {**self._clock.time_metrics(elapsed, share),
+                 "time/setup_seconds": self._setup_seconds * share}
+        self._setup_seconds = 0.0
+        times["time/report_seconds"] = (time.perf_counter() - reported) * share
         for report in reports:
+            report.update(times)
             report["time/steps_per_second"] = n_steps / elapsed if elapsed > 0 else NAN
         return reports
 
@@ -301,6 +326,7 @@ class BatchedRun:
         seeds."""
         if list(state["seeds"]) != self.seeds:
             raise ValueError(f"the saved state holds seeds {state['seeds']}, this run {self.seeds}")
+        started = time.perf_counter()
         for lane, lane_state in zip(self.lanes, state["lanes"], strict=True):
             lane.load_state_dict(lane_state)
         self.learner.load_from_lanes([lane.learner.network for lane in self.lanes],
@@ -309,6 +335,7 @@ class BatchedRun:
             self.classifier.load_from_lanes(
                 [lane.noise_filter.classifier.net for lane in self.lanes],
                 [lane.noise_filter.optimizer.state_dict() for lane in self.lanes])
+        self._setup_seconds += time.perf_counter() - started
 
     def save(self, path: str | Path) -> None:
         """Write :meth:`state_dict` to ``path`` (torch.save)."""

@@ -11,7 +11,8 @@ only keys listed here. Keys are ``prefix/name``:
 - ``feedback/``: what the teacher said;
 - ``filter/``: the noise filter's selection, averaged over the updates of the report window;
 - ``learner/``: the policy (or H-model) updates;
-- ``time/``: wall-clock cost.
+- ``time/``: wall-clock cost: the rate, and the seconds of the window split into its parts
+  (never a result: no learning code reads them, and comparisons of runs leave them out).
 
 Window metrics (``filter/*``, ``learner/loss``, ``train/*``) average over the steps since
 the previous report and are NaN when nothing happened in that window (e.g. no update yet).
@@ -21,6 +22,9 @@ evaluation only; no learning code reads the truth.
 """
 
 from __future__ import annotations
+
+_SHARE = ("; in a seed-batched trial each seed reports its share, the batch's seconds divided by "
+          "its number of seeds, so summing over the seeds' rows gives the trial's seconds")
 
 METRICS: dict[str, str] = {
     "env/steps": "environment steps taken so far (cumulative; the x axis)",
@@ -65,6 +69,22 @@ METRICS: dict[str, str] = {
     "filter/positive_share": "share of +1 labels in the filtered batch",
     "time/steps_per_second": "environment steps per wall-clock second in this report window "
     "(including updates and evaluation)",
+    "time/window_seconds": "wall-clock seconds of this report window's steps (the sum of the "
+    "time/* parts below but setup and report, plus what none of them covers)" + _SHARE,
+    "time/env_seconds": "of those, the training environment steps: acting (the policy's forward "
+    "and draw), the environment step, the eligibility window, the feedback channel and the "
+    "buffer" + _SHARE,
+    "time/update_seconds": "of those, the learner's minibatch updates: sampling and gathering the "
+    "minibatch, the actor's (or H-model's) forward, backward and optimiser step" + _SHARE,
+    "time/filter_seconds": "of those, the noise filter: the classifier's ranking and selection, "
+    "the selection metrics and the classifier's online step (0 without a filter)" + _SHARE,
+    "time/eval_seconds": "of those, the evaluations of the frozen policy (greedy and sampled "
+    "episodes)" + _SHARE,
+    "time/report_seconds": "seconds spent reporting, outside the window: building this report "
+    "and, in a Tune trial, the trial's time outside its step since the previous report (Tune's "
+    "result handling, checkpoint writing)" + _SHARE,
+    "time/setup_seconds": "seconds spent building the run (pretraining included; the teacher "
+    "is loaded before), on the first report after it was built or restored, else 0" + _SHARE,
     "filter/estimated_noise": "the noise rate p the filter used, estimated online from the "
     "classifier's disagreement with incoming labels (assumed_noise='estimate'; "
     "candere.noise_estimate), averaged over this window's updates; NaN when p is assumed known",
@@ -86,3 +106,13 @@ TRUTH_BASED = (
 
 FILTER_METRICS = tuple(key for key in METRICS if key.startswith("filter/"))
 EVAL_METRICS = tuple(key for key in METRICS if key.startswith("eval/"))
+TIME_METRICS = tuple(key for key in METRICS if key.startswith("time/"))
+"""The wall-clock metrics: they differ between two runs of the same seed."""
+TIME_PARTS = ("time/env_seconds", "time/update_seconds", "time/filter_seconds", "time/eval_seconds")
+"""The parts of ``time/window_seconds`` that are measured (the rest is loop overhead)."""
+
+
+def without_time(metrics: dict) -> dict:
+    """A copy of a report ``metrics`` without its :data:`TIME_METRICS` keys (to compare the
+    reports of two runs of the same seed, which must be equal but for these)."""
+    return {key: value for key, value in metrics.items() if not key.startswith("time/")}

@@ -98,13 +98,32 @@ def _identity(obs: np.ndarray) -> np.ndarray:
     return obs
 
 
+TIME_PARTS = ("env", "update", "filter", "eval")
+"""The timed parts of a report window: ``time/<part>_seconds`` (:mod:`candere.metrics`)."""
+
+
 class _WindowStats:
-    """Sums of the per-update and per-episode metrics since the last report."""
+    """Sums of the per-update and per-episode metrics since the last report, and the seconds
+    spent in each of :data:`TIME_PARTS`."""
 
     def __init__(self):
         self.sums: dict[str, float] = {}
         self.counts: dict[str, int] = {}
+        self.seconds = dict.fromkeys(TIME_PARTS, 0.0)
         self.started = time.perf_counter()
+
+    def lap(self, part: str, since: float) -> float:
+        """Add the seconds from ``since`` (a ``time.perf_counter()`` value) to now to ``part``;
+        returns now, the start of the next lap."""
+        now = time.perf_counter()
+        self.seconds[part] += now - since
+        return now
+
+    def time_metrics(self, elapsed: float, scale: float = 1.0) -> dict[str, float]:
+        """``time/window_seconds`` (``elapsed``) and ``time/<part>_seconds``, times ``scale``
+        (a seed's share of a batched run's seconds: ``1 / S``)."""
+        return {"time/window_seconds": elapsed * scale,
+                **{f"time/{part}_seconds": value * scale for part, value in self.seconds.items()}}
 
     def add(self, values: dict[str, float]) -> None:
         for key, value in values.items():
@@ -130,6 +149,7 @@ class Run:
     def __init__(self, config: RunConfig, teacher=None, source=None):
         from candere.teachers import Teacher
 
+        built = time.perf_counter()
         self.config = config = config.resolved()
         self.spec = get_algorithm(config.algorithm)
         self.domain = domain = get_domain(config.domain)
@@ -197,6 +217,8 @@ class Run:
         self.last_eval = {key: NAN for key in EVAL_METRICS}
         self._stats = _WindowStats()
         self._start_episode()
+        self._setup_seconds = time.perf_counter() - built
+        """Seconds of building (or restoring) not yet reported (``time/setup_seconds``)."""
 
     def _noise_estimator(self, dataset, pair_inputs: np.ndarray, input_dim: int) -> NoiseRateEstimator:
         """The online noise-rate estimator, with the classifier recipe's cross-validated accuracy
@@ -224,9 +246,12 @@ class Run:
         self.window: deque = deque(maxlen=self.config.window)
 
     def _env_step(self) -> None:
+        start = time.perf_counter()
         learner_obs = self.encode(self.obs)
         action, log_prob = self.learner.act(learner_obs, self.rngs["policy"])
-        if self._record_step(learner_obs, action, log_prob):
+        due = self._record_step(learner_obs, action, log_prob)
+        self._stats.lap("env", start)
+        if due:
             self._update(learner_obs)
 
     def _record_step(self, learner_obs: np.ndarray, action: int, log_prob: float) -> bool:
@@ -266,17 +291,25 @@ class Run:
     def _update(self, current_obs: np.ndarray) -> None:
         """One minibatch update; ``current_obs`` is the learner input of the state just acted on
         (Deep COACH's entropy bonus at the current state)."""
+        lap, clock = self._stats.lap, time.perf_counter()
         batch, truth = self._sample_batch()  # truth: metrics only, never passed to filter or learner
         stored = batch.labels
+        clock = lap("update", clock)
         selection = self.noise_filter.select(batch.queried_states, batch.queried_actions, stored)
+        clock = lap("filter", clock)
         batch = batch.subset(selection.index).with_labels(selection.labels)
+        clock = lap("update", clock)
         metrics = filter_metrics(self.noise_filter, selection, stored, truth)
+        clock = lap("filter", clock)
         result = self.learner.update(batch, current_obs)
+        clock = lap("update", clock)
         if self.noise_filter.online:
             online = batch if self.config.classifier_online_data == "filtered" else \
                 batch.subset(np.arange(len(selection.clean)))  # B_c comes first in the batch
             self.noise_filter.train_online(online.queried_states, online.queried_actions, online.labels)
+            clock = lap("filter", clock)
         self._count_update(metrics, result.loss, result.entropy)
+        lap("update", clock)
 
     def _count_update(self, metrics: dict, loss: float, entropy: float) -> None:
         """Add one update's ``filter/*`` metrics and its learner loss and entropy to the window."""
@@ -350,14 +383,18 @@ class Run:
         for _ in range(n_steps):
             self._env_step()
             if self.steps % self.config.eval_every == 0:
+                start = time.perf_counter()
                 self.evaluate()
+                self._stats.lap("eval", start)
             if on_step is not None:
                 on_step(self.steps)
         return self._report(n_steps)
 
     def _report(self, n_steps: int) -> dict[str, float]:
+        """This window's metrics (keys: candere.metrics); starts the next window."""
+        started = time.perf_counter()
         stats, self._stats = self._stats, _WindowStats()
-        elapsed = time.perf_counter() - stats.started
+        elapsed = started - stats.started
         used = self.channel.used
         remaining = self.channel.remaining
         metrics = {
@@ -378,6 +415,9 @@ class Run:
         for key in FILTER_METRICS:
             metrics[key] = stats.mean(key)
         metrics["time/steps_per_second"] = n_steps / elapsed if elapsed > 0 else NAN
+        metrics.update(stats.time_metrics(elapsed))
+        metrics["time/setup_seconds"], self._setup_seconds = self._setup_seconds, 0.0
+        metrics["time/report_seconds"] = time.perf_counter() - started
         return metrics
 
     # --- state -----------------------------------------------------------------------------
@@ -406,6 +446,7 @@ class Run:
         The open episode's environment state is rebuilt by resetting with the episode's seed
         and replaying its actions (the domains are deterministic given the seed).
         """
+        started = time.perf_counter()
         if state["config"] != self.config.to_dict():
             raise ValueError("the saved state belongs to a run with a different config")
         self.learner.load_state_dict(state["learner"])
@@ -430,6 +471,7 @@ class Run:
         self.window = deque(episode["window"], maxlen=self.config.window)
         self._stats = _WindowStats()
         self._stats.sums, self._stats.counts = dict(state["stats"]["sums"]), dict(state["stats"]["counts"])
+        self._setup_seconds += time.perf_counter() - started
 
     def save(self, path: str | Path) -> None:
         """Write :meth:`state_dict` to ``path`` (torch.save)."""

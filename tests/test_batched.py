@@ -17,7 +17,7 @@ from candere.config import RunConfig
 from candere.filter import NoiseFilter
 from candere.learners import CoachLearner, TamerLearner
 from candere.learners.stacked import StackedClassifier, StackedCoach, StackedTamer, stack_batches
-from candere.metrics import METRICS
+from candere.metrics import METRICS, without_time
 from candere.run import Run
 
 SMALL = {"actor_hidden": (32,), "batch_size": 16, "eval_every": 200, "eval_episodes": 2,
@@ -221,8 +221,7 @@ def test_batched_save_restore_continue_is_bit_for_bit(tmp_path, algorithm):
     if straight.classifier is not None:
         for a, b in zip(straight.classifier.params, resumed.classifier.params, strict=True):
             assert torch.equal(a, b)
-    for metrics in (*expected, *got):
-        metrics.pop("time/steps_per_second")
+    expected, got = [without_time(m) for m in expected], [without_time(m) for m in got]
     assert json.dumps(expected, sort_keys=True) == json.dumps(got, sort_keys=True)
     with pytest.raises(ValueError, match="seeds"):
         BatchedRun(config, [2, 7]).restore(tmp_path / "batched.pt")

@@ -10,6 +10,7 @@ import pytest
 from candere.config import RunConfig
 from candere.domains import get_domain
 from candere.feedback import FeedbackChannel
+from candere.metrics import without_time
 from candere.noise import SymmetricNoise
 from candere.run import Run
 from candere.run_cli import parse_config
@@ -110,8 +111,7 @@ def test_replaying_a_record_reproduces_the_run_exactly(taught):
     replayed = [replay.advance(TAUGHT_REPORT) for _ in range(TAUGHT_STEPS // TAUGHT_REPORT)]
     assert_same_parameters(run, replay)
     for a, b in zip(reports, replayed, strict=True):
-        a, b = dict(a), dict(b)
-        a.pop("time/steps_per_second"), b.pop("time/steps_per_second")
+        a, b = without_time(a), without_time(b)
         assert np.isnan(a.pop("feedback/record_mismatches")) and b.pop("feedback/record_mismatches") == 0
         assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
     assert replay.channel.used == run.channel.used == TAUGHT_LABELS

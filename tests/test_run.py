@@ -13,7 +13,7 @@ import torch
 from candere.config import RunConfig
 from candere.feedback import Feedback, FeedbackChannel
 from candere.filter import NoiseFilter
-from candere.metrics import METRICS
+from candere.metrics import METRICS, without_time
 from candere.run import Run
 
 SMALL = {"actor_hidden": (32,), "batch_size": 16, "eval_every": 200, "eval_episodes": 2,
@@ -44,8 +44,7 @@ def assert_restore_continues_exactly(config: RunConfig, tmp_path, first: int = 1
     resumed.restore(tmp_path / "state.pt")
     got = resumed.advance(then)
     assert_same_parameters(straight, resumed)
-    for metrics in (expected, got):
-        metrics.pop("time/steps_per_second")
+    expected, got = without_time(expected), without_time(got)
     assert json.dumps(expected, sort_keys=True) == json.dumps(got, sort_keys=True)
     assert straight.steps == resumed.steps == first + then
 

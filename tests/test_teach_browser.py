@@ -14,6 +14,7 @@ import time
 import numpy as np
 import pytest
 
+from candere.metrics import without_time
 from candere.teach.app import create_app
 from candere.teach.session import REPORTS_FILE, TeachingSession
 from candere.teachers.record import EVENTS_FILE
@@ -82,8 +83,8 @@ def test_keys_in_the_page_become_exactly_the_labels_the_run_learns_from(tmp_path
     lines = [json.loads(line) for line in replay_out.read_text().splitlines()]
     assert is_header(lines[0])  # the first line says what produced the file
     replayed = [row for row in lines if not is_header(row)]
+    replayed = [without_time(report) for report in replayed]
     for report in replayed:
-        report.pop("time/steps_per_second")
         assert report.pop("feedback/record_mismatches") == 0
     for report in teaching_reports:
         report.pop("feedback/record_mismatches")

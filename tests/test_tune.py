@@ -8,6 +8,7 @@ import json
 import pytest
 import yaml
 
+from candere.metrics import without_time
 from candere.provenance import COMMIT_KEY, source_commit
 from candere.tune import cli
 from candere.tune.cost import grid_cpu_hours, ms_per_step
@@ -122,9 +123,8 @@ def test_trainable_steps_to_done_and_restores_and_resets_exactly(tmp_path):
     resumed = CandereTrainable(config=config)
     resumed.load_checkpoint(str(tmp_path))
     again = resumed.step()
-    drop = {"time/steps_per_second", COMMIT_KEY}
-    assert {k: v for k, v in again.items() if k not in drop} == pytest.approx(
-        {k: v for k, v in expected.items() if k not in drop}, nan_ok=True)
+    assert {k: v for k, v in without_time(again).items() if k != COMMIT_KEY} == pytest.approx(
+        {k: v for k, v in without_time(expected).items() if k != COMMIT_KEY}, nan_ok=True)
 
     reused = CandereTrainable(config=trials[0])
     reused.step()

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from analysis.load import load_results
+from candere.metrics import without_time
 from candere.tune import cli
 from candere.tune.batching import LANES, group_seeds, trial_seeds
 from candere.tune.cost import batch_factor, trial_seconds
@@ -82,9 +83,8 @@ def test_batched_trainable_reports_every_seed_and_restores_exactly(tmp_path):
     resumed.load_checkpoint(str(tmp_path))
     again = resumed.step()
     for seed in ("0", "1", "2"):
-        for key in ("time/steps_per_second",):
-            expected[LANES][seed].pop(key)
-            again[LANES][seed].pop(key)
+        expected[LANES][seed] = without_time(expected[LANES][seed])
+        again[LANES][seed] = without_time(again[LANES][seed])
     assert json.dumps(expected, sort_keys=True) == json.dumps(again, sort_keys=True)
     assert trainable.reset_config(get_grid("fig:ablation_ot_n30").trials(get_preset("smoke"))[1])
     assert "learner/loss" in trainable.step()  # back to a single-seed trial

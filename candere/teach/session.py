@@ -18,6 +18,7 @@ import threading
 from pathlib import Path
 
 from candere.config import RunConfig
+from candere.metrics import without_time
 from candere.teach.human import HumanTeacher
 from candere.teachers.record import RecordWriter
 
@@ -73,8 +74,8 @@ class TeachingSession:
             with open(self.out / REPORTS_FILE, "a", encoding="utf-8") as reports:
                 while not run.done and not self.human.stopped:
                     chunk = self.config.eval_every - run.steps % self.config.eval_every
-                    metrics = clean_report(run.advance(run.next_report(chunk)))
-                    metrics.pop("time/steps_per_second")  # wall clock: a person's pace, not the run's
+                    # wall clock (time/*): a person's pace, not the run's
+                    metrics = without_time(clean_report(run.advance(run.next_report(chunk))))
                     self.reports.append(metrics)
                     reports.write(json.dumps(metrics) + "\n")
                     reports.flush()

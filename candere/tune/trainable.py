@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 import os
+import time
 from pathlib import Path
 
 import torch
@@ -70,25 +71,34 @@ class CandereTrainable(tune.Trainable):
             self.run = BatchedRun(self.run_config, seeds or [self.run_config.seed], teacher, device)
         else:
             self.run = Run(self.run_config, teacher=teacher)
+        self._returned = time.perf_counter()
+        """When the last ``step`` returned (or the run was built): Tune's time starts there."""
 
     def step(self) -> dict:
         """Advance by ``report_every`` steps (less at the end); metrics plus ``done``.
 
         A batched trial reports ``env/steps``, ``done`` and each seed's metrics under
-        ``lanes/<seed>`` (:data:`candere.tune.batching.LANES`)."""
+        ``lanes/<seed>`` (:data:`candere.tune.batching.LANES`). ``time/report_seconds`` also
+        counts the trial's time outside ``step`` since the previous one returned (Tune's result
+        handling and checkpoints; a batched trial's seeds each count their share)."""
         from candere.batched import BatchedRun
         from candere.tune.batching import LANES
 
+        outside = time.perf_counter() - self._returned
         n = self.run.next_report(self.report_every)
         if isinstance(self.run, BatchedRun):
             reports = self.run.advance(n)
+            for report in reports:
+                report["time/report_seconds"] += outside / len(reports)
             metrics = {"env/steps": self.run.steps,
                        LANES: {str(seed): report for seed, report in zip(self.run.seeds, reports,
                                                                          strict=True)}}
         else:
             metrics = self.run.advance(n)
+            metrics["time/report_seconds"] += outside
         metrics[DONE] = self.run.done
         metrics[COMMIT_KEY] = source_commit()
+        self._returned = time.perf_counter()
         return metrics
 
     def save_checkpoint(self, checkpoint_dir: str) -> None:
@@ -96,8 +106,10 @@ class CandereTrainable(tune.Trainable):
         self.run.save(Path(checkpoint_dir) / CHECKPOINT_FILE)
 
     def load_checkpoint(self, checkpoint: str | dict) -> None:
-        """Restore the run state written by :meth:`save_checkpoint`."""
+        """Restore the run state written by :meth:`save_checkpoint` (its seconds count as the
+        run's ``time/setup_seconds``, not as Tune's)."""
         self.run.restore(Path(os.fspath(checkpoint)) / CHECKPOINT_FILE)
+        self._returned = time.perf_counter()
 
     def reset_config(self, new_config: dict) -> bool:
         """Rebuild the run from a new trial's config (actor reuse); always succeeds."""
