@@ -21,8 +21,10 @@ replaces the lanes' networks by stacked ones (:mod:`candere.learners.stacked`):
   step trains every lane's classifier online;
 * the learner: one stacked loss (the sum of the lanes' losses, each normalised by its own
   event count; padded window slots masked) and one optimiser step for all lanes;
-* evaluation: every lane's evaluation episodes in lockstep, one stacked forward per step;
-  sampled evaluation draws from each lane's own ``eval`` stream as the single run does.
+* evaluation: every lane's evaluation episodes of both policies in lockstep
+  (:mod:`candere.evaluation`; CartPole's advanced in one NumPy step), one stacked forward per
+  policy and step; sampled evaluation draws from each lane's own ``eval`` stream as the
+  single run does.
 
 Seed ``k`` of a batch therefore makes the same random draws as seed ``k`` alone (episode
 seeds, feedback noise, minibatch indices, policy and evaluation draws); its floating-point
@@ -48,8 +50,10 @@ import torch
 
 from candere.buffer import LanesStorage
 from candere.config import ESTIMATE, EVAL_POLICIES, RunConfig
+from candere.evaluation import lanes_lockstep_returns, make_episodes
 from candere.filter import NoiseFilter, lanes_selection_metrics, selection_sizes
 from candere.learners import CoachLearner
+from candere.learners.base import ROW_EXACT_WIDTH, inverse_cdf
 from candere.learners.coach import act_rows
 from candere.learners.stacked import StackedClassifier, StackedCoach, StackedTamer
 from candere.metrics import EVAL_METRICS
@@ -218,40 +222,33 @@ class BatchedRun:
 
     # --- evaluation ------------------------------------------------------------------------
 
-    def _episode_returns(self, policy: str) -> list[np.ndarray]:
-        """Every lane's :meth:`Run._episode_returns`, all lanes' episodes in lockstep."""
+    def episode_returns(self, policies: tuple[str, ...] = EVAL_POLICIES, vector: bool = True
+                        ) -> dict[str, np.ndarray]:
+        """Every lane's :meth:`Run.episode_returns`: ``{policy: (S, eval_episodes)}``, every
+        policy's and lane's episodes in lockstep (:func:`candere.evaluation.lanes_lockstep_returns`),
+        one stacked forward per policy and time step over every lane's episodes."""
         lanes = self.lanes
-        envs = [[lane.domain.make_env() for _ in lane.eval_seeds] for lane in lanes]
-        obs = [np.stack([env.reset(seed=seed)[0] for env, seed in zip(lane_envs, lane.eval_seeds,
-                                                                         strict=True)])
-               for lane, lane_envs in zip(lanes, envs, strict=True)]
-        returns = [np.zeros(len(lane_envs)) for lane_envs in envs]
-        running = [np.ones(len(lane_envs), dtype=bool) for lane_envs in envs]
-        while any(r.any() for r in running):
+
+        def act(policy: str, obs: np.ndarray, live: np.ndarray) -> np.ndarray:
             inputs = np.stack([lane.encode(o) for lane, o in zip(lanes, obs, strict=True)])
             outputs = self.learner.outputs(inputs)  # (S, E, A): every row, live or not
-            if policy != "greedy":
-                probs = self._outputs_to_policy(outputs)
-            for k, lane in enumerate(lanes):
-                live = np.flatnonzero(running[k])
-                if not len(live):
-                    continue
-                if policy == "greedy":
-                    actions = outputs[k, live].argmax(axis=-1)
-                else:
-                    actions = lane.learner.sample_from_probabilities(probs[k, live], lane.rngs["eval"])
-                for i, action in zip(live, actions, strict=True):
-                    obs[k][i], reward, terminated, truncated, _ = envs[k][i].step(int(action))
-                    returns[k][i] += float(reward)
-                    running[k][i] = not (terminated or truncated)
-        for lane_envs in envs:
-            for env in lane_envs:
-                env.close()
-        return returns
+            if policy == "greedy":
+                return outputs.argmax(axis=-1)[live]
+            probs = self._outputs_to_policy(outputs)
+            if probs.shape[-1] >= ROW_EXACT_WIDTH:  # lane by lane, as the rows' sums may differ
+                return np.concatenate([lane.learner.sample_from_probabilities(p[m], lane.rngs["eval"])
+                                       for lane, p, m in zip(lanes, probs, live, strict=True) if m.any()])
+            draws = np.concatenate([lane.rngs["eval"].random(int(n))  # each lane's stream, as alone
+                                    for lane, n in zip(lanes, live.sum(axis=1), strict=True) if n])
+            return inverse_cdf(probs[live], draws)  # (n_live, A), lane-major
+
+        n = len(policies) * len(lanes) * len(lanes[0].eval_seeds)
+        episodes = make_episodes(lanes[0].domain, n, vector)
+        return lanes_lockstep_returns(episodes, [lane.eval_seeds for lane in lanes], policies, act)
 
     def evaluate(self) -> list[dict[str, float]]:
         """Every lane's :meth:`Run.evaluate` (greedy and sampled), batched."""
-        by_policy = {policy: self._episode_returns(policy) for policy in EVAL_POLICIES}
+        by_policy = self.episode_returns()
         out = []
         for k, lane in enumerate(self.lanes):
             returns = by_policy[lane.config.eval_policy][k]

@@ -31,6 +31,8 @@ import numpy as np
 if TYPE_CHECKING:
     import gymnasium as gym
 
+    from candere.evaluation import Episodes
+
 
 APPENDIX_SAMPLER = "appendix"
 """Sampler name meaning the domain's own pretraining-state distribution (the appendix's)."""
@@ -140,6 +142,10 @@ class Domain:
     """Named alternatives to the raw observation as the learner's input (e.g. CNN features)."""
     default_input: str = RAW_INPUT
     """The learner input a run uses unless ``RunConfig.observation`` names another."""
+    make_episodes: Callable[[int], Episodes] | None = None
+    """Builds ``n`` evaluation episodes advanced together in NumPy, each bit for bit a
+    :attr:`make_env` environment (:class:`candere.evaluation.Episodes`); ``None``: evaluation
+    steps ``make_env`` environments one by one."""
 
     def input_names(self) -> list[str]:
         """Every learner input this domain offers: ``raw`` and those of :attr:`learner_inputs`."""
@@ -291,6 +297,12 @@ CARTPOLE_STATE_LOW = (-2.4, -2.4, -0.418, -0.418)
 CARTPOLE_STATE_HIGH = (2.4, 2.4, 0.418, 0.418)
 
 
+def _cartpole_episodes(n: int) -> Episodes:
+    from candere.cartpole_vector import CartPoleEpisodes
+
+    return CartPoleEpisodes(n, CARTPOLE_MAX_STEPS)
+
+
 @register_domain("cartpole")
 def _cartpole() -> Domain:
     return Domain(
@@ -308,6 +320,7 @@ def _cartpole() -> Domain:
         sampler_description="uniform in the appendix's clipped box (position, velocity, "
         "angle, angular velocity) = +-(2.4, 2.4, 0.418, 0.418)",
         extra={"state_low": CARTPOLE_STATE_LOW, "state_high": CARTPOLE_STATE_HIGH},
+        make_episodes=_cartpole_episodes,
     )
 
 

@@ -28,6 +28,7 @@ from candere.classifier import FeedbackClassifier, pretrain_classifier
 from candere.config import ESTIMATE, EVAL_POLICIES, RunConfig
 from candere.datasets import build_pretraining_dataset
 from candere.domains import get_domain
+from candere.evaluation import lockstep_returns, make_episodes
 from candere.feedback import FeedbackChannel
 from candere.filter import NoiseFilter, PassThroughFilter, Selection, selection_metrics
 from candere.learners import CoachLearner, TamerLearner
@@ -320,33 +321,30 @@ class Run:
 
     # --- evaluation ------------------------------------------------------------------------
 
-    def _episode_returns(self, policy: str) -> np.ndarray:
-        """Returns ``(eval_episodes,)`` of the frozen policy acting ``greedy`` or by ``sample``,
-        on fresh environments, one per evaluation seed, in lockstep. Sampling draws from the
-        run's evaluation stream (saved and restored with the run)."""
-        envs = [self.domain.make_env() for _ in self.eval_seeds]
-        obs = np.stack([env.reset(seed=seed)[0] for env, seed in zip(envs, self.eval_seeds, strict=True)])
-        returns = np.zeros(len(envs))
-        running = np.ones(len(envs), dtype=bool)
-        while running.any():
-            live = np.flatnonzero(running)
-            inputs = self.encode(obs[live])
+    def episode_returns(self, policies: tuple[str, ...] = EVAL_POLICIES, vector: bool = True
+                        ) -> dict[str, np.ndarray]:
+        """Returns ``{policy: (eval_episodes,)}`` of the frozen policy acting ``greedy`` or by
+        ``sample``, on fresh episodes, one per evaluation seed, all in lockstep
+        (:func:`candere.evaluation.lockstep_returns`; ``vector``: the domain's NumPy episodes
+        where it has them). Sampling draws from the run's evaluation stream (saved and
+        restored with the run)."""
+        def act(policy: str, obs: np.ndarray) -> np.ndarray:
+            inputs = self.encode(obs)
             if policy == "greedy":
-                actions = self.learner.greedy(inputs)
-            else:
-                actions = self.learner.sample(inputs, self.rngs["eval"])
-            for i, action in zip(live, actions, strict=True):
-                obs[i], reward, terminated, truncated, _ = envs[i].step(int(action))
-                returns[i] += float(reward)
-                running[i] = not (terminated or truncated)
-        for env in envs:
-            env.close()
-        return returns
+                return self.learner.greedy(inputs)
+            return self.learner.sample(inputs, self.rngs["eval"])
+
+        episodes = make_episodes(self.domain, len(policies) * len(self.eval_seeds), vector)
+        return lockstep_returns(episodes, self.eval_seeds, policies, act)
+
+    def _episode_returns(self, policy: str) -> np.ndarray:
+        """Returns ``(eval_episodes,)`` of one policy (:meth:`episode_returns`)."""
+        return self.episode_returns((policy,))[policy]
 
     def evaluate(self) -> dict[str, float]:
         """Evaluate the frozen policy both greedily and sampled; ``eval/return_mean`` (and its
         std and success rate) are those of the configured ``eval_policy``."""
-        by_policy = {policy: self._episode_returns(policy) for policy in EVAL_POLICIES}
+        by_policy = self.episode_returns()
         returns = by_policy[self.config.eval_policy]
         success = self.domain.success_return
         self.last_eval = {

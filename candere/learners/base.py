@@ -47,6 +47,26 @@ def build_optimizer(name: str, parameters, lr: float) -> torch.optim.Optimizer:
     raise ValueError(f"unknown actor_optimizer {name!r}; allowed: {', '.join(ACTOR_OPTIMIZERS)}")
 
 
+ROW_EXACT_WIDTH = 8
+"""numpy sums a row of this many entries or more pairwise when it is alone (1-D), left to right
+when it is a row of a 2-D array, so :func:`inverse_cdf` is row-independent only below it."""
+
+
+def inverse_cdf(probs: np.ndarray, draws: np.ndarray) -> np.ndarray:
+    """Inverse-CDF sampling: one action ``(n,)`` int64 per row of pi(.|s) ``(n, n_actions)``,
+    row ``i`` by the uniform draw ``draws[i]`` (the action whose cumulative probability, of
+    the row in float64 divided by its sum, first exceeds the draw).
+
+    With fewer than :data:`ROW_EXACT_WIDTH` actions a row's action does not depend on the
+    other rows (numpy adds rows that short left to right, never pairwise), so the rows of
+    several calls may be sampled in one.
+    """
+    probs = np.asarray(probs).astype(np.float64)
+    cumulative = np.cumsum(probs / probs.sum(axis=1, keepdims=True), axis=1)
+    chosen = (np.asarray(draws)[:, None] >= cumulative).sum(axis=1)
+    return np.minimum(chosen, probs.shape[1] - 1).astype(np.int64)
+
+
 class WindowLearner(ABC):
     """Base of the learners: ``network`` maps ``(n, obs_dim)`` to ``(n, n_actions)`` outputs.
 
@@ -94,10 +114,7 @@ class WindowLearner(ABC):
 
     def sample_from_probabilities(self, probs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """One action per row of pi(.|s) ``(n, n_actions)`` (as :meth:`sample`): ``(n,)`` int64."""
-        probs = probs.astype(np.float64)
-        cumulative = np.cumsum(probs / probs.sum(axis=1, keepdims=True), axis=1)
-        draws = rng.random(len(probs))[:, None]
-        return np.minimum((draws >= cumulative).sum(axis=1), self.n_actions - 1).astype(np.int64)
+        return inverse_cdf(probs, rng.random(len(probs)))
 
     @abstractmethod
     def update(self, batch: FeedbackBatch, current_obs: np.ndarray | None = None) -> UpdateResult:

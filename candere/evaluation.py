@@ -1,0 +1,151 @@
+"""Evaluation episodes of the frozen policy, every policy's (and lane's) episodes in lockstep.
+
+An evaluation plays ``eval_episodes`` episodes per policy (greedy and sampled), episode ``i``
+of each from ``reset(seed=eval_seeds[i])``. Here the episodes of both policies (and, in a
+seed-batched run, of every lane) form one :class:`Episodes` set advanced by one ``step`` call
+per time step: for CartPole one NumPy step of all of them
+(:class:`candere.cartpole_vector.CartPoleEpisodes`, bit for bit Gymnasium's), for the other
+domains their Gymnasium environments one by one (:class:`GymEpisodes`).
+
+The policies' actions are computed exactly as before this module existed: one forward per
+policy and time step over the rows it always took (a single run: that policy's live
+episodes; a batched run: every episode of every lane), because a float32 forward's rows
+depend on how many rows it holds (MKL picks other kernels for 1-3 rows, and for other sizes
+on other CPUs), so merging the two policies' forwards would change results. Sampled actions
+draw from the same streams in the same order (one ``random(n_live)`` per lane and time
+step), so every return is identical to the per-environment evaluation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Protocol
+
+import numpy as np
+
+
+class Episodes(Protocol):
+    """``n`` evaluation episodes of one domain, advanced together."""
+
+    def reset(self, seeds: Sequence[int]) -> np.ndarray:
+        """Start episode ``i`` from ``seeds[i]``; first observations ``(n, obs_dim)``."""
+        ...
+
+    def step(self, index: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance the live episodes ``index`` ``(k,)`` by ``actions`` ``(k,)``; their
+        observations ``(k, obs_dim)``, rewards ``(k,)`` float64 and ends ``(k,)`` bool
+        (terminated or truncated)."""
+        ...
+
+    def close(self) -> None:
+        """Release the environments."""
+        ...
+
+
+class GymEpisodes:
+    """``n`` environments of ``make_env`` (any domain), stepped one by one."""
+
+    def __init__(self, make_env: Callable[[], object], n: int):
+        self.envs = [make_env() for _ in range(n)]
+
+    def reset(self, seeds: Sequence[int]) -> np.ndarray:
+        """:meth:`Episodes.reset`: ``env.reset(seed=...)`` of each environment."""
+        return np.stack([env.reset(seed=int(seed))[0] for env, seed in zip(self.envs, seeds, strict=True)])
+
+    def step(self, index: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`Episodes.step`: ``env.step(int(action))`` of each listed environment."""
+        observations, rewards, ends = [], np.zeros(len(index)), np.zeros(len(index), dtype=bool)
+        for j, (i, action) in enumerate(zip(index, actions, strict=True)):
+            obs, reward, terminated, truncated, _ = self.envs[i].step(int(action))
+            observations.append(obs)
+            rewards[j] = float(reward)
+            ends[j] = terminated or truncated
+        return np.stack(observations), rewards, ends
+
+    def close(self) -> None:
+        """Close every environment."""
+        for env in self.envs:
+            env.close()
+
+
+def make_episodes(domain, n: int, vector: bool = True) -> Episodes:
+    """``n`` evaluation episodes of ``domain`` (a :class:`candere.domains.Domain`): its NumPy
+    vector episodes where it has them (``domain.make_episodes``) and ``vector`` is true, else
+    :class:`GymEpisodes` of its ``make_env``."""
+    if vector and domain.make_episodes is not None:
+        return domain.make_episodes(n)
+    return GymEpisodes(domain.make_env, n)
+
+
+Actor = Callable[[str, np.ndarray], np.ndarray]
+"""``act(policy, observations (k, obs_dim)) -> actions (k,)``: one policy's actions for rows."""
+
+
+def lockstep_returns(episodes: Episodes, seeds: Sequence[int], policies: Sequence[str],
+                     act: Actor) -> dict[str, np.ndarray]:
+    """Returns ``{policy: (len(seeds),)}`` of every policy, its episode ``i`` from
+    ``seeds[i]``, all policies' episodes advanced together (``episodes`` holds
+    ``len(policies) * len(seeds)`` of them, policy-major).
+
+    Per time step, each policy with a live episode gets one ``act`` call on the observations
+    of its live episodes (in episode order), as a per-policy loop would make it; then every
+    live episode takes its step.
+    """
+    e = len(seeds)
+    obs = episodes.reset([int(s) for s in seeds] * len(policies))
+    returns = np.zeros(len(obs))
+    running = np.ones(len(obs), dtype=bool)
+    while running.any():
+        index, actions = [], []
+        for p, policy in enumerate(policies):
+            live = p * e + np.flatnonzero(running[p * e:(p + 1) * e])
+            if len(live):
+                index.append(live)
+                actions.append(act(policy, obs[live]))
+        index = np.concatenate(index)
+        new_obs, rewards, ends = episodes.step(index, np.concatenate(actions))
+        obs[index] = new_obs
+        returns[index] += rewards
+        running[index] = ~ends
+    episodes.close()
+    return {policy: returns[p * e:(p + 1) * e] for p, policy in enumerate(policies)}
+
+
+LanesActor = Callable[[str, np.ndarray, np.ndarray], np.ndarray]
+"""``act(policy, observations (S, E, obs_dim), live (S, E) bool) -> actions`` of the live
+episodes ``(live.sum(),)``, lane-major (the order of ``observations[live]``)."""
+
+
+def lanes_lockstep_returns(episodes: Episodes, seeds: Sequence[Sequence[int]], policies: Sequence[str],
+                           act: LanesActor) -> dict[str, np.ndarray]:
+    """Returns ``{policy: (S, E)}`` of every policy and lane, lane ``k``'s episode ``i`` from
+    ``seeds[k][i]`` (every lane has ``E`` seeds); ``episodes`` holds ``len(policies) * S * E``
+    of them, ordered (policy, lane, episode).
+
+    Per time step, each policy with a live episode in some lane gets one ``act`` call on every
+    lane's episodes, live or not (a finished episode keeps its last observation), as a
+    per-policy loop over the lanes in lockstep would make it; then every live episode steps.
+    """
+    s, e = len(seeds), len(seeds[0])
+    if any(len(lane) != e for lane in seeds):
+        raise ValueError("every lane needs the same number of evaluation episodes")
+    block = s * e
+    flat_seeds = [int(seed) for lane in seeds for seed in lane]
+    obs = episodes.reset(flat_seeds * len(policies))
+    returns = np.zeros(len(obs))
+    running = np.ones(len(obs), dtype=bool)
+    while running.any():
+        index, actions = [], []
+        for p, policy in enumerate(policies):
+            live = running[p * block:(p + 1) * block]
+            if live.any():
+                index.append(p * block + np.flatnonzero(live))
+                lanes_obs = obs[p * block:(p + 1) * block].reshape(s, e, *obs.shape[1:])
+                actions.append(act(policy, lanes_obs, live.reshape(s, e)))
+        index = np.concatenate(index)
+        new_obs, rewards, ends = episodes.step(index, np.concatenate(actions))
+        obs[index] = new_obs
+        returns[index] += rewards
+        running[index] = ~ends
+    episodes.close()
+    return {policy: returns[p * block:(p + 1) * block].reshape(s, e) for p, policy in enumerate(policies)}
