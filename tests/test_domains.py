@@ -51,6 +51,36 @@ def test_doorkey_is_fully_observable():
     assert np.any(grid[:, :, 0] == 5) and np.any(grid[:, :, 0] == 4)  # key and door visible
 
 
+def test_doorkey_without_the_agent_view_is_the_same_environment():
+    """The blank agent view (FlatFullyObservableGrid's skip_agent_view) changes no observation,
+    reward or ending: episodes of a half-expert, half-random policy (keys picked up, doors
+    opened, goals reached, time limits hit) compared step by step with MiniGrid's own view."""
+    from candere.domains import gym_make
+    from candere.grid_observation import FlatFullyObservableGrid
+    from candere.teachers import Teacher
+
+    teacher = Teacher.load("doorkey")
+    fast = get_domain("doorkey").make_env()
+    full = FlatFullyObservableGrid(gym_make("MiniGrid-DoorKey-5x5-v0"), skip_agent_view=False)
+    rng = np.random.default_rng(0)
+    endings = set()
+    for episode in range(12):
+        obs, _ = fast.reset(seed=episode)
+        want, _ = full.reset(seed=episode)
+        assert np.array_equal(obs, want)
+        expert_share = 0.9 if episode % 2 else 0.2
+        done = False
+        while not done:
+            action = int(teacher.act(obs)) if rng.random() < expert_share else int(rng.integers(7))
+            obs, reward, terminated, truncated, _ = fast.step(action)
+            want, want_reward, want_terminated, want_truncated, _ = full.step(action)
+            assert np.array_equal(obs, want) and obs.dtype == want.dtype
+            assert (reward, terminated, truncated) == (want_reward, want_terminated, want_truncated)
+            done = terminated or truncated
+        endings.add("goal" if terminated else "time limit")
+    assert endings == {"goal", "time limit"}
+
+
 def test_cartpole_sampler_stays_in_clipped_box(rng):
     states = get_domain("cartpole").sample_pretrain_states(5000, rng)
     assert states.shape == (5000, 4) and states.dtype == np.float32
