@@ -24,6 +24,7 @@ from analysis.summary import (
     summary_markdown,
     summary_table,
 )
+from analysis.time_split import time_split, time_split_markdown
 from tune_configs.figures import PURE_RATIO, RETURN
 
 
@@ -113,6 +114,7 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
         summary_markdown=summary_markdown(table),
         comparisons_markdown=comparisons_markdown(comparisons), figures=figures,
         warnings=results.warnings, settings=asdict(settings),
+        time_split_markdown=time_split_markdown(time_split(results.wide)),
         notes=([f"{SMOKE_NOTE} ({', '.join(smoke)})"] if smoke else [])
         + ([f"Reading study (variants other than the defaults): {study[0].name}"] if study else []),
     ), out_dir)

@@ -32,6 +32,8 @@ class ReportInputs:
     settings: Mapping[str, object]
     notes: Sequence[str] = ()
     """Shown in bold under the inputs (e.g. that smoke runs are not results)."""
+    time_split_markdown: str = ""
+    """The table of :func:`analysis.time_split.time_split_markdown` (empty: no section)."""
 
 
 def missing_conditions(wide: pd.DataFrame, label: str) -> list[dict]:
@@ -147,6 +149,12 @@ def render_report(inputs: ReportInputs) -> str:
                 f"{row['min_last_step']:.0f}-{row['max_last_step']:.0f} | "
                 f"{row['target_steps']} |"
             )
+    if inputs.time_split_markdown:
+        lines += ["", "## Where the time went", "",
+                  "Seconds the trials measured (`time/*`, docs/performance.md), summed per "
+                  "experiment and algorithm: trial-hours (CPU-hours at one thread per trial; "
+                  "without Ray's start and each trial process's own start) and each part's "
+                  "share.", "", inputs.time_split_markdown.rstrip("\n")]
     lines += ["", "## Warnings", ""]
     lines += [f"- {_cell(w)}" for w in inputs.warnings] or ["None."]
     return "\n".join(lines) + "\n"
