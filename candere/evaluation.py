@@ -92,22 +92,24 @@ def lockstep_returns(episodes: Episodes, seeds: Sequence[int], policies: Sequenc
     live episode takes its step.
     """
     e = len(seeds)
-    obs = episodes.reset([int(s) for s in seeds] * len(policies))
-    returns = np.zeros(len(obs))
-    running = np.ones(len(obs), dtype=bool)
-    while running.any():
-        index, actions = [], []
-        for p, policy in enumerate(policies):
-            live = p * e + np.flatnonzero(running[p * e:(p + 1) * e])
-            if len(live):
-                index.append(live)
-                actions.append(act(policy, obs[live]))
-        index = np.concatenate(index)
-        new_obs, rewards, ends = episodes.step(index, np.concatenate(actions))
-        obs[index] = new_obs
-        returns[index] += rewards
-        running[index] = ~ends
-    episodes.close()
+    try:
+        obs = episodes.reset([int(s) for s in seeds] * len(policies))
+        returns = np.zeros(len(obs))
+        running = np.ones(len(obs), dtype=bool)
+        while running.any():
+            index, actions = [], []
+            for p, policy in enumerate(policies):
+                live = p * e + np.flatnonzero(running[p * e:(p + 1) * e])
+                if len(live):
+                    index.append(live)
+                    actions.append(act(policy, obs[live]))
+            index = np.concatenate(index)
+            new_obs, rewards, ends = episodes.step(index, np.concatenate(actions))
+            obs[index] = new_obs
+            returns[index] += rewards
+            running[index] = ~ends
+    finally:
+        episodes.close()
     return {policy: returns[p * e:(p + 1) * e] for p, policy in enumerate(policies)}
 
 
@@ -131,21 +133,23 @@ def lanes_lockstep_returns(episodes: Episodes, seeds: Sequence[Sequence[int]], p
         raise ValueError("every lane needs the same number of evaluation episodes")
     block = s * e
     flat_seeds = [int(seed) for lane in seeds for seed in lane]
-    obs = episodes.reset(flat_seeds * len(policies))
-    returns = np.zeros(len(obs))
-    running = np.ones(len(obs), dtype=bool)
-    while running.any():
-        index, actions = [], []
-        for p, policy in enumerate(policies):
-            live = running[p * block:(p + 1) * block]
-            if live.any():
-                index.append(p * block + np.flatnonzero(live))
-                lanes_obs = obs[p * block:(p + 1) * block].reshape(s, e, *obs.shape[1:])
-                actions.append(act(policy, lanes_obs, live.reshape(s, e)))
-        index = np.concatenate(index)
-        new_obs, rewards, ends = episodes.step(index, np.concatenate(actions))
-        obs[index] = new_obs
-        returns[index] += rewards
-        running[index] = ~ends
-    episodes.close()
+    try:
+        obs = episodes.reset(flat_seeds * len(policies))
+        returns = np.zeros(len(obs))
+        running = np.ones(len(obs), dtype=bool)
+        while running.any():
+            index, actions = [], []
+            for p, policy in enumerate(policies):
+                live = running[p * block:(p + 1) * block]
+                if live.any():
+                    index.append(p * block + np.flatnonzero(live))
+                    lanes_obs = obs[p * block:(p + 1) * block].reshape(s, e, *obs.shape[1:])
+                    actions.append(act(policy, lanes_obs, live.reshape(s, e)))
+            index = np.concatenate(index)
+            new_obs, rewards, ends = episodes.step(index, np.concatenate(actions))
+            obs[index] = new_obs
+            returns[index] += rewards
+            running[index] = ~ends
+    finally:
+        episodes.close()
     return {policy: returns[p * block:(p + 1) * block].reshape(s, e) for p, policy in enumerate(policies)}
