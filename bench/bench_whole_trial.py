@@ -1,0 +1,173 @@
+"""Whole trials as a user runs them: one condition at 1 and at 10 seeds per trial, through Tune.
+
+    python bench/bench_whole_trial.py [--noises 0,0.3] [--seeds 1,10]
+        [--algorithm candere_coach] [--steps N] [--storage DIR]
+
+For each noise rate and seeds-per-trial S, one local-preset CartPole trial of the condition
+(budget 1000, 30 pretraining states; seeds 0..S-1, one batched trial for S > 1, a plain
+single-seed trial for S = 1) runs through :func:`candere.tune.experiment.run_experiment`
+exactly as ``python -m candere.tune`` runs it (the preset's checkpoints, actor reuse, one
+trial at a time). Ray is started once, first, and its start-up is reported apart; "whole" is
+Ray's start plus the experiment's wall time, what one command costs.
+
+The split comes from the trial's own ``time/*`` metrics (candere.metrics), summed over its
+reports (and over the seeds of a batched trial, whose shares add up to the batch's seconds):
+setup (building the run), training environment steps, updates, filter, evaluation,
+reporting (building reports, and Tune's time between the trial's steps: results and
+checkpoints), the window's untimed rest, and outside the trial's steps: the worker's start,
+imports, the teacher's loading, the final checkpoint (the experiment's wall time minus what
+the trial measured).
+
+Targets (issue 26): a 10-seed trial at most 2.5x a one-seed trial, whole; evaluation under
+15 % of a 10-seed trial's time. The ratios are of one run of this script.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import sys
+import tempfile
+import time
+
+PARTS = ("setup", "env", "update", "filter", "eval", "report")
+"""The ``time/<part>_seconds`` metrics summed per trial."""
+CONDITION = {"domain": "cartpole", "budget": 1000, "pretrain_size": 30, "pretrain_noise": 0.0,
+             "variant": "default"}
+
+
+def trial_config(algorithm: str, noise: float, seeds: int, steps: int | None) -> dict:
+    """The local preset's trial config of the CartPole condition at ``noise``, seeds 0..S-1."""
+    from tune_configs.presets import get_preset
+
+    config = get_preset("local").trial_config({**CONDITION, "algorithm": algorithm, "noise": noise}, 0)
+    if seeds > 1:
+        config["lane_seeds"] = list(range(seeds))
+    if steps is not None:
+        config["steps"] = int(steps)
+    return config
+
+
+def time_split(trial_dir: str) -> dict[str, float]:
+    """Seconds per part of one trial folder's ``result.json``: the sums of ``time/*_seconds``
+    over its reports and seeds, ``window`` their windows, ``rows`` the reports."""
+    totals = dict.fromkeys((*PARTS, "window"), 0.0)
+    rows = 0
+    with open(os.path.join(trial_dir, "result.json"), encoding="utf-8") as lines:
+        for line in lines:
+            row = json.loads(line)
+            rows += 1
+            reports = list(row["lanes"].values()) if "lanes" in row else [row]
+            for report in reports:
+                for part in totals:
+                    totals[part] += float(report.get(f"time/{part}_seconds", float("nan")))
+    totals["rows"] = rows
+    return totals
+
+
+def run_trial(config: dict, storage: str, name: str) -> tuple[float, dict[str, float]]:
+    """Wall seconds of the experiment of one trial and the trial's :func:`time_split`."""
+    from candere.tune.experiment import ExperimentSpec, run_experiment
+    from tune_configs.presets import get_preset
+
+    preset = get_preset("local")
+    spec = ExperimentSpec(name=name, trials=[config], storage=storage, max_concurrent=1,
+                          checkpoint_every=preset.checkpoint_every,
+                          keep_checkpoints=preset.keep_checkpoints, progress_interval=10**6)
+    start = time.perf_counter()
+    outcome = run_experiment(spec)
+    wall = time.perf_counter() - start
+    if not outcome.ok:
+        raise RuntimeError(f"{name}: the trial did not finish: {outcome.errors}")
+    (trial_dir,) = glob.glob(os.path.join(storage, name, "*", "result.json"))
+    return wall, time_split(os.path.dirname(trial_dir))
+
+
+def rows_check(hidden: tuple[int, ...] = (64, 64), rows: int = 20, trials: int = 20) -> None:
+    """Print which row counts change a float32 actor forward's rows here: for ``M`` rows, does
+    ``net(x[:M])`` equal ``net(x)[:M]`` bit for bit (``rows`` rows in ``x``)? The single run's
+    forward, ``nn.Sequential``, and the batched run's, a 10-lane ``StackedMLP``. Where some
+    ``M`` differs, merging the greedy and sampled policies' forwards (2E rows instead of E, or
+    live_greedy + live_sampled instead of each) would change evaluation results."""
+    import torch
+
+    from candere.networks import StackedMLP, actor_network
+
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    single, stacked = set(), set()
+    with torch.no_grad():
+        for _ in range(trials):
+            nets = [actor_network(4, hidden, 2) for _ in range(10)]
+            x = torch.randn(10, rows, 4)
+            full = nets[0](x[0])
+            single |= {m for m in range(1, rows + 1) if not torch.equal(nets[0](x[0, :m]), full[:m])}
+            lanes = StackedMLP(nets)
+            full = lanes(x)
+            stacked |= {m for m in range(1, rows + 1) if not torch.equal(lanes(x[:, :m]), full[:, :m])}
+    print(f"actor {hidden}: rows M (of {rows}) whose forward differs from the {rows}-row one in some "
+          f"bit: single network {sorted(single) or 'none'}; 10 stacked lanes {sorted(stacked) or 'none'}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--noises", default="0,0.3")
+    parser.add_argument("--seeds", default="1,10", help="seeds per trial, e.g. 1,10")
+    parser.add_argument("--algorithm", default="candere_coach")
+    parser.add_argument("--steps", type=int, default=None, help="shorter trials (default: the preset's)")
+    parser.add_argument("--storage", default=None, help="results root (default: a temporary folder)")
+    parser.add_argument("--rows-check", action="store_true",
+                        help="instead: print which row counts change a forward's rows (no trial)")
+    args = parser.parse_args()
+    if args.rows_check:
+        for hidden in ((64, 64), (16, 16)):
+            rows_check(hidden)
+        return
+    from candere.tune.cluster import connect
+
+    noises = [float(n) for n in args.noises.split(",")]
+    sizes = [int(s) for s in args.seeds.split(",")]
+    storage = args.storage or tempfile.mkdtemp(prefix="bench-whole-trial-")
+    print(f"load average at start: {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores); "
+          f"storage {storage}", flush=True)
+    start = time.perf_counter()
+    connect(None)
+    ray_start = time.perf_counter() - start
+    print(f"Ray start: {ray_start:.1f} s", flush=True)
+    results = {}
+    for noise in noises:
+        for seeds in sizes:
+            config = trial_config(args.algorithm, noise, seeds, args.steps)
+            name = f"whole-{args.algorithm}-noise{noise:g}-S{seeds}"
+            wall, split = run_trial(config, storage, name)
+            results[noise, seeds] = wall, split
+            print(f"  {name}: {wall:.1f} s (load average now {os.getloadavg()[0]:.1f})", flush=True)
+    steps = trial_config(args.algorithm, 0.0, 1, args.steps)["steps"]
+    print(f"\nCartPole {args.algorithm}, local preset ({steps} steps, evaluation of 2 x 10 episodes "
+          f"every 1000 steps), seconds per trial (a batched trial: all its seeds):")
+    header = ["noise", "S", "whole", "experiment", *PARTS, "window rest", "outside steps"]
+    print("| " + " | ".join(header) + " |")
+    print("|" + "---|" * len(header))
+    for (noise, seeds), (wall, split) in results.items():
+        measured = split["setup"] + split["window"] + split["report"]
+        rest = split["window"] - sum(split[p] for p in ("env", "update", "filter", "eval"))
+        cells = [f"{noise:.0%}", str(seeds), f"{ray_start + wall:.1f}", f"{wall:.1f}",
+                 *(f"{split[p]:.1f}" for p in PARTS), f"{rest:.1f}", f"{wall - measured:.1f}"]
+        print("| " + " | ".join(cells) + " |")
+    print()
+    for noise in noises:
+        if (noise, 1) in results and (noise, 10) in results:
+            one, ten = results[noise, 1][0], results[noise, 10][0]
+            eval_share = results[noise, 10][1]["eval"] / ten
+            print(f"noise {noise:.0%}: 10 seeds / 1 seed, whole (Ray start included): "
+                  f"{(ray_start + ten) / (ray_start + one):.2f}x; experiments alone: {ten / one:.2f}x "
+                  f"(target <= 2.5x); evaluation {eval_share:.1%} of the 10-seed experiment "
+                  f"(target < 15%), {results[noise, 1][1]['eval'] / one:.1%} of the 1-seed one")
+    print(f"load average at end: {os.getloadavg()[0]:.1f}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
