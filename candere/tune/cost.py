@@ -34,10 +34,21 @@ seed's step cost, per actor width. Measured with ``bench/bench_seed_batch.py`` a
 (docs/performance.md); 2x16 and 2x256 are not measured (2x16 taken as 2x64, 2x256 between)."""
 
 
-def batch_factor(width: int, seeds: int) -> float:
-    """Cost of one step of ``seeds`` batched seeds, in single-seed steps (1 for one seed)."""
-    nearest = min(BATCH_MARGINAL, key=lambda w: abs(math.log2(w) - math.log2(max(1, width))))
-    return 1.0 + BATCH_MARGINAL[nearest] * (max(1, seeds) - 1)
+WHOLE_TRIAL_MARGINAL: dict[str, dict[int, float]] = {"cartpole": {64: 0.11}}
+"""Per domain and actor width, the seed-batching marginal fitted to whole trials; it replaces
+:data:`BATCH_MARGINAL` there. CartPole at 2x64: the 10-seed grid ``cartpole_figures --preset
+local --seeds 0-9`` took 2.60 CPU-hours (1 h 18 min on 2 cores, idle), less the evaluation
+time that lockstep evaluation saves (a 10-seed trial's 40.1 s of evaluation became 11.8 s of
+its 341 s, ``bench/bench_whole_trial.py``: 8.3 %), is 2.38 CPU-hours, i.e. 107 s per trial:
+``1 + 9 m = (107 - 5.45) / 51`` (docs/performance.md, "Whole trials")."""
+
+
+def batch_factor(width: int, seeds: int, domain: str | None = None) -> float:
+    """Cost of one step of ``seeds`` batched seeds, in single-seed steps (1 for one seed);
+    ``domain``'s :data:`WHOLE_TRIAL_MARGINAL` where it has one for the nearest width."""
+    table = {**BATCH_MARGINAL, **WHOLE_TRIAL_MARGINAL.get(domain or "", {})}
+    nearest = min(table, key=lambda w: abs(math.log2(w) - math.log2(max(1, width))))
+    return 1.0 + table[nearest] * (max(1, seeds) - 1)
 
 
 def ms_per_step(domain: str, width: int) -> float:
@@ -57,7 +68,8 @@ def trial_seconds(config: dict) -> float:
     iterations = math.ceil(steps / int(config["report_every"]))
     seeds = len(trial_seeds(config))
     return (SETUP_SECONDS * seeds
-            + steps * ms_per_step(config["domain"], width) * batch_factor(width, seeds) / 1000.0
+            + steps * ms_per_step(config["domain"], width) * batch_factor(width, seeds, config["domain"])
+            / 1000.0
             + iterations * ITERATION_OVERHEAD_SECONDS)
 
 
