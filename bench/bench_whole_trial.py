@@ -111,6 +111,62 @@ def rows_check(hidden: tuple[int, ...] = (64, 64), rows: int = 20, trials: int =
           f"bit: single network {sorted(single) or 'none'}; 10 stacked lanes {sorted(stacked) or 'none'}")
 
 
+CONTROLLER = (0.1, 0.5, 10.0, 2.0)
+"""A linear CartPole controller (push right when ``obs @ CONTROLLER > 0``): it balances 1000 steps."""
+
+
+def balancing(network) -> None:
+    """Set a 2x64 actor's weights so that its greedy policy is :data:`CONTROLLER` (its sampled
+    policy a sharp version of it): every evaluation episode then runs 1000 steps."""
+    import torch
+
+    first, second, last = (m for m in network if isinstance(m, torch.nn.Linear))
+    with torch.no_grad():
+        for layer in (first, second, last):
+            layer.weight.zero_()
+            layer.bias.zero_()
+        gains = torch.tensor(CONTROLLER)
+        first.weight[0], first.weight[1] = gains, -gains
+        second.weight[0, 0] = second.weight[1, 1] = 1.0
+        last.weight[1, 0], last.weight[1, 1] = 200.0, -200.0
+
+
+def eval_only(repeats: int = 3) -> None:
+    """CPU seconds of one evaluation (2 policies x 10 episodes x 1000 steps) of a balancing
+    policy: Gymnasium environments in lockstep (``vector=False``, the per-environment steps)
+    against the NumPy CartPole, for a single run and for batched runs of 1 and 10 seeds."""
+    import torch
+
+    from candere.batched import BatchedRun
+    from candere.config import RunConfig
+    from candere.run import Run
+
+    torch.set_num_threads(1)
+    config = RunConfig.from_dict({"algorithm": "candere_coach", "actor_hidden": (64, 64),
+                                  "batch_size": 64, "eval_episodes": 10, "noise": 0.3})
+    runs = {"single Run": Run(config), "batched S=1": BatchedRun(config, [0]),
+            "batched S=10": BatchedRun(config, range(10))}
+    print("one evaluation of a balancing policy, CPU seconds (median of "
+          f"{repeats}): Gymnasium environments / NumPy CartPole")
+    for name, run in runs.items():
+        lanes = run.lanes if isinstance(run, BatchedRun) else [run]
+        for lane in lanes:
+            balancing(lane.learner.network)
+        if isinstance(run, BatchedRun):
+            run.learner.load_from_lanes([lane.learner.network for lane in lanes],
+                                        [lane.learner.optimizer.state_dict() for lane in lanes])
+        times = {}
+        for vector in (False, True):
+            samples = []
+            for _ in range(repeats):
+                start = time.process_time()
+                returns = run.episode_returns(vector=vector)
+                samples.append(time.process_time() - start)
+            assert (returns["greedy"] == 1000).all()
+            times[vector] = sorted(samples)[repeats // 2]
+        print(f"  {name}: {times[False]:.2f} / {times[True]:.2f} s ({times[False] / times[True]:.1f}x)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -121,7 +177,12 @@ def main() -> None:
     parser.add_argument("--storage", default=None, help="results root (default: a temporary folder)")
     parser.add_argument("--rows-check", action="store_true",
                         help="instead: print which row counts change a forward's rows (no trial)")
+    parser.add_argument("--eval-only", action="store_true",
+                        help="instead: time one evaluation, Gymnasium against NumPy CartPole (no trial)")
     args = parser.parse_args()
+    if args.eval_only:
+        eval_only()
+        return
     if args.rows_check:
         for hidden in ((64, 64), (16, 16)):
             rows_check(hidden)
