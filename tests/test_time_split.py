@@ -33,7 +33,9 @@ def test_a_run_splits_its_window_and_reports_its_setup_once():
     assert set(TIME_METRICS) <= set(second) <= set(METRICS)
     assert 0 < first["time/setup_seconds"] <= built and second["time/setup_seconds"] == 0.0
     parts = sum(second[key] for key in TIME_PARTS)
-    assert 0.5 * outside < parts <= second["time/window_seconds"] <= outside
+    # the window opens when the previous report is started, a few microseconds before that
+    # advance returns and the outside clock starts
+    assert 0.5 * outside < parts <= second["time/window_seconds"] <= outside + 0.01
     assert second["time/eval_seconds"] > 0  # step 200 evaluates
     assert second["time/update_seconds"] > 0 and second["time/filter_seconds"] > 0
     assert second["time/window_seconds"] == pytest.approx(150 / second["time/steps_per_second"])
@@ -50,7 +52,7 @@ def test_a_batched_run_gives_each_seed_an_equal_share_of_the_batch():
         assert len({report[key] for report in reports}) == 1, key
     report = reports[0]
     assert sum(report[key] for key in TIME_PARTS) <= report["time/window_seconds"]
-    assert 0.5 * outside < 3 * report["time/window_seconds"] <= outside
+    assert 0.5 * outside < 3 * report["time/window_seconds"] <= outside + 0.01
     assert report["time/eval_seconds"] > 0
 
 
