@@ -26,6 +26,7 @@ from analysis.summary import (
     summary_markdown,
     summary_table,
 )
+from analysis.time_split import time_split, time_split_markdown
 from tune_configs.figures import BEYOND, NO_OVERRIDES, PURE_RATIO, RETURN
 
 
@@ -142,6 +143,7 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
         summary_markdown=summary_markdown(table),
         comparisons_markdown=comparisons_markdown(comparisons), figures=figures,
         warnings=results.warnings, settings=asdict(settings),
+        time_split_markdown=time_split_markdown(time_split(results.wide)),
         notes=([f"{SMOKE_NOTE} ({', '.join(smoke)})"] if smoke else [])
         + ([f"Reading study (variants other than the defaults): {study[0].name}"] if study else [])
         + ([f"Grid overrides in the results: {', '.join(repr(o) for o in present)}; this report "

@@ -21,8 +21,10 @@ replaces the lanes' networks by stacked ones (:mod:`candere.learners.stacked`):
   step trains every lane's classifier online;
 * the learner: one stacked loss (the sum of the lanes' losses, each normalised by its own
   event count; padded window slots masked) and one optimiser step for all lanes;
-* evaluation: every lane's evaluation episodes in lockstep, one stacked forward per step;
-  sampled evaluation draws from each lane's own ``eval`` stream as the single run does.
+* evaluation: every lane's evaluation episodes of both policies in lockstep
+  (:mod:`candere.evaluation`; CartPole's advanced in one NumPy step), one stacked forward per
+  policy and step; sampled evaluation draws from each lane's own ``eval`` stream as the
+  single run does.
 
 Seed ``k`` of a batch therefore makes the same random draws as seed ``k`` alone (episode
 seeds, feedback noise, minibatch indices, policy and evaluation draws); its floating-point
@@ -57,12 +59,14 @@ import torch
 from candere.buffer import LanesBatch, LanesStorage
 from candere.config import ESTIMATE, EVAL_POLICIES, RunConfig
 from candere.coteaching import CoTeachingFilter
+from candere.evaluation import lanes_lockstep_returns, make_episodes
 from candere.filter import NoiseFilter, Selection, lanes_selection_metrics, selection_sizes
 from candere.learners import CoachLearner
+from candere.learners.base import ROW_EXACT_WIDTH, inverse_cdf
 from candere.learners.coach import act_rows
 from candere.learners.stacked import StackedClassifier, StackedCoach, StackedTamer
 from candere.metrics import EVAL_METRICS
-from candere.run import NAN, Run, filter_metrics
+from candere.run import NAN, Run, _WindowStats, filter_metrics
 
 
 class LanesSelection(NamedTuple):
@@ -104,6 +108,7 @@ class BatchedRun:
     def __init__(self, config: RunConfig, seeds, teacher=None, device: str | None = "cpu"):
         from candere.teachers import Teacher
 
+        built = time.perf_counter()
         seeds = [int(s) for s in seeds]
         if not seeds or len(set(seeds)) != len(seeds):
             raise ValueError(f"seeds must be distinct and at least one, got {seeds}")
@@ -138,6 +143,9 @@ class BatchedRun:
             self.peer = StackedClassifier([f.peer for f in filters], self.device)
         self._policy_rngs = [lane.rngs["policy"] for lane in self.lanes]
         self.storage = LanesStorage([lane.buffer for lane in self.lanes])
+        self._clock = _WindowStats()
+        """The batch's seconds per part since the last report (the lanes' own stay unused)."""
+        self._setup_seconds = time.perf_counter() - built
 
     @property
     def steps(self) -> int:
@@ -163,6 +171,7 @@ class BatchedRun:
                          for lane, out in zip(self.lanes, outputs, strict=True)])
 
     def _env_step(self) -> None:
+        start = time.perf_counter()
         inputs = np.stack([lane.encode(lane.obs) for lane in self.lanes])  # (S, in)
         outputs = self.learner.outputs(inputs[:, None])[:, 0]  # (S, A)
         if self.coach:
@@ -174,6 +183,7 @@ class BatchedRun:
                       for k, lane in enumerate(self.lanes))
         due = [lane._record_step(inputs[k], action, log_prob)
                for k, (lane, (action, log_prob)) in enumerate(zip(self.lanes, chosen, strict=True))]
+        self._clock.lap("env", start)
         if any(due):
             if not all(due):
                 raise RuntimeError("the lanes of a batched run must start updating at the same step")
@@ -181,25 +191,34 @@ class BatchedRun:
 
     def _update(self, current_obs: np.ndarray) -> None:
         """One minibatch update of every lane (see :meth:`Run._update`)."""
+        lap, clock = self._clock.lap, time.perf_counter()
         index = np.stack([lane._sample_index() for lane in self.lanes])  # (S, m) into each buffer
         states, actions, stored = self.storage.queried(index)
         if self.per_lane:
             self._update_per_lane(index, states, actions, stored, current_obs)
+            lap("update", clock)
             return
+        clock = lap("update", clock)
         clean, flipped, labels, predicted = self._select(states, actions, stored)
+        clock = lap("filter", clock)
         kept = np.concatenate([clean, flipped], axis=1)  # (S, k) into each minibatch
         filtered = self.storage.batch(np.take_along_axis(index, kept, axis=1), labels)
+        clock = lap("update", clock)
         metrics = lanes_selection_metrics(clean, flipped, labels, predicted, stored,
                                           self.storage.truth(index))
+        clock = lap("filter", clock)
         result = self.learner.update(filtered, current_obs)
+        clock = lap("update", clock)
         if self.lanes[0].noise_filter.online and kept.shape[1] > 0:
             # B_c comes first in every filtered batch; "clean" trains on it alone (Run._update)
             n = kept.shape[1] if self.config.classifier_online_data == "filtered" else clean.shape[1]
             self.classifier.train_online(np.ascontiguousarray(filtered.states[:, :n, -1]),
                                          np.ascontiguousarray(filtered.actions[:, :n, -1]),
                                          np.ascontiguousarray(filtered.labels[:, :n]))
+            clock = lap("filter", clock)
         for k, lane in enumerate(self.lanes):
             lane._count_update(metrics[k], result.loss[k], result.entropy[k])
+        lap("update", clock)
 
     def _update_per_lane(self, index: np.ndarray, states: np.ndarray, actions: np.ndarray,
                          stored: np.ndarray, current_obs: np.ndarray) -> None:
@@ -276,42 +295,35 @@ class BatchedRun:
 
     # --- evaluation ------------------------------------------------------------------------
 
-    def _episode_returns(self, policy: str) -> list[np.ndarray]:
-        """Every lane's :meth:`Run._episode_returns`, all lanes' episodes in lockstep."""
+    def episode_returns(self, policies: tuple[str, ...] = EVAL_POLICIES, vector: bool = True
+                        ) -> dict[str, np.ndarray]:
+        """Every lane's :meth:`Run.episode_returns`: ``{policy: (S, eval_episodes)}``, every
+        policy's and lane's episodes in lockstep (:func:`candere.evaluation.lanes_lockstep_returns`),
+        one stacked forward per policy and time step over every lane's episodes."""
         lanes = self.lanes
-        envs = [[lane.domain.make_env() for _ in lane.eval_seeds] for lane in lanes]
-        obs = [np.stack([env.reset(seed=seed)[0] for env, seed in zip(lane_envs, lane.eval_seeds,
-                                                                         strict=True)])
-               for lane, lane_envs in zip(lanes, envs, strict=True)]
-        returns = [np.zeros(len(lane_envs)) for lane_envs in envs]
-        running = [np.ones(len(lane_envs), dtype=bool) for lane_envs in envs]
-        while any(r.any() for r in running):
+
+        def act(policy: str, obs: np.ndarray, live: np.ndarray) -> np.ndarray:
             inputs = np.stack([lane.encode(o) for lane, o in zip(lanes, obs, strict=True)])
             outputs = self.learner.outputs(inputs)  # (S, E, A): every row, live or not
-            if policy != "greedy":
-                probs = self._outputs_to_policy(outputs)
-            for k, lane in enumerate(lanes):
-                live = np.flatnonzero(running[k])
-                if not len(live):
-                    continue
-                if policy == "greedy":
-                    actions = outputs[k, live].argmax(axis=-1)
-                else:
-                    actions = lane.learner.sample_from_probabilities(probs[k, live], lane.rngs["eval"])
-                for i, action in zip(live, actions, strict=True):
-                    obs[k][i], reward, terminated, truncated, _ = envs[k][i].step(int(action))
-                    returns[k][i] += float(reward)
-                    running[k][i] = not (terminated or truncated)
-        for lane_envs in envs:
-            for env in lane_envs:
-                env.close()
-        return returns
+            if policy == "greedy":
+                return outputs.argmax(axis=-1)[live]
+            probs = self._outputs_to_policy(outputs)
+            if probs.shape[-1] >= ROW_EXACT_WIDTH:  # lane by lane, as the rows' sums may differ
+                return np.concatenate([lane.learner.sample_from_probabilities(p[m], lane.rngs["eval"])
+                                       for lane, p, m in zip(lanes, probs, live, strict=True) if m.any()])
+            draws = np.concatenate([lane.rngs["eval"].random(int(n))  # each lane's stream, as alone
+                                    for lane, n in zip(lanes, live.sum(axis=1), strict=True) if n])
+            return inverse_cdf(probs[live], draws)  # (n_live, A), lane-major
+
+        n = len(policies) * len(lanes) * len(lanes[0].eval_seeds)
+        episodes = make_episodes(lanes[0].domain, n, vector)
+        return lanes_lockstep_returns(episodes, [lane.eval_seeds for lane in lanes], policies, act)
 
     def evaluate(self) -> list[dict[str, float]]:
         """Every lane's :meth:`Run.evaluate` (greedy and sampled), batched."""
         if self.static:
             return [lane.evaluate() for lane in self.lanes]
-        by_policy = {policy: self._episode_returns(policy) for policy in EVAL_POLICIES}
+        by_policy = self.episode_returns()
         out = []
         for k, lane in enumerate(self.lanes):
             returns = by_policy[lane.config.eval_policy][k]
@@ -331,19 +343,30 @@ class BatchedRun:
 
     def advance(self, n_steps: int) -> list[dict[str, float]]:
         """Take ``n_steps`` environment steps in every lane; each lane's metrics, in seed order
-        (the keys of :meth:`Run.advance`; ``time/steps_per_second`` is per seed)."""
+        (the keys of :meth:`Run.advance`; ``time/steps_per_second`` is per seed, the other
+        ``time/*`` values are each seed's share of the batch's seconds: divided by S)."""
         if n_steps < 1:
             raise ValueError(f"n_steps must be >= 1, got {n_steps}")
         if self.static:
             return [lane.advance(n_steps) for lane in self.lanes]
         start = time.perf_counter()
+        self._clock = _WindowStats()
         for _ in range(n_steps):
             self._env_step()
             if self.steps % self.config.eval_every == 0:
+                clock = time.perf_counter()
                 self.evaluate()
-        elapsed = time.perf_counter() - start
+                self._clock.lap("eval", clock)
+        reported = time.perf_counter()
+        elapsed = reported - start
         reports = [lane._report(n_steps) for lane in self.lanes]
+        share = 1.0 / len(self.lanes)
+        times = {**self._clock.time_metrics(elapsed, share),
+                 "time/setup_seconds": self._setup_seconds * share}
+        self._setup_seconds = 0.0
+        times["time/report_seconds"] = (time.perf_counter() - reported) * share
         for report in reports:
+            report.update(times)
             report["time/steps_per_second"] = n_steps / elapsed if elapsed > 0 else NAN
         return reports
 
@@ -384,6 +407,7 @@ class BatchedRun:
         seeds."""
         if list(state["seeds"]) != self.seeds:
             raise ValueError(f"the saved state holds seeds {state['seeds']}, this run {self.seeds}")
+        started = time.perf_counter()
         for lane, lane_state in zip(self.lanes, state["lanes"], strict=True):
             lane.load_state_dict(lane_state)
         if self.static:
@@ -398,6 +422,7 @@ class BatchedRun:
             self.peer.load_from_lanes(
                 [lane.noise_filter.peer.classifier.net for lane in self.lanes],
                 [lane.noise_filter.peer.optimizer.state_dict() for lane in self.lanes])
+        self._setup_seconds += time.perf_counter() - started
 
     def save(self, path: str | Path) -> None:
         """Write :meth:`state_dict` to ``path`` (torch.save)."""

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from analysis.load import load_results
+from candere.metrics import without_time
 from candere.tune import cli
 from candere.tune.batching import LANES, group_seeds, trial_seeds
 from candere.tune.cost import batch_factor, trial_seconds
@@ -82,9 +83,8 @@ def test_batched_trainable_reports_every_seed_and_restores_exactly(tmp_path):
     resumed.load_checkpoint(str(tmp_path))
     again = resumed.step()
     for seed in ("0", "1", "2"):
-        for key in ("time/steps_per_second",):
-            expected[LANES][seed].pop(key)
-            again[LANES][seed].pop(key)
+        expected[LANES][seed] = without_time(expected[LANES][seed])
+        again[LANES][seed] = without_time(again[LANES][seed])
     assert json.dumps(expected, sort_keys=True) == json.dumps(again, sort_keys=True)
     assert trainable.reset_config(get_grid("fig:ablation_ot_n30").trials(get_preset("smoke"))[1])
     assert "learner/loss" in trainable.step()  # back to a single-seed trial
@@ -126,6 +126,16 @@ def test_cost_model_knows_batched_trials():
     batched = {**trial, "lane_seeds": list(range(10))}
     assert trial_seconds(trial) < trial_seconds(batched) < 10 * trial_seconds(trial)
     assert batch_factor(64, 1) == 1.0 and batch_factor(64, 10) < batch_factor(1024, 10) < 10
+
+
+def test_cost_model_prices_the_measured_10_seed_cartpole_grid():
+    """The calibration point of cost.WHOLE_TRIAL_MARGINAL: the 10-seed CartPole figures' grid,
+    2.60 CPU-hours measured (1 h 18 min on 2 cores), 2.38 with lockstep evaluation."""
+    from candere.tune.cli import resolve_trials
+    from candere.tune.cost import grid_cpu_hours
+
+    _, preset, trials = resolve_trials("cartpole_figures", "local", tuple(range(10)))
+    assert grid_cpu_hours(group_seeds(trials, preset.seeds_per_trial)) == pytest.approx(2.38, rel=0.05)
 
 
 def test_sigkill_of_a_batched_grid_then_resume_reports_every_seeds_iterations_once():
