@@ -35,7 +35,7 @@ def config(algorithm: str, **changes) -> RunConfig:
 
 
 def without_time(metrics):
-    return [{k: v for k, v in m.items() if k != "time/steps_per_second"} for m in metrics]
+    return [{k: v for k, v in m.items() if not k.startswith("time/")} for m in metrics]
 
 
 @pytest.mark.parametrize("algorithm", NEW)
@@ -142,7 +142,7 @@ def test_the_beyond_grid_runs_each_algorithm_as_a_batched_trainable(algorithm, t
     assert set(first[LANES]) == {"0", "1"} and again["env/steps"] == 200
     for report in (expected, again):
         for seed in ("0", "1"):
-            report[LANES][seed].pop("time/steps_per_second")
+            report[LANES][seed] = without_time([report[LANES][seed]])[0]
     assert json.dumps(expected[LANES], sort_keys=True) == json.dumps(again[LANES], sort_keys=True)
     trainable.cleanup()
     resumed.cleanup()
