@@ -50,7 +50,7 @@ from scipy.optimize import minimize_scalar
 from scipy.special import comb, entr
 
 from analysis.scores import FINAL_FRAC, area_score, final_score
-from analysis.stats import bootstrap_ci
+from analysis.stats import interval_columns
 from candere.algorithms import ALGORITHM_COLORS, ALGORITHM_LABELS, get_algorithm
 from candere.domains import get_domain
 from tune_configs.figures import CONDITION_KEYS, RETURN
@@ -271,12 +271,7 @@ def information_table(wide: pd.DataFrame, last_frac: float = FINAL_FRAC, n_resam
         record.update(teacher_bits(record, int(max(used)) if used else None).as_dict())
         record["n_seeds"] = int(np.isfinite(finals).sum())
         for name, scores in (("final", np.asarray(finals)), ("area", np.asarray(areas))):
-            scores = scores[np.isfinite(scores)]
-            if scores.size:
-                point, low, high = bootstrap_ci(scores[None, :], n_resamples=n_resamples, seed=seed)
-                record.update({name: point[0], f"{name}_low": low[0], f"{name}_high": high[0]})
-            else:
-                record.update({name: math.nan, f"{name}_low": math.nan, f"{name}_high": math.nan})
+            record.update(interval_columns(name, scores[np.isfinite(scores)], n_resamples, seed))
         rows.append(record)
     return pd.DataFrame(rows, columns=columns)
 

@@ -28,7 +28,7 @@ from analysis.claims import ClaimData, check_claims
 from analysis.load import select_condition
 from analysis.paper_claims import paper_claims
 from analysis.scores import FINAL_FRAC, seed_scores
-from analysis.stats import bootstrap_ci, welch_two_sided
+from analysis.stats import interval_columns, welch_two_sided
 from tune_configs.figures import ALGORITHM_LABELS, FIGURES, RETURN
 from tune_configs.variants import DEFAULT_VARIANT, VARIANTS
 
@@ -78,11 +78,7 @@ def variant_scores(wide: pd.DataFrame, last_frac: float = FINAL_FRAC, n_resample
             for kind, key in (("final", "final"), ("area", "area")):
                 scores = seed_scores(reports, RETURN, kind, last_frac)
                 record["n_seeds"] = scores.size
-                if scores.size:
-                    point, low, high = bootstrap_ci(scores[None, :], n_resamples=n_resamples, seed=seed)
-                    record.update({key: point[0], f"{key}_low": low[0], f"{key}_high": high[0]})
-                else:
-                    record.update({key: np.nan, f"{key}_low": np.nan, f"{key}_high": np.nan})
+                record.update(interval_columns(key, scores, n_resamples, seed))
             rows.append(record)
     return pd.DataFrame(rows, columns=list(SCORE_COLUMNS))
 

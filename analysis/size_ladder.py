@@ -17,13 +17,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.stats import bootstrap_ci
+from analysis.stats import interval_columns
 from tune_configs.figures import ALGORITHM_LABELS, MAIN_COMPARISON
 from tune_configs.variants import DEFAULT_VARIANT
 
 LADDER_NOISES = (0.3, 0.4)
 LADDER_COLUMNS = ("rung", "actor_hidden", "batch_size", "steps", "noise", "algorithm", "n_seeds",
-                  "mean", "low", "high")
+                  "mean", "mean_low", "mean_high")
 
 
 def rung_label(actor_hidden: str, batch_size: float, steps: float) -> str:
@@ -61,11 +61,10 @@ def ladder_table(trials: pd.DataFrame, finals: pd.DataFrame, n_resamples: int = 
     keys = ["actor_hidden", "batch_size", "target_steps", "noise", "algorithm"]
     for (hidden, batch, steps, noise, algorithm), group in rows.groupby(keys, sort=False):
         values = group["final"].to_numpy(float)
-        point, low, high = bootstrap_ci(values[None, :], n_resamples=n_resamples, seed=seed)
         records.append({"rung": rung_label(hidden, batch, steps), "actor_hidden": hidden,
                         "batch_size": int(batch), "steps": int(steps), "noise": float(noise),
-                        "algorithm": algorithm, "n_seeds": len(values), "mean": float(point[0]),
-                        "low": float(low[0]), "high": float(high[0])})
+                        "algorithm": algorithm, "n_seeds": len(values),
+                        **interval_columns("mean", values, n_resamples, seed)})
     table = pd.DataFrame(records, columns=LADDER_COLUMNS)
     if table.empty:
         return table
@@ -98,7 +97,8 @@ def draw_ladder(table: pd.DataFrame, out_dir: str | Path, colors: dict, formats=
         for i, algorithm in enumerate(algorithms):
             rows = part[part["algorithm"] == algorithm]
             x = np.array([rungs.index(r) for r in rows["rung"]]) + (i - (len(algorithms) - 1) / 2) * width
-            ax.errorbar(x, rows["mean"], yerr=[rows["mean"] - rows["low"], rows["high"] - rows["mean"]],
+            errors = [rows["mean"] - rows["mean_low"], rows["mean_high"] - rows["mean"]]
+            ax.errorbar(x, rows["mean"], yerr=errors,
                         fmt="o", capsize=3, color=colors.get(algorithm),
                         label=ALGORITHM_LABELS.get(algorithm, algorithm))
             for xi, n in zip(x, rows["n_seeds"], strict=True):
@@ -138,7 +138,7 @@ def ladder_markdown(table: pd.DataFrame) -> str:
                 cells.append("")
                 continue
             r = row.iloc[0]
-            interval = "" if np.isnan(r["low"]) else f" [{r['low']:.0f}, {r['high']:.0f}]"
+            interval = "" if np.isnan(r["mean_low"]) else f" [{r['mean_low']:.0f}, {r['mean_high']:.0f}]"
             cells.append(f"{r['mean']:.0f}{interval} ({r['n_seeds']})")
         lines.append(f"| {rung} | {noise:.0%} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

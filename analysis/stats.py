@@ -103,3 +103,13 @@ def spearman(x: Sequence[float], y: Sequence[float], alternative: str) -> tuple[
         _warnings.simplefilter("ignore")
         result = stats.spearmanr(x, y, alternative=alternative)
     return float(result.statistic), float(result.pvalue)
+
+
+def interval_columns(name: str, scores: np.ndarray, n_resamples: int = 2000, seed: int = 0) -> dict:
+    """``{name, name_low, name_high}``: the mean of ``scores`` ``(n,)`` (finite values) and its
+    95 % percentile-bootstrap interval (:func:`bootstrap_ci`); all NaN for no scores."""
+    if not np.size(scores):
+        return {name: math.nan, f"{name}_low": math.nan, f"{name}_high": math.nan}
+    point, low, high = bootstrap_ci(np.asarray(scores, dtype=float)[None, :],
+                                    n_resamples=n_resamples, seed=seed)
+    return {name: point[0], f"{name}_low": low[0], f"{name}_high": high[0]}

@@ -81,6 +81,35 @@ Actor = Callable[[str, np.ndarray], np.ndarray]
 """``act(policy, observations (k, obs_dim)) -> actions (k,)``: one policy's actions for rows."""
 
 
+def _play(episodes: Episodes, seeds: list[int], n_policies: int,
+          act_block: Callable[[int, np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
+    """The one lockstep loop: ``episodes`` (``n_policies`` blocks of ``len(seeds)``) started
+    from ``seeds`` in every block; per time step, ``act_block(p, block_obs, live)`` gives the
+    actions of block ``p``'s live episodes (in order) for each block with one live, then every
+    live episode steps. Returns every episode's return ``(n_policies * len(seeds),)``;
+    ``episodes`` are closed at the end, also on an error."""
+    block = len(seeds)
+    try:
+        obs = episodes.reset(seeds * n_policies)
+        returns = np.zeros(len(obs))
+        running = np.ones(len(obs), dtype=bool)
+        while running.any():
+            index, actions = [], []
+            for p in range(n_policies):
+                live = running[p * block:(p + 1) * block]
+                if live.any():
+                    index.append(p * block + np.flatnonzero(live))
+                    actions.append(act_block(p, obs[p * block:(p + 1) * block], live))
+            index = np.concatenate(index)
+            new_obs, rewards, ends = episodes.step(index, np.concatenate(actions))
+            obs[index] = new_obs
+            returns[index] += rewards
+            running[index] = ~ends
+    finally:
+        episodes.close()
+    return returns
+
+
 def lockstep_returns(episodes: Episodes, seeds: Sequence[int], policies: Sequence[str],
                      act: Actor) -> dict[str, np.ndarray]:
     """Returns ``{policy: (len(seeds),)}`` of every policy, its episode ``i`` from
@@ -92,24 +121,8 @@ def lockstep_returns(episodes: Episodes, seeds: Sequence[int], policies: Sequenc
     live episode takes its step.
     """
     e = len(seeds)
-    try:
-        obs = episodes.reset([int(s) for s in seeds] * len(policies))
-        returns = np.zeros(len(obs))
-        running = np.ones(len(obs), dtype=bool)
-        while running.any():
-            index, actions = [], []
-            for p, policy in enumerate(policies):
-                live = p * e + np.flatnonzero(running[p * e:(p + 1) * e])
-                if len(live):
-                    index.append(live)
-                    actions.append(act(policy, obs[live]))
-            index = np.concatenate(index)
-            new_obs, rewards, ends = episodes.step(index, np.concatenate(actions))
-            obs[index] = new_obs
-            returns[index] += rewards
-            running[index] = ~ends
-    finally:
-        episodes.close()
+    returns = _play(episodes, [int(s) for s in seeds], len(policies),
+                    lambda p, block_obs, live: act(policies[p], block_obs[live]))
     return {policy: returns[p * e:(p + 1) * e] for p, policy in enumerate(policies)}
 
 
@@ -132,24 +145,9 @@ def lanes_lockstep_returns(episodes: Episodes, seeds: Sequence[Sequence[int]], p
     if any(len(lane) != e for lane in seeds):
         raise ValueError("every lane needs the same number of evaluation episodes")
     block = s * e
-    flat_seeds = [int(seed) for lane in seeds for seed in lane]
-    try:
-        obs = episodes.reset(flat_seeds * len(policies))
-        returns = np.zeros(len(obs))
-        running = np.ones(len(obs), dtype=bool)
-        while running.any():
-            index, actions = [], []
-            for p, policy in enumerate(policies):
-                live = running[p * block:(p + 1) * block]
-                if live.any():
-                    index.append(p * block + np.flatnonzero(live))
-                    lanes_obs = obs[p * block:(p + 1) * block].reshape(s, e, *obs.shape[1:])
-                    actions.append(act(policy, lanes_obs, live.reshape(s, e)))
-            index = np.concatenate(index)
-            new_obs, rewards, ends = episodes.step(index, np.concatenate(actions))
-            obs[index] = new_obs
-            returns[index] += rewards
-            running[index] = ~ends
-    finally:
-        episodes.close()
+
+    def act_block(p: int, block_obs: np.ndarray, live: np.ndarray) -> np.ndarray:
+        return act(policies[p], block_obs.reshape(s, e, *block_obs.shape[1:]), live.reshape(s, e))
+
+    returns = _play(episodes, [int(seed) for lane in seeds for seed in lane], len(policies), act_block)
     return {policy: returns[p * block:(p + 1) * block].reshape(s, e) for p, policy in enumerate(policies)}

@@ -198,15 +198,25 @@ class NoiseFilter:
             self.estimator.load_state_dict(state["estimator"])
 
 
+def _weighted_share(weights: np.ndarray, hits: np.ndarray) -> float:
+    """``sum(weights * hits) / sum(weights)``; NaN when the weights sum to 0 (for weights of
+    1 exactly ``np.mean(hits)``: the sums are of whole numbers)."""
+    total = float(weights.sum())
+    return float(np.sum(weights * hits) / total) if total > 0 else float("nan")
+
+
 def class_pure_ratios(labels: np.ndarray, truth: np.ndarray) -> dict[str, float]:
     """Pure ratio within each true class: of the pairs whose truth is +1 (the expert's action)
     the share labelled +1, and of those whose truth is -1 the share labelled -1; NaN for a class
     absent from ``truth``. A filter biased to one label can have a high pure ratio overall and
-    a low one in a class. For metrics only."""
+    a low one in a class. Real-valued labels (the posterior filter's expected true labels)
+    count with weight ``|label|`` and say ``sign(label)``. For metrics only."""
+    labels = np.asarray(labels)
+    weights, signs = np.abs(labels).astype(np.float64), np.sign(labels)
     out = {}
     for key, value in (("filter/pure_ratio_true_positive", 1), ("filter/pure_ratio_true_negative", -1)):
         members = truth == value
-        out[key] = float(np.mean(labels[members] == value)) if members.any() else float("nan")
+        out[key] = _weighted_share(weights[members], signs[members] == value)
     return out
 
 
@@ -215,54 +225,20 @@ def selection_metrics(selection: Selection, stored: np.ndarray, truth: np.ndarra
 
     ``stored`` and ``truth`` are the batch's stored and true labels, shape ``(m,)``. A
     selection no classifier made (``predicted`` ``None``) has NaN flip and classifier metrics.
+    Real-valued labels (the posterior filter's expected true labels, :mod:`candere.posterior`)
+    count with weight ``|label|`` and say ``sign(label)``, so the pure ratios and the positive
+    share are ``|label|``-weighted shares (for labels in {-1, +1} the plain shares); the
+    flipped pairs are those whose label's sign opposes the stored label.
     """
-    if np.asarray(selection.labels).dtype.kind == "f":
-        return soft_selection_metrics(selection, stored, truth)
+    labels = np.asarray(selection.labels)
+    weights, signs = np.abs(labels).astype(np.float64), np.sign(labels)
     wrong = stored != truth
     filtered_truth = truth[selection.index]
     n_flipped, n_wrong = len(selection.flipped), int(wrong.sum())
     ranked = selection.predicted is not None
-    return {
-        "filter/pure_ratio": float(np.mean(selection.labels == filtered_truth))
-        if len(filtered_truth) else float("nan"),
-        **class_pure_ratios(selection.labels, filtered_truth),
-        "filter/raw_pure_ratio": float(np.mean(~wrong)),
-        "filter/kept_share": len(selection.index) / len(stored),
-        "filter/flip_precision": float(wrong[selection.flipped].mean()) if n_flipped else float("nan"),
-        "filter/flip_recall": float(wrong[selection.flipped].sum() / n_wrong)
-        if n_wrong and ranked else float("nan"),
-        "filter/classifier_accuracy": float(np.mean(selection.predicted == truth))
-        if ranked else float("nan"),
-        "filter/positive_share": float(np.mean(selection.labels > 0))
-        if len(selection.labels) else float("nan"),
-    }
-
-
-def _weighted_share(weights: np.ndarray, hits: np.ndarray) -> float:
-    """``sum(weights * hits) / sum(weights)``; NaN when the weights sum to 0."""
-    total = float(weights.sum())
-    return float(np.sum(weights * hits) / total) if total > 0 else float("nan")
-
-
-def soft_selection_metrics(selection: Selection, stored: np.ndarray, truth: np.ndarray) -> dict:
-    """:func:`selection_metrics` of a selection with real-valued labels (the posterior filter's
-    expected true labels, :mod:`candere.posterior`): each filtered pair counts with weight
-    ``|label|`` and says ``sign(label)``, so the pure ratios and the positive share are
-    ``|label|``-weighted shares (for labels in {-1, +1} the hard values); the flipped pairs
-    are those whose label's sign opposes the stored label."""
-    labels = np.asarray(selection.labels, dtype=np.float64)
-    weights, signs = np.abs(labels), np.sign(labels)
-    filtered_truth = truth[selection.index]
-    wrong = stored != truth
-    n_flipped, n_wrong = len(selection.flipped), int(wrong.sum())
-    ranked = selection.predicted is not None
-    class_ratios = {}
-    for key, value in (("filter/pure_ratio_true_positive", 1), ("filter/pure_ratio_true_negative", -1)):
-        members = filtered_truth == value
-        class_ratios[key] = _weighted_share(weights[members], signs[members] == value)
     return {
         "filter/pure_ratio": _weighted_share(weights, signs == filtered_truth),
-        **class_ratios,
+        **class_pure_ratios(labels, filtered_truth),
         "filter/raw_pure_ratio": float(np.mean(~wrong)),
         "filter/kept_share": len(selection.index) / len(stored),
         "filter/flip_precision": float(wrong[selection.flipped].mean()) if n_flipped else float("nan"),

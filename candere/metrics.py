@@ -19,7 +19,7 @@ the previous report and are NaN when nothing happened in that window (e.g. no up
 The posterior filter (``posterior_coach``) gives its labels real weights in [-1, 1]: its
 pure ratios and positive share count each pair with weight ``|label|`` by the label's sign,
 and its flipped pairs are those whose weight's sign opposes the stored label
-(``candere.filter.soft_selection_metrics``).
+(``candere.filter.selection_metrics``).
 
 Metrics computed from the ground-truth label (``feedback/wrong_share``, ``filter/pure_ratio``,
 ``filter/raw_pure_ratio``, ``filter/flip_*``, ``filter/classifier_accuracy``) are for
@@ -110,7 +110,7 @@ TRUTH_BASED = (
 """The posterior filter (``posterior_coach``) gives its labels real weights in [-1, 1]: its
 pure ratios and positive share count each pair with weight ``|label|`` by the label's sign,
 and its flipped pairs are those whose weight's sign opposes the stored label
-(``candere.filter.soft_selection_metrics``).
+(``candere.filter.selection_metrics``).
 
 Metrics computed from the ground-truth label: for evaluation only."""
 

@@ -40,7 +40,6 @@ from pathlib import Path
 
 from ray.tune.experiment import Trial
 from ray.tune.logger import LoggerCallback
-from ray.tune.result import EXPR_RESULT_FILE
 
 from candere.tune.tracking import (
     ITERATION,
@@ -52,28 +51,12 @@ from candere.tune.tracking import (
     shorten,
     trial_series,
 )
-from candere.tune.trial import reached_last_step
+from candere.tune.trial import reached_last_step, result_rows
 
 logger = logging.getLogger(__name__)
 
 FINISHED, FAILED, STOPPED = "finished", "failed", "stopped"
 """How a series ends: its trial ran every step, errored, or was stopped (it resumes later)."""
-
-
-def result_rows(trial_dir: str | None) -> list[dict]:
-    """The rows of a trial's ``result.json`` (lines that are not valid JSON skipped)."""
-    path = Path(trial_dir or "", EXPR_RESULT_FILE)
-    if not trial_dir or not path.exists():
-        return []
-    rows = []
-    for line in path.read_text().splitlines():
-        try:
-            row = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        if isinstance(row, dict):
-            rows.append(row)
-    return rows
 
 
 class SeriesLogger(LoggerCallback):

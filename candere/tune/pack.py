@@ -16,14 +16,13 @@ experiment's name). No Ray here.
 
 from __future__ import annotations
 
-import json
 import re
 import sys
 import tarfile
 from pathlib import Path
 
 from candere.cli import OneLineParser, bad_input, plain
-from candere.tune.trial import reached_last_step
+from candere.tune.trial import reached_last_step, result_rows
 
 CHECKPOINT = re.compile(r"checkpoint_(\d+)$")
 
@@ -31,18 +30,8 @@ CHECKPOINT = re.compile(r"checkpoint_(\d+)$")
 def trial_finished(trial_dir: Path) -> bool:
     """Whether the last valid line of ``trial_dir/result.json`` says the trial ran every
     planned step (the trainable's ``done`` flag); ``False`` without a result."""
-    path = trial_dir / "result.json"
-    if not path.is_file():
-        return False
-    last = None
-    for line in path.read_text().splitlines():
-        try:
-            row = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        if isinstance(row, dict):
-            last = row
-    return reached_last_step(last)
+    rows = result_rows(trial_dir)
+    return reached_last_step(rows[-1] if rows else None)
 
 
 def newest_checkpoint(trial_dir: Path) -> Path | None:

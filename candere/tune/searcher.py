@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import copy
 import pickle
+import posixpath
 
+import pyarrow.fs as pafs
 from ray.tune.search import Searcher
 
 
@@ -64,10 +66,6 @@ def repair_state(fs, folder: str, trials: list[dict], handed_out: int) -> str | 
     cut short), as the state of a searcher that handed out the first ``handed_out`` of
     ``trials``: the trials the readable experiment state lists, since this searcher hands
     them out in order. Returns the repaired file's path, or ``None`` if none needed it."""
-    import posixpath
-
-    import pyarrow.fs as pafs
-
     infos = fs.get_file_info(pafs.FileSelector(folder, allow_not_found=True))
     states = sorted(i.path for i in infos if posixpath.basename(i.path).startswith("searcher-state-")
                     and i.path.endswith(".pkl"))

@@ -14,7 +14,10 @@ Ray nor torch is imported, so the driver checks a grid before anything starts):
 
 from __future__ import annotations
 
+import json
+import os
 from dataclasses import fields
+from pathlib import Path
 
 from candere.config import RunConfig
 
@@ -79,6 +82,27 @@ def split_config(config: dict) -> tuple[RunConfig, dict]:
     if device not in ("cpu", "cuda", "auto") and not str(device).startswith("cuda:"):
         raise ValueError(f"device must be cpu, cuda, cuda:N or auto, got {device!r}")
     return run_config, orchestration
+
+
+RESULT_FILE = "result.json"
+"""A trial folder's JSON-lines results (Tune's ``EXPR_RESULT_FILE``)."""
+
+
+def result_rows(trial_dir: str | os.PathLike | None) -> list[dict]:
+    """The rows of ``trial_dir/result.json``, in order; lines that are not a JSON object (a
+    write cut short by a kill) are skipped; ``[]`` without the file."""
+    path = Path(trial_dir or "", RESULT_FILE)
+    if not trial_dir or not path.is_file():
+        return []
+    rows = []
+    for line in path.read_text().splitlines():
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(row, dict):
+            rows.append(row)
+    return rows
 
 
 def reached_last_step(result: dict | None) -> bool:
