@@ -27,12 +27,13 @@ TEACHER_LOAD_SECONDS = {"cartpole": 0.5, "doorkey": 1.2, "lunarlander": 7.5}
 """Loading a PPO expert, once per worker process and domain (reused across trials)."""
 ITERATION_OVERHEAD_SECONDS = 0.03
 """Tune's cost per iteration: result processing and a small checkpoint."""
-ONE_HIDDEN_LAYER_SHARE: dict[int, float] = {1024: 25.8 / 139.0}
+ONE_HIDDEN_LAYER_SHARE: dict[int, float] = {1024: 22.4 / 155.0}
 """An actor of one hidden layer of this width (the ``linear2`` size: 1024, batch 256) costs
 this share of the two-hidden-layer step of the same width: a single-seed CartPole
-CANDERE-COACH step of 25.8 ms at (1024,) against 139 ms at (1024, 1024), measured with
-``bench/bench_seed_batch.py --only "paper linear2 candere_coach"`` (docs/performance.md).
-Other widths of one layer are priced as two layers (an overestimate)."""
+CANDERE-COACH update step of 22.4 ms at (1024,) against 155.0 ms at (1024, 1024), both
+measured in one run of ``bench/bench_seed_batch.py --only "local candere_coach,paper
+candere_coach,paper linear2 candere_coach" --sizes 1`` on an idle 2-core AMD EPYC
+(docs/performance.md). Other widths of one layer are priced as two layers (an overestimate)."""
 BATCH_MARGINAL: dict[int, float] = {16: 0.25, 64: 0.25, 256: 0.6, 1024: 0.97}
 """Seed batching (``lane_seeds``): each seed beyond the first adds this share of a single
 seed's step cost, per actor width. Measured with ``bench/bench_seed_batch.py`` at 2x64
