@@ -130,12 +130,12 @@ def test_cost_model_knows_batched_trials():
 
 def test_cost_model_prices_the_measured_10_seed_cartpole_grid():
     """The calibration point of cost.WHOLE_TRIAL_MARGINAL: the 10-seed CartPole figures' grid,
-    2.60 CPU-hours measured (1 h 18 min on 2 cores), 2.38 with lockstep evaluation."""
+    2.60 CPU-hours measured (1 h 18 min on 2 cores), 2.41 with lockstep evaluation."""
     from candere.tune.cli import resolve_trials
     from candere.tune.cost import grid_cpu_hours
 
     _, preset, trials = resolve_trials("cartpole_figures", "local", tuple(range(10)))
-    assert grid_cpu_hours(group_seeds(trials, preset.seeds_per_trial)) == pytest.approx(2.38, rel=0.05)
+    assert grid_cpu_hours(group_seeds(trials, preset.seeds_per_trial)) == pytest.approx(2.41, rel=0.05)
 
 
 def test_sigkill_of_a_batched_grid_then_resume_reports_every_seeds_iterations_once():

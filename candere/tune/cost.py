@@ -38,9 +38,11 @@ WHOLE_TRIAL_MARGINAL: dict[str, dict[int, float]] = {"cartpole": {64: 0.11}}
 """Per domain and actor width, the seed-batching marginal fitted to whole trials; it replaces
 :data:`BATCH_MARGINAL` there. CartPole at 2x64: the 10-seed grid ``cartpole_figures --preset
 local --seeds 0-9`` took 2.60 CPU-hours (1 h 18 min on 2 cores, idle), less the evaluation
-time that lockstep evaluation saves (a 10-seed trial's 40.1 s of evaluation became 11.8 s of
-its 341 s, ``bench/bench_whole_trial.py``: 8.3 %), is 2.38 CPU-hours, i.e. 107 s per trial:
-``1 + 9 m = (107 - 5.45) / 51`` (docs/performance.md, "Whole trials")."""
+time that lockstep evaluation saves (a 10-seed trial's 19.2 s of evaluation became 6.5 s of
+its 170 s, ``bench/bench_whole_trial.py`` idle: 7.5 %), is 2.41 CPU-hours, i.e. 108 s per
+trial: ``1 + 9 m = (108 - 5.45) / 51`` (docs/performance.md, "Whole trials"). A grid's
+trials mix algorithms cheaper than the CANDERE-COACH step of :data:`MS_PER_STEP`, so this
+prices a 10-seed CANDERE-COACH trial alone about a third low."""
 
 
 def batch_factor(width: int, seeds: int, domain: str | None = None) -> float:
