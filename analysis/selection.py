@@ -14,7 +14,8 @@ The rule was written down before any result existed; this module only applies it
    same test.
 
 Compute only (no plotting). ``python -m analysis.selection --choose DIR... --report DIR...
---out DIR`` writes ``selection.md`` and ``learners_choose.csv`` / ``learners_report.csv``.
+--out DIR`` writes ``selection.md`` and ``learners_choose.csv`` / ``learners_report.csv``;
+``--hypothesis ALGORITHM --report DIR...`` tests one learner named in advance against the bar.
 """
 
 from __future__ import annotations
@@ -233,35 +234,50 @@ def verdict_markdown(verdict: Verdict) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """CLI: apply the rule to ``--choose`` experiments and, given ``--report`` experiments,
-    the held-out verdict; write ``selection.md`` and the learner tables under ``--out``."""
+    """CLI: apply the rule to ``--choose`` experiments (or take ``--hypothesis``, one learner
+    named before its results) and, given ``--report`` experiments, the held-out verdict; write
+    ``selection.md`` and the learner tables under ``--out``."""
     parser = argparse.ArgumentParser(prog="python -m analysis.selection", description=__doc__.split("\n")[0])
-    parser.add_argument("--choose", nargs="+", required=True, help="experiments of the choosing seeds")
+    parser.add_argument("--choose", nargs="+", default=(), help="experiments of the choosing seeds")
+    parser.add_argument("--hypothesis", metavar="ALGORITHM",
+                        help="test this learner on --report instead of choosing one")
     parser.add_argument("--report", nargs="+", default=(), help="experiments of the held-out seeds")
     parser.add_argument("--out", required=True, help="folder for selection.md and the CSVs")
     args = parser.parse_args(argv)
+    if bool(args.choose) == bool(args.hypothesis):
+        parser.error("give exactly one of --choose DIR... and --hypothesis ALGORITHM")
+    if args.hypothesis and not args.report:
+        parser.error(f"--hypothesis {args.hypothesis}: needs --report DIR... to test it on")
+    if args.hypothesis and args.hypothesis not in ALGORITHM_LABELS:
+        parser.error(f"--hypothesis {args.hypothesis!r}: unknown algorithm; allowed: "
+                     f"{', '.join(ALGORITHM_LABELS)}")
     out = Path(args.out)
     try:
-        chosen_rows = complete_trials(load_results(args.choose))
-        choice = choose(chosen_rows)
+        chosen_rows = complete_trials(load_results(args.choose)) if args.choose else None
+        choice = choose(chosen_rows) if chosen_rows is not None else None
+        learner = choice.chosen if choice is not None else args.hypothesis
         report_rows = complete_trials(load_results(args.report)) if args.report else None
-        verdict = held_out_verdict(report_rows, choice.chosen) if report_rows is not None else None
+        verdict = held_out_verdict(report_rows, learner) if report_rows is not None else None
     except NoResultsError as error:
         parser.exit(2, f"{parser.prog}: error: {error}\n")
     out.mkdir(parents=True, exist_ok=True)
-    tables = {"choose": learner_table(chosen_rows)}
-    if report_rows is not None:
-        tables["report"] = learner_table(report_rows)
-    text = ["# The selection rule applied (docs/beyond.md)", "",
-            f"Choosing seeds: {', '.join(args.choose)}", "", choice_markdown(choice)]
+    tables = {}
+    text = ["# The selection rule applied (docs/beyond.md)", ""]
+    if choice is not None:
+        tables["choose"] = learner_table(chosen_rows)
+        text += [f"Choosing seeds: {', '.join(args.choose)}", "", choice_markdown(choice)]
+    else:
+        text += [f"Hypothesis named before its results: "
+                 f"**{ALGORITHM_LABELS[learner]}** (`{learner}`).", ""]
     if verdict is not None:
+        tables["report"] = learner_table(report_rows)
         text += ["## Held-out seeds", "", f"{', '.join(args.report)}", "", verdict_markdown(verdict)]
     for name, table in tables.items():
         table.to_csv(out / f"learners_{name}.csv", index=False)
         text += [f"## Every learner, {name} seeds", "", learners_markdown(table)]
     (out / "selection.md").write_text("\n".join(text), encoding="utf-8")
-    print(f"chosen: {choice.chosen}" + ("" if verdict is None else
-                                         f"; bar {'met' if verdict.met else 'not met'}"))
+    print(f"{'chosen' if choice is not None else 'hypothesis'}: {learner}" + (
+        "" if verdict is None else f"; bar {'met' if verdict.met else 'not met'}"))
     return 0
 
 

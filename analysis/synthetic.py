@@ -32,7 +32,7 @@ SKILL = {
     "candere_tamer_no_ar": 0.65, "candere_tamer_no_ar_no_ot": 0.55, "deep_tamer": 0.3,
     "deep_tamer_preload": 0.4, "frozen_mixed_coach": 0.75, "posterior_coach": 0.8,
     "coteaching_coach": 0.7, "classwise_coach": 0.65, "classifier_policy": 0.2,
-    "behaviour_cloning": 0.25,
+    "behaviour_cloning": 0.25, "posterior_preload_coach": 0.8,
 }
 """Made-up skill in (0, 1] of each algorithm of :data:`candere.algorithms.ALGORITHMS` (a test
 checks every algorithm has one): better algorithms' fake curves rise faster and higher."""

@@ -125,6 +125,13 @@ ALGORITHMS: dict[str, AlgorithmSpec] = {
     "classwise_coach": AlgorithmSpec("coach", noise_filter=True, selection="class_wise",
                                      pretrain_sampler=_MIXED, label="Class-wise small-loss COACH",
                                      color="#117733"),
+    # The follow-up hypothesis of docs/beyond.md "A follow-up learner", chosen from the beyond
+    # grid's results and tested on fresh seeds: Preload's clean pairs in the actor's buffer,
+    # every label weighted by the frozen mixed-policy classifier's posterior.
+    "posterior_preload_coach": AlgorithmSpec("coach", noise_filter=True, selection="posterior",
+                                             preload=True, pretrain_sampler=_MIXED,
+                                             label="Posterior-weighted Preload COACH",
+                                             color="#cc6677"),
     "classifier_policy": AlgorithmSpec("coach", reference="classifier", pretrain_sampler=_MIXED,
                                        label="Classifier alone (reference)", color="#ddcc77"),
     "behaviour_cloning": AlgorithmSpec("coach", reference="cloning", pretrain_sampler=_MIXED,

@@ -147,3 +147,27 @@ def test_cli_writes_the_rule_and_refuses_missing_conditions(tmp_path, capsys):
         main(["--choose", str(experiment), "--report", str(experiment), "--out", str(out)])
     assert stop.value.code == 2
     assert "deep_coach_preload at 40%" in capsys.readouterr().err
+
+
+def test_cli_tests_a_named_hypothesis_and_refuses_bad_use(tmp_path, capsys):
+    experiment = tmp_path / "results" / "beyond_followup-local"
+    write_synthetic_experiment(
+        experiment,
+        [{"domain": "cartpole", "algorithm": a, "noise": n, "budget": 1000, "pretrain_size": 30,
+          "pretrain_noise": 0.0, "variant": "default"}
+         for a in ("deep_coach", "deep_coach_preload", "posterior_preload_coach") for n in (0.3, 0.4)],
+        seeds=(200, 201, 202))
+    out = tmp_path / "out"
+    assert main(["--hypothesis", "posterior_preload_coach", "--report", str(experiment),
+                 "--out", str(out)]) == 0
+    assert "hypothesis: posterior_preload_coach; bar " in capsys.readouterr().out
+    text = (out / "selection.md").read_text()
+    assert "Hypothesis named before its results" in text and "## Held-out seeds" in text
+    for argv, message in (
+            (["--report", str(experiment)], "exactly one of --choose"),
+            (["--hypothesis", "posterior_preload_coach"], "needs --report"),
+            (["--hypothesis", "nope", "--report", str(experiment)], "'nope': unknown algorithm")):
+        with pytest.raises(SystemExit) as stop:
+            main([*argv, "--out", str(out)])
+        assert stop.value.code == 2
+        assert message in capsys.readouterr().err

@@ -18,16 +18,22 @@ from candere.run import Run
 from candere.run_cli import main as run_main
 from candere.tune.batching import LANES
 from candere.tune.trainable import CandereTrainable
-from tune_configs.figures import BEYOND_LEARNERS, BEYOND_REFERENCES
+from tune_configs.figures import BEYOND_LEARNERS, BEYOND_REFERENCES, FOLLOW_UP_LEARNER
 from tune_configs.grids import get_grid
 from tune_configs.presets import get_preset
 
-NEW = BEYOND_LEARNERS + BEYOND_REFERENCES
+NEW = BEYOND_LEARNERS + BEYOND_REFERENCES + (FOLLOW_UP_LEARNER,)
+LEARNERS = BEYOND_LEARNERS + (FOLLOW_UP_LEARNER,)
 TINY = {"actor_hidden": (16,), "batch_size": 8, "eval_every": 100, "eval_episodes": 1,
         "classifier_pretrain_epochs": 2, "classifier_hidden": (16,), "pretrain_size": 5, "noise": 0.4,
         "coteaching_warmup": 50}
-"""Updates from step 80 on (the 8th label arrives at step 79, counted from 0); Co-teaching
-reaches its remember rate 1 - p after 50 updates."""
+"""Updates from step 80 on (the 8th label arrives at step 79, counted from 0), or from step 0
+with preloaded pairs (5 states x 2 actions fill a batch of 8); Co-teaching reaches its
+remember rate 1 - p after 50 updates."""
+
+
+def expected_updates(algorithm: str, steps: int) -> int:
+    return steps if get_algorithm(algorithm).preload else steps - 80 + 1
 
 
 def config(algorithm: str, **changes) -> RunConfig:
@@ -52,7 +58,8 @@ def test_same_seed_same_curve_and_restore_continues_exactly(algorithm, cartpole_
     assert set(first[-1]) == set(METRICS)
     spec = get_algorithm(algorithm)
     if spec.uses_feedback:
-        assert first[-1]["learner/updates"] == 250 - 80 + 1 and first[-1]["feedback/used"] == 25
+        assert first[-1]["learner/updates"] == expected_updates(algorithm, 250)
+        assert first[-1]["feedback/used"] == 25
         assert 0.0 <= first[-1]["filter/pure_ratio"] <= 1.0
     else:
         assert first[-1]["learner/updates"] == 0 and first[-1]["feedback/used"] == 0
@@ -61,14 +68,14 @@ def test_same_seed_same_curve_and_restore_continues_exactly(algorithm, cartpole_
         assert other["learner/loss"] != first[0]["learner/loss"]
 
 
-@pytest.mark.parametrize("algorithm", BEYOND_LEARNERS)
+@pytest.mark.parametrize("algorithm", LEARNERS)
 def test_batched_lanes_track_the_single_seed_runs(algorithm, cartpole_teacher, tmp_path):
     batched = BatchedRun(config(algorithm), [0, 1], teacher=cartpole_teacher)
     got = batched.advance(200)
     for k, seed in enumerate([0, 1]):
         alone = Run(config(algorithm, seed=seed), teacher=cartpole_teacher).advance(200)
         assert set(got[k]) == set(METRICS)
-        assert got[k]["learner/updates"] == alone["learner/updates"] == 200 - 80 + 1
+        assert got[k]["learner/updates"] == alone["learner/updates"] == expected_updates(algorithm, 200)
         # float32 summation order differs in the stacked products: close, not equal
         assert got[k]["learner/loss"] == pytest.approx(alone["learner/loss"], rel=1e-3, abs=1e-5)
         assert got[k]["filter/kept_share"] == pytest.approx(alone["filter/kept_share"], rel=1e-3)
@@ -128,7 +135,8 @@ def test_command_line_runs_each_algorithm(algorithm, tmp_path):
 
 @pytest.mark.parametrize("algorithm", NEW)
 def test_the_beyond_grid_runs_each_algorithm_as_a_batched_trainable(algorithm, tmp_path):
-    trials = [t for t in get_grid("beyond").trials(get_preset("smoke"))
+    grid = "beyond_followup" if algorithm == FOLLOW_UP_LEARNER else "beyond"
+    trials = [t for t in get_grid(grid).trials(get_preset("smoke"))
               if t["algorithm"] == algorithm and t["domain"] == "cartpole" and t["noise"] == 0.4]
     assert len(trials) == 1
     trial = {**trials[0], "lane_seeds": [0, 1]}
@@ -195,3 +203,21 @@ def test_the_beyond_grid_holds_the_issues_conditions(capsys):
     assert {c["algorithm"] for c in grid.conditions} == set(MAIN_COMPARISON + NEW)
     assert cli.main(["beyond", "--preset", "smoke", "--dry-run"]) == 0
     assert len(capsys.readouterr().out.strip().splitlines()) == 40
+
+
+def test_the_follow_up_learner_is_preload_plus_the_posterior_on_fresh_seeds(cartpole_teacher):
+    spec = get_algorithm(FOLLOW_UP_LEARNER)
+    posterior, preload = get_algorithm("posterior_coach"), get_algorithm("deep_coach_preload")
+    assert (spec.preload, spec.selection, spec.pretrain_sampler, spec.online, spec.relabel) == (
+        preload.preload, posterior.selection, posterior.pretrain_sampler, False, False)
+    # the preloaded pairs and the posterior both act: its curve is neither parent's
+    runs = {a: Run(config(a, seed=2), teacher=cartpole_teacher).advance(200)
+            for a in (FOLLOW_UP_LEARNER, "posterior_coach", "deep_coach_preload")}
+    assert runs[FOLLOW_UP_LEARNER]["learner/updates"] == runs["deep_coach_preload"]["learner/updates"] == 200
+    assert runs["posterior_coach"]["learner/updates"] == 200 - 80 + 1
+    losses = {a: m["learner/loss"] for a, m in runs.items()}
+    assert len(set(losses.values())) == 3
+    grid = get_grid("beyond_followup")
+    assert grid.seeds == tuple(range(200, 210))
+    assert {t["algorithm"] for t in grid.trials(get_preset("local"))} == {
+        FOLLOW_UP_LEARNER, "deep_coach", "deep_coach_preload"}

@@ -322,3 +322,15 @@ BEYOND = Figure(
     "paper_figures nor the claim checks include it.",
 )
 """The ``beyond`` grid's conditions and the figure ``python -m analysis`` draws of them."""
+FOLLOW_UP_LEARNER = "posterior_preload_coach"
+"""The one learner the ``beyond`` grid's results suggested (docs/beyond.md "A follow-up
+learner"); not a candidate of the selection rule, which was fixed before it existed."""
+BEYOND_FOLLOW_UP = Figure(
+    "beyond_followup",
+    "The follow-up hypothesis: Posterior-weighted Preload COACH against Deep COACH and Deep "
+    "COACH (Preload) on fig:all_plot's CartPole conditions (docs/beyond.md).",
+    tuple(_comparison("cartpole", n, (FOLLOW_UP_LEARNER, "deep_coach", "deep_coach_preload"))
+          for n in (0.3, 0.4)),
+    notes="Run on fresh seeds 200-209 only; not in FIGURES.",
+)
+"""The ``beyond_followup`` grid's conditions."""

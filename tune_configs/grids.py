@@ -13,7 +13,13 @@ import functools
 import json
 from dataclasses import dataclass
 
-from tune_configs.figures import BEYOND, FIGURES, paper_figures_conditions, unique_conditions
+from tune_configs.figures import (
+    BEYOND,
+    BEYOND_FOLLOW_UP,
+    FIGURES,
+    paper_figures_conditions,
+    unique_conditions,
+)
 from tune_configs.presets import Preset
 from tune_configs.variants import VARIANTS
 
@@ -30,6 +36,11 @@ again on held-out seeds (``--seeds 100-109``)."""
 BEYOND_GRID = "beyond"
 """The learners beyond the paper and the references (docs/beyond.md) on fig:all_plot's CartPole
 conditions, DoorKey and LunarLander at 30 %: seeds 0-9 choose, ``--seeds 100-109`` report."""
+FOLLOW_UP_GRID = "beyond_followup"
+"""The follow-up learner of docs/beyond.md against Deep COACH and Preload on fig:all_plot's
+CartPole conditions, on seeds no earlier result used (:data:`FOLLOW_UP_SEEDS`)."""
+FOLLOW_UP_SEEDS = tuple(range(200, 210))
+"""Fresh seeds for the follow-up hypothesis: the beyond grid chose on 0-9 and reported 100-109."""
 CARTPOLE_FIGURE_LABELS = (
     "fig:exp1", "fig:all_plot", "fig:abaltion_ot_n30_pr", "fig:reward_CP_CANOR_N30",
     "fig:pure_ratio_CP_CANOR_N30", "fig:CANDERE_noisy_dataset", "fig:candere_tamaer", "tab:summary",
@@ -109,6 +120,8 @@ def grids() -> dict[str, Grid]:
     )
     out[BEYOND_GRID] = Grid(BEYOND_GRID, BEYOND.caption, tuple(BEYOND.conditions()),
                             seeds=READING_STUDY_SEEDS)
+    out[FOLLOW_UP_GRID] = Grid(FOLLOW_UP_GRID, BEYOND_FOLLOW_UP.caption,
+                               tuple(BEYOND_FOLLOW_UP.conditions()), seeds=FOLLOW_UP_SEEDS)
     return out
 
 
