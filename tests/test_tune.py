@@ -18,7 +18,15 @@ from candere.tune.storage import trial_folder_name, trial_id_of_folder
 from candere.tune.trainable import CandereTrainable
 from candere.tune.trial import split_config
 from tune_configs.figures import CONDITION_KEYS, FIGURES, paper_figures_conditions
-from tune_configs.grids import BEYOND_GRID, PAPER_FIGURES, READING_STUDY, Grid, get_grid, grids
+from tune_configs.grids import (
+    BEYOND_GRID,
+    FOLLOW_UP_GRID,
+    PAPER_FIGURES,
+    READING_STUDY,
+    Grid,
+    get_grid,
+    grids,
+)
 from tune_configs.presets import get_preset
 from tune_configs.variants import VARIANTS
 
@@ -37,7 +45,8 @@ def test_paper_figures_holds_every_distinct_trial_once():
     keys = [json.dumps(t, sort_keys=True) for t in union]
     assert len(keys) == len(set(keys)) == len(paper_figures_conditions()) * len(preset.seeds)
     every_figure = {json.dumps(t, sort_keys=True) for name, g in grids().items()
-                    if name not in (READING_STUDY, BEYOND_GRID) for t in g.trials(preset)}
+                    if name not in (READING_STUDY, BEYOND_GRID, FOLLOW_UP_GRID)
+                    for t in g.trials(preset)}
     assert every_figure == set(keys)
 
 
