@@ -200,7 +200,8 @@ def test_the_beyond_grid_holds_the_issues_conditions(capsys):
                       ("doorkey", 0.3, 12, 500), ("lunarlander", 0.3, 150, 5000)}
     cartpole = [c for c in FIGURES["fig:all_plot"].conditions() if c["domain"] == "cartpole"]
     assert all(c in grid.conditions for c in cartpole)  # fig:all_plot's CartPole conditions
-    assert {c["algorithm"] for c in grid.conditions} == set(MAIN_COMPARISON + NEW)
+    algorithms = MAIN_COMPARISON + BEYOND_LEARNERS + BEYOND_REFERENCES  # not the follow-up learner
+    assert {c["algorithm"] for c in grid.conditions} == set(algorithms)
     assert cli.main(["beyond", "--preset", "smoke", "--dry-run"]) == 0
     assert len(capsys.readouterr().out.strip().splitlines()) == 40
 
