@@ -44,8 +44,8 @@ ALPHA = 0.05
 """Significance level of every one-sided Welch t-test of the rule."""
 DEEP_COACH = "deep_coach"
 PRELOAD = "deep_coach_preload"
-LEARNER_COLUMNS = ("domain", "noise", "overrides", "algorithm", "n_seeds", "final", "final_low",
-                   "final_high", "area", "area_low", "area_high")
+LEARNER_COLUMNS = ("domain", "noise", "pretrain_size", "pretrain_noise", "overrides", "algorithm",
+                   "n_seeds", "final", "final_low", "final_high", "area", "area_low", "area_high")
 
 
 def cartpole_scores(wide: pd.DataFrame, algorithm: str, noise: float,
@@ -171,16 +171,19 @@ def held_out_verdict(wide: pd.DataFrame, chosen: str, last_frac: float = FINAL_F
 
 def learner_table(wide: pd.DataFrame, last_frac: float = FINAL_FRAC, n_resamples: int = 2000,
                   seed: int = 0) -> pd.DataFrame:
-    """Every (domain, noise, overrides, algorithm) of ``wide`` (default variant): seeds, mean
-    final return and mean area with 95 % bootstrap intervals; columns :data:`LEARNER_COLUMNS`."""
+    """Every (domain, noise, pretraining size and noise, overrides, algorithm) of ``wide``
+    (default variant): seeds, mean final return and mean area with 95 % bootstrap intervals;
+    columns :data:`LEARNER_COLUMNS`."""
     rows = []
     wide = wide[wide["variant"] == DEFAULT_VARIANT]
     overrides = wide["overrides"].astype(object).where(wide["overrides"].notna(), NO_OVERRIDES)
-    for (domain, noise, label, algorithm), group in wide.assign(overrides=overrides).groupby(
-            ["domain", "noise", "overrides", "algorithm"], sort=True):
+    keys = ["domain", "noise", "pretrain_size", "pretrain_noise", "overrides", "algorithm"]
+    for (domain, noise, size, pretrain_noise, label, algorithm), group in wide.assign(
+            overrides=overrides).groupby(keys, sort=True):
         finals = seed_scores(group, RETURN, "final", last_frac)
         areas = seed_scores(group, RETURN, "area", last_frac)
-        rows.append({"domain": domain, "noise": float(noise), "overrides": label,
+        rows.append({"domain": domain, "noise": float(noise), "pretrain_size": int(size),
+                     "pretrain_noise": float(pretrain_noise), "overrides": label,
                      "algorithm": algorithm, "n_seeds": int(finals.size),
                      **interval_columns("final", finals, n_resamples, seed),
                      **interval_columns("area", areas, n_resamples, seed)})
@@ -193,11 +196,13 @@ def _number(value: float) -> str:
 
 def learners_markdown(table: pd.DataFrame) -> str:
     """:func:`learner_table` as a Markdown table, one row per panel and algorithm."""
-    lines = ["| domain | noise | overrides | algorithm | seeds | final return [95 % CI] | "
-             "area [95 % CI] |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    lines = ["| domain | noise | N (pretraining noise) | overrides | algorithm | seeds | "
+             "final return [95 % CI] | area [95 % CI] |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for row in table.itertuples():
         lines.append(
-            f"| {row.domain} | {row.noise:.0%} | {row.overrides or '-'} | "
+            f"| {row.domain} | {row.noise:.0%} | {row.pretrain_size} ({row.pretrain_noise:.0%}) | "
+            f"{row.overrides or '-'} | "
             f"{ALGORITHM_LABELS.get(row.algorithm, row.algorithm)} | {row.n_seeds} | "
             f"{_number(row.final)} [{_number(row.final_low)}, {_number(row.final_high)}] | "
             f"{_number(row.area)} [{_number(row.area_low)}, {_number(row.area_high)}] |")

@@ -125,6 +125,7 @@ def test_learner_table_keeps_overrides_apart():
                  curve_rows("deep_coach", 0.4, [1000, 1000], overrides="noise_model=state_dependent"))
     table = learner_table(wide, n_resamples=200)
     assert list(table["overrides"]) == ["", "noise_model=state_dependent"]
+    assert list(table["pretrain_size"]) == [30, 30] and list(table["pretrain_noise"]) == [0.0, 0.0]
     assert list(table["final"]) == [200.0, 1000.0] and list(table["n_seeds"]) == [2, 2]
 
 
@@ -171,3 +172,11 @@ def test_cli_tests_a_named_hypothesis_and_refuses_bad_use(tmp_path, capsys):
             main([*argv, "--out", str(out)])
         assert stop.value.code == 2
         assert message in capsys.readouterr().err
+
+
+def test_learner_table_keeps_pretraining_sets_apart():
+    small = [dict(row, pretrain_size=20, trial_id=row["trial_id"] + "-n20")
+             for row in curve_rows("classifier_policy", 0.3, [100, 200])]
+    wide = frame(curve_rows("classifier_policy", 0.3, [600, 800]), small)
+    table = learner_table(wide, n_resamples=200)
+    assert list(zip(table["pretrain_size"], table["final"], strict=True)) == [(20, 150.0), (30, 700.0)]

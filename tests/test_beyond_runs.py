@@ -222,3 +222,15 @@ def test_the_follow_up_learner_is_preload_plus_the_posterior_on_fresh_seeds(cart
     assert grid.seeds == tuple(range(200, 210))
     assert {t["algorithm"] for t in grid.trials(get_preset("local"))} == {
         FOLLOW_UP_LEARNER, "deep_coach", "deep_coach_preload"}
+
+
+def test_the_references_grid_holds_every_cartpole_pretraining_set_of_the_figures():
+    from tune_configs.figures import FIGURES
+
+    sets = {(c["pretrain_size"], c["pretrain_noise"]) for f in FIGURES.values() for c in f.conditions()
+            if c["domain"] == "cartpole" and c["pretrain_size"] > 0}
+    grid = get_grid("references")
+    assert {(c["pretrain_size"], c["pretrain_noise"], c["algorithm"]) for c in grid.conditions} == {
+        (n, q, a) for n, q in sets for a in BEYOND_REFERENCES}
+    assert (20, 0.0) in sets and (40, 0.0) in sets and (30, 0.3) in sets
+    assert grid.seeds == tuple(range(10))

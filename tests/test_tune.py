@@ -23,6 +23,7 @@ from tune_configs.grids import (
     FOLLOW_UP_GRID,
     PAPER_FIGURES,
     READING_STUDY,
+    REFERENCES_GRID,
     Grid,
     get_grid,
     grids,
@@ -45,7 +46,7 @@ def test_paper_figures_holds_every_distinct_trial_once():
     keys = [json.dumps(t, sort_keys=True) for t in union]
     assert len(keys) == len(set(keys)) == len(paper_figures_conditions()) * len(preset.seeds)
     every_figure = {json.dumps(t, sort_keys=True) for name, g in grids().items()
-                    if name not in (READING_STUDY, BEYOND_GRID, FOLLOW_UP_GRID)
+                    if name not in (READING_STUDY, BEYOND_GRID, FOLLOW_UP_GRID, REFERENCES_GRID)
                     for t in g.trials(preset)}
     assert every_figure == set(keys)
 

@@ -322,6 +322,25 @@ BEYOND = Figure(
     "paper_figures nor the claim checks include it.",
 )
 """The ``beyond`` grid's conditions and the figure ``python -m analysis`` draws of them."""
+def _reference_panels() -> tuple[Panel, ...]:
+    """One panel per CartPole pretraining set the paper's figures use (size, label noise)."""
+    sets = sorted({(c["pretrain_size"], c["pretrain_noise"]) for fig in FIGURES.values()
+                   for c in fig.conditions() if c["domain"] == "cartpole" and c["pretrain_size"] > 0})
+    return tuple(Panel(f"Cart Pole, N = {size}, pretraining noise {noise:.0%}",
+                       {"domain": "cartpole", "noise": 0.3, "pretrain_size": size, "pretrain_noise": noise},
+                       "algorithm", BEYOND_REFERENCES) for size, noise in sets)
+
+
+REFERENCES_AT_SIZES = Figure(
+    "references",
+    "The references without feedback at every CartPole pretraining set the figures use "
+    "(docs/beyond.md): what the clean set alone is worth as it grows or gets noisy.",
+    _reference_panels(),
+    notes="Feedback noise and budget do not matter (no label is asked); noise = 0.3 names the "
+    "condition. DoorKey's N = 12 and LunarLander's N = 150 are the beyond grid's. The "
+    "figures' CartPole sampler is the appendix box: run it with --set pretrain_sampler=uniform_box.",
+)
+"""The ``references`` grid's conditions."""
 FOLLOW_UP_LEARNER = "posterior_preload_coach"
 """The one learner the ``beyond`` grid's results suggested (docs/beyond.md "A follow-up
 learner"); not a candidate of the selection rule, which was fixed before it existed."""

@@ -17,6 +17,7 @@ from tune_configs.figures import (
     BEYOND,
     BEYOND_FOLLOW_UP,
     FIGURES,
+    REFERENCES_AT_SIZES,
     paper_figures_conditions,
     unique_conditions,
 )
@@ -36,6 +37,9 @@ again on held-out seeds (``--seeds 100-109``)."""
 BEYOND_GRID = "beyond"
 """The learners beyond the paper and the references (docs/beyond.md) on fig:all_plot's CartPole
 conditions, DoorKey and LunarLander at 30 %: seeds 0-9 choose, ``--seeds 100-109`` report."""
+REFERENCES_GRID = "references"
+"""The classifier alone and behaviour cloning at every CartPole pretraining set of the figures
+(docs/beyond.md "The references at every pretraining set"), seeds 0-9."""
 FOLLOW_UP_GRID = "beyond_followup"
 """The follow-up learner of docs/beyond.md against Deep COACH and Preload on fig:all_plot's
 CartPole conditions, on seeds no earlier result used (:data:`FOLLOW_UP_SEEDS`)."""
@@ -120,6 +124,8 @@ def grids() -> dict[str, Grid]:
     )
     out[BEYOND_GRID] = Grid(BEYOND_GRID, BEYOND.caption, tuple(BEYOND.conditions()),
                             seeds=READING_STUDY_SEEDS)
+    out[REFERENCES_GRID] = Grid(REFERENCES_GRID, REFERENCES_AT_SIZES.caption,
+                                tuple(REFERENCES_AT_SIZES.conditions()), seeds=READING_STUDY_SEEDS)
     out[FOLLOW_UP_GRID] = Grid(FOLLOW_UP_GRID, BEYOND_FOLLOW_UP.caption,
                                tuple(BEYOND_FOLLOW_UP.conditions()), seeds=FOLLOW_UP_SEEDS)
     return out
