@@ -54,6 +54,16 @@ def welch_greater_by_hand(a, b) -> float:
 DEEP_30 = [400.0, 500.0, 600.0]
 
 
+def synthetic_cartpole_panels(experiment, algorithms, seeds):
+    """A fake experiment folder with ``algorithms`` at fig:all_plot's CartPole 30 % and 40 %."""
+    write_synthetic_experiment(
+        experiment,
+        [{"domain": "cartpole", "algorithm": a, "noise": n, "budget": 1000, "pretrain_size": 30,
+          "pretrain_noise": 0.0, "variant": "default"} for a in algorithms for n in (0.3, 0.4)],
+        seeds=seeds)
+    return experiment
+
+
 def test_choice_takes_the_best_passing_candidate_at_40_and_breaks_ties_by_area():
     wide = frame(
         curve_rows("deep_coach", 0.3, DEEP_30),
@@ -130,13 +140,8 @@ def test_learner_table_keeps_overrides_apart():
 
 
 def test_cli_writes_the_rule_and_refuses_missing_conditions(tmp_path, capsys):
-    experiment = tmp_path / "results" / "beyond-local"
-    write_synthetic_experiment(
-        experiment,
-        [{"domain": "cartpole", "algorithm": a, "noise": n, "budget": 1000, "pretrain_size": 30,
-          "pretrain_noise": 0.0, "variant": "default"}
-         for a in ("deep_coach", *BEYOND_LEARNERS) for n in (0.3, 0.4)],
-        seeds=(0, 1, 2))
+    experiment = synthetic_cartpole_panels(tmp_path / "results" / "beyond-local",
+                                           ("deep_coach", *BEYOND_LEARNERS), seeds=(0, 1, 2))
     out = tmp_path / "out"
     assert main(["--choose", str(experiment), "--out", str(out)]) == 0
     # the synthetic curves rank the learners by SKILL: posterior_coach's is the highest
@@ -151,13 +156,9 @@ def test_cli_writes_the_rule_and_refuses_missing_conditions(tmp_path, capsys):
 
 
 def test_cli_tests_a_named_hypothesis_and_refuses_bad_use(tmp_path, capsys):
-    experiment = tmp_path / "results" / "beyond_followup-local"
-    write_synthetic_experiment(
-        experiment,
-        [{"domain": "cartpole", "algorithm": a, "noise": n, "budget": 1000, "pretrain_size": 30,
-          "pretrain_noise": 0.0, "variant": "default"}
-         for a in ("deep_coach", "deep_coach_preload", "posterior_preload_coach") for n in (0.3, 0.4)],
-        seeds=(200, 201, 202))
+    experiment = synthetic_cartpole_panels(
+        tmp_path / "results" / "beyond_followup-local",
+        ("deep_coach", "deep_coach_preload", "posterior_preload_coach"), seeds=(200, 201, 202))
     out = tmp_path / "out"
     assert main(["--hypothesis", "posterior_preload_coach", "--report", str(experiment),
                  "--out", str(out)]) == 0
