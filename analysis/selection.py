@@ -33,7 +33,13 @@ from analysis.load import NoResultsError, load_results, select_condition
 from analysis.pipeline import complete_trials
 from analysis.scores import FINAL_FRAC, seed_scores
 from analysis.stats import interval_columns, welch_greater
-from tune_configs.figures import ALGORITHM_LABELS, BEYOND_LEARNERS, NO_OVERRIDES, RETURN
+from tune_configs.figures import (
+    ALGORITHM_LABELS,
+    BEYOND_LEARNERS,
+    NO_OVERRIDES,
+    RETURN,
+    domain_defaults,
+)
 from tune_configs.variants import DEFAULT_VARIANT
 
 SCREEN_NOISE = 0.3
@@ -55,7 +61,7 @@ def cartpole_scores(wide: pd.DataFrame, algorithm: str, noise: float,
     CartPole ``noise`` (fig:all_plot's N = 30, budget 1000, the default variant), shape
     ``(n_seeds,)``, from the wide frame of :class:`analysis.load.Results`."""
     condition = {"domain": "cartpole", "algorithm": algorithm, "noise": noise,
-                 "budget": 1000, "pretrain_size": 30, "pretrain_noise": 0.0,
+                 **domain_defaults("cartpole"), "pretrain_noise": 0.0,
                  "variant": DEFAULT_VARIANT, "overrides": overrides}
     return seed_scores(select_condition(wide, condition), RETURN, kind, last_frac)
 
