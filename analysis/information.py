@@ -142,11 +142,11 @@ def state_dependent_reference(domain: str, mean_rate: float, seed: int = 0) -> f
     of the domain's pretraining sampler, its ``noise`` stream) and averaged over those states.
     Loads the domain's teacher (torch); cached."""
     from candere.noise import StateDependentNoise, margin_uncertainty
-    from candere.run import STATE_DEPENDENT_REFERENCE_STATES, _generators
+    from candere.run import STATE_DEPENDENT_REFERENCE_STATES, run_generators
     from candere.teachers import Teacher
 
     spec, teacher = get_domain(domain), Teacher.load(domain)
-    states = spec.sample_pretrain_states(STATE_DEPENDENT_REFERENCE_STATES, _generators(seed)["noise"],
+    states = spec.sample_pretrain_states(STATE_DEPENDENT_REFERENCE_STATES, run_generators(seed)["noise"],
                                          teacher)
     uncertainty = margin_uncertainty(teacher.action_probabilities(states))
     model = StateDependentNoise(mean_rate, uncertainty)

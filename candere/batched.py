@@ -2,7 +2,7 @@
 
 A :class:`BatchedRun` holds S *lanes*, each a single-seed :class:`candere.run.Run` built
 exactly as it would be alone (its own environment, teacher channel, buffer, pretraining,
-filter settings and the per-seed random streams of ``candere.run._generators``), and
+filter settings and the per-seed random streams of ``candere.run.run_generators``), and
 replaces the lanes' networks by stacked ones (:mod:`candere.learners.stacked`):
 
 * acting: one batched forward for the S current observations, then each lane draws its

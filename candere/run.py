@@ -53,7 +53,8 @@ STATE_DEPENDENT_REFERENCE_STATES = 500
 """States drawn to calibrate state-dependent noise to its mean rate."""
 
 
-def _generators(seed: int) -> dict[str, np.random.Generator]:
+def run_generators(seed: int) -> dict[str, np.random.Generator]:
+    """The run's independent random streams (:data:`_STREAMS`), spawned from ``seed``."""
     children = np.random.SeedSequence(seed).spawn(len(_STREAMS))
     return {name: np.random.default_rng(child) for name, child in zip(_STREAMS, children, strict=True)}
 
@@ -177,7 +178,7 @@ class Run:
         self.spec = get_algorithm(config.algorithm)
         self.domain = domain = get_domain(config.domain)
         self.teacher = teacher if teacher is not None else Teacher.load(config.domain)
-        self.rngs = rngs = _generators(config.seed)
+        self.rngs = rngs = run_generators(config.seed)
         learner_input = domain.learner_input(config.observation)
         # The frozen map from raw observations to the learner's (and classifier's) input; the
         # teacher and the environment keep the raw observation.

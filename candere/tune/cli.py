@@ -12,7 +12,8 @@ the same command again resumes that experiment: unfinished and errored trials co
 from their last checkpoints and no trial or result row is repeated. Exit codes: 0 every
 trial finished; 1 some trial kept failing (its error is printed) or the run was stopped
 (Ctrl-C) before every trial finished (rerun to resume); 2 bad input (unknown
-grid or preset, a setting out of range, an unreachable ``--address``, a storage location
+grid or preset, a setting out of range, a state-dependent noise rate the domain's
+teacher cannot reach, an unreachable ``--address``, a storage location
 that cannot be written, a ``--logger`` whose package is missing or whose MLflow server does
 not answer), reported before any trial starts.
 """
@@ -29,6 +30,7 @@ from candere.cli import OneLineParser, plain
 from candere.tune.batching import group_seeds
 from candere.tune.cluster import ClusterError, connect
 from candere.tune.cost import grid_cpu_hours
+from candere.tune.preflight import PreflightError, check_noise_models
 from candere.tune.storage import StorageError, check_writable, experiment_name, join
 from candere.tune.tracking import TrackingError, add_arguments, loggers_from_args
 from candere.tune.trial import split_config
@@ -298,6 +300,10 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
         if not trials:
             raise InputError(f"--only {' '.join(args.only)} leaves none of the "
                              f"{grid.name} trials")
+    try:
+        check_noise_models(trials)
+    except PreflightError as error:
+        raise InputError(str(error)) from None
     per_trial = (args.seeds_per_trial if args.seeds_per_trial is not None
                  else default_seeds_per_trial(preset.seeds_per_trial, trials))
     if per_trial < 1:
