@@ -238,3 +238,22 @@ def test_an_unreadable_experiment_state_starts_the_experiment_afresh(monkeypatch
     tuner, resumed, orphans = experiment._tuner(spec)
     assert not resumed and not restored and orphans == ["aaaa_cartpole_seed0"]
     assert (folder / ".orphans" / "aaaa_cartpole_seed0").is_dir()
+
+
+def test_cost_model_scales_the_step_with_the_minibatch():
+    """By hand: the 2x64 step was measured at batch 64, so batch 256 costs 4x it; the widths
+    measured at their presets' batch are unchanged. The check of the scaling: the 10-seed
+    fig:all_plot CartPole grid at batch 256 (``--set batch_size=256``) took 397 s per trial
+    with a core to itself, 0.88 CPU-hours for its 8 trials (docs/performance.md)."""
+    from candere.tune.cli import resolve_trials
+    from candere.tune.cost import grid_cpu_hours, ms_per_step
+    from tune_configs.overrides import parse_overrides
+
+    assert ms_per_step("cartpole", 64, batch=256) == pytest.approx(4 * ms_per_step("cartpole", 64))
+    assert ms_per_step("cartpole", 64, batch=64) == ms_per_step("cartpole", 64)
+    assert ms_per_step("cartpole", 1024, batch=256) == ms_per_step("cartpole", 1024)
+    _, preset, trials = resolve_trials("fig:all_plot", "local", tuple(range(10)),
+                                       parse_overrides(["batch_size=256"], None))
+    cartpole = [t for t in trials if t["domain"] == "cartpole"]
+    assert grid_cpu_hours(group_seeds(cartpole, preset.seeds_per_trial)) == pytest.approx(0.88, rel=0.1)
+

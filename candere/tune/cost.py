@@ -21,6 +21,11 @@ MS_PER_STEP: dict[str, dict[int, float]] = {
     "doorkey": {16: 2.5, 64: 8.3, 256: 22.8, 1024: 197.0},
     "lunarlander": {16: 1.8, 64: 4.1, 256: 19.4, 1024: 162.0},
 }
+TABLE_BATCH: dict[int, int] = {16: 8, 64: 64, 256: 256, 1024: 256}
+"""The minibatch each width of :data:`MS_PER_STEP` was measured with (the presets'). Another
+minibatch scales the step linearly (:func:`ms_per_step`): the 10-seed fig:all_plot CartPole
+grid at 2x64 and batch 256 took 397 s per trial with a core to itself (8 trials, 314-449 s),
+3.7x the 108 s of a local batch-64 trial, for 4x the batch (docs/performance.md)."""
 SETUP_SECONDS = 0.5
 """Building a run with a cached teacher (pretraining included)."""
 TEACHER_LOAD_SECONDS = {"cartpole": 0.5, "doorkey": 1.2, "lunarlander": 7.5}
@@ -60,13 +65,16 @@ def batch_factor(width: int, seeds: int, domain: str | None = None) -> float:
     return 1.0 + table[nearest] * (max(1, seeds) - 1)
 
 
-def ms_per_step(domain: str, width: int, layers: int = 2) -> float:
+def ms_per_step(domain: str, width: int, layers: int = 2, batch: int | None = None) -> float:
     """Milliseconds per env step for ``domain`` and an actor of ``layers`` hidden layers of
-    ``width`` (nearest measured width; one layer by :data:`ONE_HIDDEN_LAYER_SHARE`)."""
+    ``width`` (nearest measured width; one layer by :data:`ONE_HIDDEN_LAYER_SHARE`), with a
+    minibatch of ``batch`` events (default: the one the width was measured with,
+    :data:`TABLE_BATCH`; another scales the step linearly)."""
     table = MS_PER_STEP.get(domain, MS_PER_STEP["cartpole"])
     nearest = min(table, key=lambda w: abs(math.log2(w) - math.log2(max(1, width))))
     share = ONE_HIDDEN_LAYER_SHARE.get(nearest, 1.0) if layers == 1 else 1.0
-    return table[nearest] * share
+    scale = 1.0 if batch is None else batch / TABLE_BATCH[nearest]
+    return table[nearest] * share * scale
 
 
 def trial_seconds(config: dict) -> float:
@@ -80,7 +88,7 @@ def trial_seconds(config: dict) -> float:
     iterations = math.ceil(steps / int(config["report_every"]))
     seeds = len(trial_seeds(config))
     return (SETUP_SECONDS * seeds
-            + steps * ms_per_step(config["domain"], width, layers)
+            + steps * ms_per_step(config["domain"], width, layers, int(config["batch_size"]))
             * batch_factor(width, seeds, config["domain"]) / 1000.0
             + iterations * ITERATION_OVERHEAD_SECONDS)
 
