@@ -7,7 +7,8 @@ conditions were run: the local preset (2x64, batch 64), or the same grid with ov
 over seeds (:func:`analysis.scores.final_performance`, the last 10 % of each seed's steps) with
 its 95 % percentile-bootstrap interval (:func:`analysis.stats.bootstrap_ci`). Only complete
 trials (every planned step) of the default variant count. Rungs are ordered by the actor's
-hidden-layer weight count, then batch, then horizon, so the figure reads from small to large.
+weight count (CartPole's 4 inputs and 2 actions), then batch, then horizon, so the figure
+reads from small to large: 2x64 / b64, 2x64 / b256, 1x1024 / b256, 2x256, 2x1024.
 """
 
 from __future__ import annotations
@@ -34,9 +35,19 @@ def rung_label(actor_hidden: str, batch_size: float, steps: float) -> str:
     return f"{shape} / b{int(batch_size)} / {int(steps) // 1000}k"
 
 
-def _weights(actor_hidden: str) -> int:
-    widths = [int(w) for w in actor_hidden.split("x") if w]
-    return sum(a * b for a, b in zip(widths, widths[1:], strict=False)) + sum(widths)
+def actor_weights(actor_hidden: str, n_inputs: int, n_actions: int) -> int:
+    """Weights and biases of an actor ``n_inputs -> hidden widths -> n_actions``
+    (``actor_hidden`` as ``"64x64"``): CartPole's 2x64 has 4,610, 1x1024 7,170, 2x1024
+    1,056,770, so the ladder reads 2x64, 1x1024, 2x256, 2x1024."""
+    layers = [n_inputs, *(int(w) for w in actor_hidden.split("x") if w), n_actions]
+    return sum(a * b + b for a, b in zip(layers, layers[1:], strict=False))
+
+
+def _cartpole_weights(actor_hidden: str) -> int:
+    from candere.domains import get_domain
+
+    cartpole = get_domain("cartpole")
+    return actor_weights(actor_hidden, cartpole.obs_dim, cartpole.n_actions)
 
 
 def ladder_table(trials: pd.DataFrame, finals: pd.DataFrame, n_resamples: int = 2000,
@@ -69,7 +80,7 @@ def ladder_table(trials: pd.DataFrame, finals: pd.DataFrame, n_resamples: int = 
     if table.empty:
         return table
     order = {a: i for i, a in enumerate(MAIN_COMPARISON)}
-    table["_w"] = table["actor_hidden"].map(_weights)
+    table["_w"] = table["actor_hidden"].map(_cartpole_weights)
     table["_a"] = table["algorithm"].map(order)
     table = table.sort_values(["_w", "batch_size", "steps", "noise", "_a"])
     return table.drop(columns=["_w", "_a"]).reset_index(drop=True)
