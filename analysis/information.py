@@ -141,14 +141,12 @@ def state_dependent_reference(domain: str, mean_rate: float, seed: int = 0) -> f
     calibrated as a run of ``seed`` calibrates it (``candere.run.build_noise_model``: 500 states
     of the domain's pretraining sampler, its ``noise`` stream) and averaged over those states.
     Loads the domain's teacher (torch); cached."""
-    from candere.noise import StateDependentNoise, margin_uncertainty
-    from candere.run import STATE_DEPENDENT_REFERENCE_STATES, run_generators
+    from candere.noise import StateDependentNoise
+    from candere.run import reference_uncertainty, run_generators
     from candere.teachers import Teacher
 
-    spec, teacher = get_domain(domain), Teacher.load(domain)
-    states = spec.sample_pretrain_states(STATE_DEPENDENT_REFERENCE_STATES, run_generators(seed)["noise"],
-                                         teacher)
-    uncertainty = margin_uncertainty(teacher.action_probabilities(states))
+    uncertainty = reference_uncertainty(get_domain(domain), Teacher.load(domain),
+                                        run_generators(seed)["noise"])
     model = StateDependentNoise(mean_rate, uncertainty)
     return state_dependent_capacity(model.flip_probabilities(None, uncertainty))
 

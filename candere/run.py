@@ -65,9 +65,15 @@ def build_noise_model(config: RunConfig, domain, teacher, rng: np.random.Generat
         return SymmetricNoise(config.noise)
     if config.noise_model == "asymmetric":
         return AsymmetricNoise(config.noise, config.noise_negative)
+    return StateDependentNoise(config.noise, reference_uncertainty(domain, teacher, rng))
+
+
+def reference_uncertainty(domain, teacher, rng: np.random.Generator) -> np.ndarray:
+    """The expert's margin uncertainty in [0, 1] at :data:`STATE_DEPENDENT_REFERENCE_STATES`
+    states of ``domain``'s pretraining sampler drawn with ``rng``, shape ``(500,)``: the
+    reference a state-dependent noise model is calibrated on."""
     states = domain.sample_pretrain_states(STATE_DEPENDENT_REFERENCE_STATES, rng, teacher)
-    reference = margin_uncertainty(teacher.action_probabilities(states))
-    return StateDependentNoise(config.noise, reference)
+    return margin_uncertainty(teacher.action_probabilities(states))
 
 
 def build_learner(config: RunConfig, domain, input_dim: int | None = None):

@@ -244,7 +244,8 @@ def test_cost_model_scales_the_step_with_the_minibatch():
     """By hand: the 2x64 step was measured at batch 64, so batch 256 costs 4x it; the widths
     measured at their presets' batch are unchanged. The check of the scaling: the 10-seed
     fig:all_plot CartPole grid at batch 256 (``--set batch_size=256``) took 397 s per trial
-    with a core to itself, 0.88 CPU-hours for its 8 trials (docs/performance.md)."""
+    with a core to itself (7 trials timed whole), 0.88 CPU-hours for its 8 trials at that mean
+    (docs/performance.md)."""
     from candere.tune.cli import resolve_trials
     from candere.tune.cost import grid_cpu_hours, ms_per_step
     from tune_configs.overrides import parse_overrides

@@ -322,6 +322,8 @@ BEYOND = Figure(
     "paper_figures nor the claim checks include it.",
 )
 """The ``beyond`` grid's conditions and the figure ``python -m analysis`` draws of them."""
+
+
 def _reference_panels() -> tuple[Panel, ...]:
     """One panel per CartPole pretraining set the paper's figures use (size, label noise)."""
     sets = sorted({(c["pretrain_size"], c["pretrain_noise"]) for fig in FIGURES.values()

@@ -33,7 +33,7 @@ from candere.tune.cost import grid_cpu_hours
 from candere.tune.preflight import PreflightError, check_noise_models
 from candere.tune.storage import StorageError, check_writable, experiment_name, join
 from candere.tune.tracking import TrackingError, add_arguments, loggers_from_args
-from candere.tune.trial import split_config
+from candere.tune.trial import condition_summary, split_config
 from tune_configs.overrides import SIZES, OverrideError, apply_overrides, overrides_suffix, parse_overrides
 
 EXIT_OK, EXIT_TRIALS_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -167,10 +167,9 @@ def resolve_trials(name: str, preset_name: str, seeds: tuple[int, ...] | None = 
         try:
             split_config(config)
         except (ValueError, TypeError) as error:
-            condition = {k: config.get(k) for k in ("domain", "algorithm", "noise", "seed")}
             given = f" with --set {overrides}" if overrides else ""
             raise InputError(f"grid {grid.name}, preset {preset.name}{given}, trial {number} "
-                             f"{condition}: {error}") from None
+                             f"{condition_summary(config)}: {error}") from None
     return grid, preset, trials
 
 

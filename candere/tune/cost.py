@@ -24,8 +24,9 @@ MS_PER_STEP: dict[str, dict[int, float]] = {
 TABLE_BATCH: dict[int, int] = {16: 8, 64: 64, 256: 256, 1024: 256}
 """The minibatch each width of :data:`MS_PER_STEP` was measured with (the presets'). Another
 minibatch scales the step linearly (:func:`ms_per_step`): the 10-seed fig:all_plot CartPole
-grid at 2x64 and batch 256 took 397 s per trial with a core to itself (8 trials, 314-449 s),
-3.7x the 108 s of a local batch-64 trial, for 4x the batch (docs/performance.md)."""
+grid at 2x64 and batch 256 took 397 s per trial with a core to itself (7 trials timed whole,
+314-449 s), 3.7x the 108 s of a local batch-64 trial (:data:`WHOLE_TRIAL_MARGINAL`'s fit),
+for 4x the batch (docs/performance.md)."""
 SETUP_SECONDS = 0.5
 """Building a run with a cached teacher (pretraining included)."""
 TEACHER_LOAD_SECONDS = {"cartpole": 0.5, "doorkey": 1.2, "lunarlander": 7.5}

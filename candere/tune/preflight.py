@@ -35,7 +35,7 @@ def check_noise_models(trials: list[dict], load_teacher: Callable | None = None)
         return 0
     from candere.domains import get_domain
     from candere.run import build_noise_model, run_generators
-    from candere.tune.trial import split_config
+    from candere.tune.trial import condition_summary, split_config
 
     if load_teacher is None:
         from candere.teachers import Teacher
@@ -50,7 +50,6 @@ def check_noise_models(trials: list[dict], load_teacher: Callable | None = None)
             build_noise_model(run_config, get_domain(run_config.domain), teachers[run_config.domain],
                               run_generators(run_config.seed)["noise"])
         except ValueError as error:
-            condition = {k: config.get(k) for k in ("domain", "algorithm", "noise", "seed")}
-            raise PreflightError(f"state-dependent noise in trial {condition}: {error}; "
+            raise PreflightError(f"state-dependent noise in trial {condition_summary(config)}: {error}; "
                                  f"choose a lower noise or another noise_model") from None
     return len(checked)

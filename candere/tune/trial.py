@@ -58,6 +58,11 @@ def planned_steps(config: dict) -> int:
     return int(config.get("steps", RUN_DEFAULTS["steps"]))
 
 
+def condition_summary(config: dict) -> dict:
+    """The keys that name a trial in an error message: domain, algorithm, noise, seed."""
+    return {key: config.get(key) for key in ("domain", "algorithm", "noise", "seed")}
+
+
 def split_config(config: dict) -> tuple[RunConfig, dict]:
     """Split a trial config into a validated :class:`RunConfig` and the orchestration keys
     (``report_every`` and ``device`` always present, completed as :func:`complete_trial`).
