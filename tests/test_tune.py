@@ -253,7 +253,8 @@ def test_only_selects_the_matching_trials_of_a_grid(capsys):
     assert cli.main(["cartpole_figures", "--only", "algorithm=deep_coach_preload",
                      "--only", "noise=0.3,0.4", "--seeds-per-trial", "1", "--dry-run"]) == 0
     chosen = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
-    expected = [c for c in full if c["algorithm"] == "deep_coach_preload" and c["noise"] in (0.3, 0.4)]
+    expected = cli.group_seeds([c for c in full if c["algorithm"] == "deep_coach_preload"
+                                and c["noise"] in (0.3, 0.4)], 1)
     assert chosen == expected and 0 < len(chosen) < len(full)
 
 

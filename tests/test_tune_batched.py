@@ -18,7 +18,7 @@ import pytest
 from analysis.load import load_results
 from candere.metrics import without_time
 from candere.tune import cli
-from candere.tune.batching import LANES, group_seeds, trial_seeds
+from candere.tune.batching import LANES, condition_key, group_seeds, trial_seeds
 from candere.tune.cost import batch_factor, trial_seconds
 from candere.tune.storage import trial_folder_name
 from candere.tune.trainable import CandereTrainable
@@ -28,16 +28,26 @@ from tune_configs.grids import get_grid
 from tune_configs.presets import get_preset
 
 
-def test_group_seeds_chunks_each_condition_in_order():
+def test_group_seeds_chunks_each_condition_and_hands_them_out_in_seed_rounds():
     trials = [{"a": a, "seed": s} for a in (1, 2) for s in range(5)]
     grouped = group_seeds(trials, 2)
-    assert grouped == [{"a": 1, "seed": 0, "lane_seeds": [0, 1]}, {"a": 1, "seed": 2, "lane_seeds": [2, 3]},
-                       {"a": 1, "seed": 4}, {"a": 2, "seed": 0, "lane_seeds": [0, 1]},
-                       {"a": 2, "seed": 2, "lane_seeds": [2, 3]}, {"a": 2, "seed": 4}]
-    assert group_seeds(trials, 1) == trials
+    assert grouped == [{"a": 1, "seed": 0, "lane_seeds": [0, 1]}, {"a": 2, "seed": 0, "lane_seeds": [0, 1]},
+                       {"a": 1, "seed": 2, "lane_seeds": [2, 3]}, {"a": 2, "seed": 2, "lane_seeds": [2, 3]},
+                       {"a": 1, "seed": 4}, {"a": 2, "seed": 4}]
+    assert group_seeds(trials, 1) == [{"a": a, "seed": s} for s in range(5) for a in (1, 2)]
     assert [trial_seeds(t) for t in group_seeds(trials, 10)] == [list(range(5))] * 2
     with pytest.raises(ValueError, match=">= 1"):
         group_seeds(trials, 0)
+
+
+def test_a_prefix_of_a_one_seed_grid_is_balanced_also_when_conditions_differ_in_seeds():
+    """Three conditions, the third with fewer seeds: every prefix that ends a round holds
+    each condition's same seeds; the short condition drops out of the later rounds."""
+    trials = ([{"a": 1, "seed": s} for s in range(3)] + [{"a": 2, "seed": s} for s in range(3)]
+              + [{"a": 3, "seed": 0}])
+    order = [(t["a"], t["seed"]) for t in group_seeds(trials, 1)]
+    assert order == [(1, 0), (2, 0), (3, 0), (1, 1), (2, 1), (1, 2), (2, 2)]
+    assert group_seeds([], 1) == []
 
 
 def test_dry_run_groups_seeds_by_the_presets_default_or_the_option(capsys):
@@ -48,7 +58,9 @@ def test_dry_run_groups_seeds_by_the_presets_default_or_the_option(capsys):
     assert cli.main(["fig:exp1", "--preset", "local", "--seeds", "0-9", "--seeds-per-trial", "4",
                      "--dry-run"]) == 0
     lines = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
-    assert [trial_seeds(t) for t in lines[:3]] == [[0, 1, 2, 3], [4, 5, 6, 7], [8, 9]]
+    first_condition = [trial_seeds(t) for t in lines if condition_key(t) == condition_key(lines[0])]
+    assert first_condition == [[0, 1, 2, 3], [4, 5, 6, 7], [8, 9]]
+    assert [trial_seeds(t) for t in lines] == [[0, 1, 2, 3]] * 10 + [[4, 5, 6, 7]] * 10 + [[8, 9]] * 10
     assert cli.main(["fig:exp1", "--preset", "smoke", "--gpus-per-trial", "0.25", "--dry-run"]) == 0
     lines = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
     assert all(t["device"] == "cuda" for t in lines)
