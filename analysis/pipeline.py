@@ -18,7 +18,15 @@ from analysis.paper_claims import paper_claims
 from analysis.reading_study import write_reading_study
 from analysis.report import ReportInputs, write_report
 from analysis.scores import FINAL_FRAC, final_performance
-from analysis.size_ladder import draw_ladder, ladder_markdown, ladder_table
+from analysis.size_ladder import (
+    draw_ladder,
+    ladder_claims,
+    ladder_claims_markdown,
+    ladder_markdown,
+    ladder_table,
+    ladder_tests,
+    ladder_tests_markdown,
+)
 from analysis.summary import (
     comparisons_markdown,
     summary_comparisons,
@@ -121,11 +129,20 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
                        note=SMOKE_NOTE if smoke else None)
     study = write_reading_study(complete_trials(results, wide), out_dir, settings.last_frac,
                                 settings.alpha, settings.n_resamples, settings.seed, ALGORITHM_COLORS)
-    ladder = ladder_table(results.trials, final_performance(complete_trials(results), RETURN,
-                                                            settings.last_frac),
-                          settings.n_resamples, settings.seed)
+    ladder_finals = final_performance(complete_trials(results), RETURN, settings.last_frac)
+    ladder = ladder_table(results.trials, ladder_finals, settings.n_resamples, settings.seed)
     ladder.to_csv(out_dir / "size_ladder.csv", index=False)
-    (out_dir / "size_ladder.md").write_text(ladder_markdown(ladder), encoding="utf-8")
+    rung_tests = ladder_tests(results.trials, ladder_finals)
+    rung_tests.to_csv(out_dir / "size_ladder_tests.csv", index=False)
+    rung_claims = ladder_claims(results.trials, results.wide, settings.last_frac, settings.alpha)
+    rung_claims.to_csv(out_dir / "size_ladder_claims.csv", index=False)
+    (out_dir / "size_ladder.md").write_text(
+        ladder_markdown(ladder)
+        + "\nCANDERE-COACH against each, one-sided Welch p that it is higher / that it is lower "
+        "(size_ladder_tests.csv):\n\n" + ladder_tests_markdown(rung_tests)
+        + "\nThe paper's claims on these panels, decided on each rung's trials alone "
+        "(evidence: size_ladder_claims.csv):\n\n" + ladder_claims_markdown(rung_claims),
+        encoding="utf-8")
     ladder_files = draw_ladder(ladder, out_dir, ALGORITHM_COLORS, settings.formats, settings.dpi)
     information = write_information(complete_trials(results, wide), out_dir, settings.last_frac,
                                     settings.n_resamples, settings.seed, settings.formats,
@@ -157,6 +174,7 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
     return {"report": report, "figures": figures, "warnings": results.warnings,
             "claims": claims, "summary": table, "smoke": smoke, "reading_study": study,
             "information": information, "beyond": beyond, "size_ladder": ladder,
+            "size_ladder_tests": rung_tests, "size_ladder_claims": rung_claims,
             "overrides_present": present}
 
 

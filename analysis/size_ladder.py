@@ -9,6 +9,11 @@ its 95 % percentile-bootstrap interval (:func:`analysis.stats.bootstrap_ci`). On
 trials (every planned step) of the default variant count. Rungs are ordered by the actor's
 weight count (CartPole's 4 inputs and 2 actions), then batch, then horizon, so the figure
 reads from small to large: 2x64 / b64, 2x64 / b256, 1x1024 / b256, 2x256, 2x1024.
+
+:func:`ladder_tests` tests CANDERE-COACH against each other algorithm per rung and noise rate;
+:func:`ladder_claims` decides the paper's CartPole claims of those panels (:data:`LADDER_CLAIMS`)
+once per rung, with the claims table's own checks (:mod:`analysis.paper_claims`) on that rung's
+trials alone, so each claim's verdict can be read across the sizes.
 """
 
 from __future__ import annotations
@@ -18,11 +23,20 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.stats import interval_columns
-from tune_configs.figures import ALGORITHM_LABELS, MAIN_COMPARISON
+from analysis.claims import ClaimData, check_claims
+from analysis.paper_claims import paper_claims
+from analysis.stats import interval_columns, welch_greater
+from tune_configs.figures import ALGORITHM_LABELS, MAIN_COMPARISON, NO_OVERRIDES
 from tune_configs.variants import DEFAULT_VARIANT
 
 LADDER_NOISES = (0.3, 0.4)
+LADDER_CLAIMS = ("cp30_candere", "cp30_no_ar", "cp40_ar")
+"""The claims of :mod:`analysis.paper_claims` that fig:all_plot's CartPole panels decide alone."""
+LADDER_CLAIM_COLUMNS = ("rung", "actor_hidden", "batch_size", "steps", "id", "text", "status",
+                        "evidence")
+LADDER_LEADER = "candere_coach"
+LADDER_TEST_COLUMNS = ("rung", "actor_hidden", "batch_size", "steps", "noise", "against", "n",
+                       "n_against", "mean", "mean_against", "p_higher", "p_lower")
 LADDER_COLUMNS = ("rung", "actor_hidden", "batch_size", "steps", "noise", "algorithm", "n_seeds",
                   "mean", "mean_low", "mean_high")
 
@@ -50,6 +64,22 @@ def _cartpole_weights(actor_hidden: str) -> int:
     return actor_weights(actor_hidden, cartpole.obs_dim, cartpole.n_actions)
 
 
+def _ladder_rows(trials: pd.DataFrame, finals: pd.DataFrame) -> pd.DataFrame:
+    """``finals`` of the ladder's conditions (fig:all_plot CartPole, N = 30, budget 1000,
+    default variant, :data:`LADDER_NOISES`) with each trial's ``actor_hidden``,
+    ``batch_size`` and ``target_steps``."""
+    if finals.empty:
+        return finals
+    sizes = trials[trials["status"] == "used"][["trial_id", "actor_hidden", "batch_size",
+                                                 "target_steps"]]
+    rows = finals.merge(sizes, on="trial_id", how="inner")
+    return rows[(rows["domain"] == "cartpole") & (rows["variant"] == DEFAULT_VARIANT)
+                & rows["algorithm"].isin(MAIN_COMPARISON) & (rows["pretrain_size"] == 30)
+                & (rows["budget"] == 1000) & (rows["pretrain_noise"] == 0.0)
+                & rows["noise"].round(6).isin(LADDER_NOISES) & rows["final"].notna()
+                & (rows["actor_hidden"] != "")]
+
+
 def ladder_table(trials: pd.DataFrame, finals: pd.DataFrame, n_resamples: int = 2000,
                  seed: int = 0) -> pd.DataFrame:
     """One row per (rung, noise, algorithm) with columns :data:`LADDER_COLUMNS`.
@@ -58,16 +88,9 @@ def ladder_table(trials: pd.DataFrame, finals: pd.DataFrame, n_resamples: int = 
     ``target_steps`` give each trial's rung); ``finals``: per-trial final returns
     (:func:`analysis.scores.final_performance`) of complete trials; trials of other
     conditions are ignored."""
-    if finals.empty:
+    rows = _ladder_rows(trials, finals)
+    if rows.empty:
         return pd.DataFrame(columns=LADDER_COLUMNS)
-    sizes = trials[trials["status"] == "used"][["trial_id", "actor_hidden", "batch_size",
-                                                 "target_steps"]]
-    rows = finals.merge(sizes, on="trial_id", how="inner")
-    rows = rows[(rows["domain"] == "cartpole") & (rows["variant"] == DEFAULT_VARIANT)
-                & rows["algorithm"].isin(MAIN_COMPARISON) & (rows["pretrain_size"] == 30)
-                & (rows["budget"] == 1000) & (rows["pretrain_noise"] == 0.0)
-                & rows["noise"].round(6).isin(LADDER_NOISES) & rows["final"].notna()
-                & (rows["actor_hidden"] != "")]
     records = []
     keys = ["actor_hidden", "batch_size", "target_steps", "noise", "algorithm"]
     for (hidden, batch, steps, noise, algorithm), group in rows.groupby(keys, sort=False):
@@ -80,10 +103,104 @@ def ladder_table(trials: pd.DataFrame, finals: pd.DataFrame, n_resamples: int = 
     if table.empty:
         return table
     order = {a: i for i, a in enumerate(MAIN_COMPARISON)}
-    table["_w"] = table["actor_hidden"].map(_cartpole_weights)
-    table["_a"] = table["algorithm"].map(order)
-    table = table.sort_values(["_w", "batch_size", "steps", "noise", "_a"])
-    return table.drop(columns=["_w", "_a"]).reset_index(drop=True)
+    return _rung_order(table.assign(_a=table["algorithm"].map(order)), "noise", "_a").drop(columns="_a")
+
+
+def ladder_tests(trials: pd.DataFrame, finals: pd.DataFrame) -> pd.DataFrame:
+    """CANDERE-COACH against each other algorithm of the ladder, per rung and noise rate: the
+    one-sided Welch t-test (:func:`analysis.stats.welch_greater`, the claims table's test) that
+    its mean final return is higher (``p_higher``) and that it is lower (``p_lower``), over
+    the seeds each has at that rung. Arguments as :func:`ladder_table`; one row per (rung,
+    noise, other algorithm) where both have results, columns :data:`LADDER_TEST_COLUMNS`."""
+    rows = _ladder_rows(trials, finals)
+    if rows.empty:
+        return pd.DataFrame(columns=LADDER_TEST_COLUMNS)
+    records = []
+    keys = ["actor_hidden", "batch_size", "target_steps", "noise"]
+    for (hidden, batch, steps, noise), group in rows.groupby(keys, sort=False):
+        ours = group.loc[group["algorithm"] == LADDER_LEADER, "final"].to_numpy(float)
+        for other in MAIN_COMPARISON:
+            theirs = group.loc[group["algorithm"] == other, "final"].to_numpy(float)
+            if other == LADDER_LEADER or not len(ours) or not len(theirs):
+                continue
+            records.append({"rung": rung_label(hidden, batch, steps), "actor_hidden": hidden,
+                            "batch_size": int(batch), "steps": int(steps), "noise": float(noise),
+                            "against": other, "n": len(ours), "n_against": len(theirs),
+                            "mean": ours.mean(), "mean_against": theirs.mean(),
+                            "p_higher": welch_greater(ours, theirs)[1],
+                            "p_lower": welch_greater(theirs, ours)[1]})
+    table = pd.DataFrame(records, columns=LADDER_TEST_COLUMNS)
+    if table.empty:
+        return table
+    order = {a: i for i, a in enumerate(MAIN_COMPARISON)}
+    return _rung_order(table.assign(_a=table["against"].map(order)), "noise", "_a").drop(columns="_a")
+
+
+def ladder_tests_markdown(table: pd.DataFrame) -> str:
+    """The tests as a Markdown table: one row per rung and noise, one column per other
+    algorithm (``p_higher / p_lower``)."""
+    if table.empty:
+        return "No rung has CANDERE-COACH beside another algorithm.\n"
+    others = [a for a in MAIN_COMPARISON if a in set(table["against"])]
+    lines = ["| rung | noise | " + " | ".join(f"vs {ALGORITHM_LABELS.get(a, a)}" for a in others) + " |",
+             "| --- | --- |" + " --- |" * len(others)]
+    for (rung, noise), group in table.groupby(["rung", "noise"], sort=False):
+        cells = []
+        for other in others:
+            row = group[group["against"] == other]
+            cells.append("" if row.empty else
+                         f"{row['p_higher'].iloc[0]:.3g} / {row['p_lower'].iloc[0]:.3g}")
+        lines.append(f"| {rung} | {noise:.0%} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _rung_order(table: pd.DataFrame, *extra: str) -> pd.DataFrame:
+    """``table`` sorted by actor weight count, batch and horizon, then ``extra`` columns."""
+    table = table.assign(_w=table["actor_hidden"].map(_cartpole_weights))
+    return (table.sort_values(["_w", "batch_size", "steps", *extra], kind="stable")
+            .drop(columns="_w").reset_index(drop=True))
+
+
+def ladder_claims(trials: pd.DataFrame, wide: pd.DataFrame, last_frac: float,
+                  alpha: float = 0.05) -> pd.DataFrame:
+    """Each claim of :data:`LADDER_CLAIMS` decided on each rung's CartPole trials alone.
+
+    ``trials``: :attr:`analysis.load.Results.trials`; ``wide``: the loader's wide frame with
+    every overrides label (a rung's rows are relabelled as run without overrides, so that the
+    claims' conditions select them); ``last_frac`` and ``alpha`` as in the claims table. One row
+    per (rung, claim), columns :data:`LADDER_CLAIM_COLUMNS`, rungs in ladder order."""
+    if trials.empty or wide.empty:
+        return pd.DataFrame(columns=LADDER_CLAIM_COLUMNS)
+    used = trials[(trials["status"] == "used") & (trials["domain"] == "cartpole")
+                  & (trials["actor_hidden"] != "")]
+    claims = [c for c in paper_claims() if c.id in LADDER_CLAIMS]
+    records = []
+    for (hidden, batch, steps), group in used.groupby(["actor_hidden", "batch_size", "target_steps"]):
+        rows = wide[wide["trial_id"].isin(group["trial_id"])].assign(overrides=NO_OVERRIDES)
+        decided = check_claims(claims, ClaimData(rows, last_frac, alpha))
+        for claim in decided.itertuples():
+            records.append({"rung": rung_label(hidden, batch, steps), "actor_hidden": hidden,
+                            "batch_size": int(batch), "steps": int(steps), "id": claim.id,
+                            "text": claim.text, "status": claim.status, "evidence": claim.evidence})
+    table = pd.DataFrame(records, columns=LADDER_CLAIM_COLUMNS)
+    if table.empty:
+        return table
+    order = {c: i for i, c in enumerate(LADDER_CLAIMS)}
+    return _rung_order(table.assign(_c=table["id"].map(order)), "_c").drop(columns="_c")
+
+
+def ladder_claims_markdown(table: pd.DataFrame) -> str:
+    """The claims across rungs as a Markdown table: one row per claim, one column per rung
+    (its status); the evidence (means, p values) is in the CSV."""
+    if table.empty:
+        return "No rung decides a claim.\n"
+    rungs = list(dict.fromkeys(table["rung"]))
+    lines = ["| claim | " + " | ".join(rungs) + " |", "| --- |" + " --- |" * len(rungs)]
+    for claim_id in dict.fromkeys(table["id"]):
+        part = table[table["id"] == claim_id].set_index("rung")["status"]
+        text = table.loc[table["id"] == claim_id, "text"].iloc[0]
+        lines.append(f"| `{claim_id}`: {text} | " + " | ".join(part.get(r, "") for r in rungs) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def draw_ladder(table: pd.DataFrame, out_dir: str | Path, colors: dict, formats=("png",),

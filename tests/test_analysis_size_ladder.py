@@ -1,12 +1,25 @@
 """The size ladder (analysis.size_ladder): rungs in size order, means by hand, other conditions
-left out, the Markdown table."""
+left out, the Markdown tables, Welch p by hand, claims decided per rung."""
 
 from __future__ import annotations
 
+import math
+from pathlib import Path
+
 import pandas as pd
 import pytest
+from scipy.stats import t as scipy_t
 
-from analysis.size_ladder import actor_weights, ladder_markdown, ladder_table, rung_label
+from analysis.size_ladder import (
+    actor_weights,
+    ladder_claims,
+    ladder_claims_markdown,
+    ladder_markdown,
+    ladder_table,
+    ladder_tests,
+    ladder_tests_markdown,
+    rung_label,
+)
 
 RUNGS = {"2x1024": ("1024x1024", 256), "1x1024": ("1024", 256), "b256": ("64x64", 256),
          "local": ("64x64", 64)}
@@ -83,3 +96,78 @@ def test_markdown_has_one_row_per_rung_and_noise():
     assert lines[2].endswith("(2) |")
     assert lines[4].startswith("| 2x64 / b256 / 15k | 40% | 20 [")
     assert ladder_markdown(ladder_table(trials.iloc[:0], finals.iloc[:0])).startswith("No fig:all_plot")
+
+
+def test_tests_give_welch_p_by_hand_in_both_directions():
+    trials, finals = fake_results([
+        ("local", "candere_coach", 0.4, [10.0, 20.0, 30.0], {}),
+        ("local", "deep_coach", 0.4, [0.0, 5.0, 10.0], {}),
+        ("local", "candere_coach_no_ar", 0.3, [1.0, 2.0], {}),  # no CANDERE-COACH at 30 %: no row
+    ])
+    table = ladder_tests(trials, finals)
+    assert len(table) == 1
+    row = table.iloc[0]
+    assert (row["rung"], row["noise"], row["against"], row["n"], row["n_against"]) == (
+        "2x64 / b64 / 15k", 0.4, "deep_coach", 3, 3)
+    # Welch by hand: means 20 and 5, variances 100 and 25, three seeds each
+    se2 = 100 / 3 + 25 / 3
+    t = 15 / math.sqrt(se2)
+    df = se2 ** 2 / ((100 / 3) ** 2 / 2 + (25 / 3) ** 2 / 2)
+    assert row["p_higher"] == pytest.approx(scipy_t.sf(t, df))
+    assert row["p_lower"] == pytest.approx(scipy_t.sf(-t, df))
+    assert row["p_higher"] + row["p_lower"] == pytest.approx(1.0)
+    text = ladder_tests_markdown(table)
+    assert "| 2x64 / b64 / 15k | 40% | " in text and "vs Deep COACH" in text
+    assert ladder_tests_markdown(ladder_tests(trials.iloc[:0], finals.iloc[:0])).startswith("No rung")
+
+
+def _constant_trials(exp: Path, entries) -> None:
+    """``entries``: (config overrides, algorithm, noise, final return per seed); every trial
+    runs 300 steps at a constant return, fig:all_plot's CartPole condition otherwise."""
+    from analysis.synthetic import write_experiment_files, write_trial
+    from candere.metrics import METRICS
+    from tune_configs.figures import FIGURES
+
+    write_experiment_files(exp)
+    panels = {p.conditions()[0]["noise"]: p for p in FIGURES["fig:all_plot"].panels
+              if p.conditions()[0]["domain"] == "cartpole"}
+    index = 0
+    for size, algorithm, noise, values in entries:
+        condition = next(c for c in panels[noise].conditions() if c["algorithm"] == algorithm)
+        for seed, value in enumerate(values):
+            rows = [{**{k: math.nan for k in METRICS}, "env/steps": step,
+                     "eval/return_mean": value} for step in (100, 200, 300)]
+            config = {**condition, **size, "seed": seed, "steps": 300, "eval_every": 100}
+            write_trial(exp, index, config, rows)
+            index += 1
+
+
+def test_claims_are_decided_per_rung_on_that_rungs_trials_alone(tmp_path):
+    """cp40_ar (CANDERE-COACH above w/o AR at 40 %): supported at the small rung, contradicted
+    at the wide one (the reverse), missing where w/o AR was not run; the 30 % claims are
+    missing everywhere (no 30 % trials)."""
+    from analysis.load import load_results
+
+    small = {"actor_hidden": [64, 64], "batch_size": 64, "overrides": ""}
+    wide = {"actor_hidden": [1024], "batch_size": 256, "overrides": "actor_hidden=1024+batch_size=256"}
+    big = {"actor_hidden": [1024, 1024], "batch_size": 256,
+           "overrides": "actor_hidden=1024,1024+batch_size=256"}
+    high, low = [900.0, 950.0, 1000.0, 920.0], [10.0, 30.0, 20.0, 40.0]
+    _constant_trials(tmp_path / "exp", [
+        (small, "candere_coach", 0.4, high), (small, "candere_coach_no_ar", 0.4, low),
+        (wide, "candere_coach", 0.4, low), (wide, "candere_coach_no_ar", 0.4, high),
+        (big, "candere_coach", 0.4, high),
+    ])
+    results = load_results([str(tmp_path / "exp")])
+    table = ladder_claims(results.trials, results.wide, last_frac=0.1)
+    status = {(r.rung, r.id): r.status for r in table.itertuples()}
+    assert status[("2x64 / b64 / 0k", "cp40_ar")] == "supported"
+    assert status[("1x1024 / b256 / 0k", "cp40_ar")] == "contradicted"
+    assert status[("2x1024 / b256 / 0k", "cp40_ar")] == "missing"
+    assert {status[(r, "cp30_candere")] for r, _ in status} == {"missing"}
+    assert list(dict.fromkeys(table["rung"])) == ["2x64 / b64 / 0k", "1x1024 / b256 / 0k",
+                                                   "2x1024 / b256 / 0k"]
+    lines = ladder_claims_markdown(table).strip().splitlines()
+    assert lines[0] == "| claim | 2x64 / b64 / 0k | 1x1024 / b256 / 0k | 2x1024 / b256 / 0k |"
+    assert lines[-1].startswith("| `cp40_ar`: ") and lines[-1].endswith(
+        "| supported | contradicted | missing |")
