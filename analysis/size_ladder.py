@@ -119,9 +119,9 @@ def ladder_tests(trials: pd.DataFrame, finals: pd.DataFrame) -> pd.DataFrame:
     keys = ["actor_hidden", "batch_size", "target_steps", "noise"]
     for (hidden, batch, steps, noise), group in rows.groupby(keys, sort=False):
         ours = group.loc[group["algorithm"] == LADDER_LEADER, "final"].to_numpy(float)
-        for other in MAIN_COMPARISON:
+        for other in (a for a in MAIN_COMPARISON if a != LADDER_LEADER):
             theirs = group.loc[group["algorithm"] == other, "final"].to_numpy(float)
-            if other == LADDER_LEADER or not len(ours) or not len(theirs):
+            if not len(ours) or not len(theirs):
                 continue
             records.append({"rung": rung_label(hidden, batch, steps), "actor_hidden": hidden,
                             "batch_size": int(batch), "steps": int(steps), "noise": float(noise),
