@@ -270,3 +270,32 @@ def test_cost_model_scales_the_step_with_the_minibatch():
     cartpole = [t for t in trials if t["domain"] == "cartpole"]
     assert grid_cpu_hours(group_seeds(cartpole, preset.seeds_per_trial)) == pytest.approx(0.88, rel=0.1)
 
+
+
+def test_cost_model_prices_the_paper_sizes_from_their_whole_trials():
+    """The calibration points of cost.WHOLE_TRIAL_MS_PER_STEP, grids timed whole at 98616fb
+    (docs/performance.md, "Grids"): fig:all_plot CartPole 40 % at 2x1024 (``--size hidden2``),
+    CANDERE-COACH and Deep COACH seeds 0-2, the two trials with nothing beside them 53.5 and
+    52.6 min (6 trials at their mean: 5.3 CPU-hours); fig:all_plot CartPole 30 % at 1x1024
+    (``--size linear2``), seeds 0-2, 12 trials side by side, 95.5 min in all. DoorKey keeps the
+    bench's price."""
+    from candere.tune.cli import resolve_trials
+    from candere.tune.cost import MS_PER_STEP, ONE_HIDDEN_LAYER_SHARE, grid_cpu_hours, ms_per_step
+    from tune_configs.overrides import parse_overrides
+
+    def cartpole_panel(size: str, noise: float, algorithms: set[str]) -> list[dict]:
+        _, preset, trials = resolve_trials("fig:all_plot", "local", (0, 1, 2), parse_overrides([], size))
+        chosen = [t for t in trials if t["domain"] == "cartpole" and t["noise"] == noise
+                  and t["algorithm"] in algorithms]
+        return group_seeds(chosen, 1)
+
+    hidden2 = cartpole_panel("hidden2", 0.4, {"candere_coach", "deep_coach"})
+    assert len(hidden2) == 6
+    assert grid_cpu_hours(hidden2) == pytest.approx(6 * (53.5 + 52.6) / 2 / 60, rel=0.02)
+    linear2 = cartpole_panel("linear2", 0.3, {"candere_coach", "candere_coach_no_ar", "deep_coach",
+                                              "deep_coach_preload"})
+    assert len(linear2) == 12
+    assert grid_cpu_hours(linear2) == pytest.approx(95.5 / 60, rel=0.05)
+    assert ms_per_step("cartpole", 1024, layers=1) < ms_per_step("cartpole", 1024, layers=2)
+    assert ms_per_step("doorkey", 1024, layers=1) == pytest.approx(
+        MS_PER_STEP["doorkey"][1024] * ONE_HIDDEN_LAYER_SHARE[1024])

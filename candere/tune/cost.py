@@ -58,6 +58,26 @@ trials mix algorithms cheaper than the CANDERE-COACH step of :data:`MS_PER_STEP`
 prices a 10-seed CANDERE-COACH trial alone about a third low."""
 
 
+WHOLE_TRIAL_MS_PER_STEP: dict[str, dict[tuple[int, int], float]] = {
+    "cartpole": {(1024, 2): 212.0, (1024, 1): 31.8},
+}
+"""Per domain and (actor width, hidden layers), the milliseconds per environment step of
+single-seed trials timed whole (``time_this_iter_s`` summed over a trial's ``result.json``,
+divided by its steps), at the width's :data:`TABLE_BATCH`; it replaces :data:`MS_PER_STEP`
+and :data:`ONE_HIDDEN_LAYER_SHARE` there. At 1024 wide whole trials cost 1.5-1.6x what the
+update-step bench priced (what else a trial does was not split out).
+
+- CartPole at 2x1024 (``--size hidden2``): the two trials of the fig:all_plot 40 % grid that
+  ran with nothing beside them but each other, 53.5 min (CANDERE-COACH) and 52.6 min (Deep
+  COACH) for 15k steps: 212 ms a step, where the bench's table gave 139.
+- CartPole at 1x1024 (``--size linear2``): the fig:all_plot 30 % grid at seeds 0-2, 12 trials
+  of the four algorithms two at a time with nothing else running, 5.0-9.6 min each, 95.5 min
+  in all: 31.8 ms a step, where :data:`ONE_HIDDEN_LAYER_SHARE` gave 20.1.
+
+Both in docs/performance.md, "Grids". DoorKey and LunarLander at 1024 are not timed whole and
+stay on the bench's table."""
+
+
 def batch_factor(width: int, seeds: int, domain: str | None = None) -> float:
     """Cost of one step of ``seeds`` batched seeds, in single-seed steps (1 for one seed);
     ``domain``'s :data:`WHOLE_TRIAL_MARGINAL` where it has one for the nearest width."""
@@ -68,13 +88,17 @@ def batch_factor(width: int, seeds: int, domain: str | None = None) -> float:
 
 def ms_per_step(domain: str, width: int, layers: int = 2, batch: int | None = None) -> float:
     """Milliseconds per env step for ``domain`` and an actor of ``layers`` hidden layers of
-    ``width`` (nearest measured width; one layer by :data:`ONE_HIDDEN_LAYER_SHARE`), with a
+    ``width`` (nearest measured width; :data:`WHOLE_TRIAL_MS_PER_STEP` where it has the width
+    and layers, else one layer by :data:`ONE_HIDDEN_LAYER_SHARE`), with a
     minibatch of ``batch`` events (default: the one the width was measured with,
     :data:`TABLE_BATCH`; another scales the step linearly)."""
     table = MS_PER_STEP.get(domain, MS_PER_STEP["cartpole"])
     nearest = min(table, key=lambda w: abs(math.log2(w) - math.log2(max(1, width))))
-    share = ONE_HIDDEN_LAYER_SHARE.get(nearest, 1.0) if layers == 1 else 1.0
     scale = 1.0 if batch is None else batch / TABLE_BATCH[nearest]
+    whole = WHOLE_TRIAL_MS_PER_STEP.get(domain, {}).get((nearest, min(layers, 2)))
+    if whole is not None:
+        return whole * scale
+    share = ONE_HIDDEN_LAYER_SHARE.get(nearest, 1.0) if layers == 1 else 1.0
     return table[nearest] * share * scale
 
 
