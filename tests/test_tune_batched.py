@@ -271,7 +271,6 @@ def test_cost_model_scales_the_step_with_the_minibatch():
     assert grid_cpu_hours(group_seeds(cartpole, preset.seeds_per_trial)) == pytest.approx(0.88, rel=0.1)
 
 
-
 def test_cost_model_prices_the_paper_sizes_from_their_whole_trials():
     """The calibration points of cost.WHOLE_TRIAL_MS_PER_STEP, grids timed whole at 98616fb
     (docs/performance.md, "Grids"): fig:all_plot CartPole 40 % at 2x1024 (``--size hidden2``),
@@ -284,7 +283,7 @@ def test_cost_model_prices_the_paper_sizes_from_their_whole_trials():
     from tune_configs.overrides import parse_overrides
 
     def cartpole_panel(size: str, noise: float, algorithms: set[str]) -> list[dict]:
-        _, preset, trials = resolve_trials("fig:all_plot", "local", (0, 1, 2), parse_overrides([], size))
+        _, _, trials = resolve_trials("fig:all_plot", "local", (0, 1, 2), parse_overrides([], size))
         chosen = [t for t in trials if t["domain"] == "cartpole" and t["noise"] == noise
                   and t["algorithm"] in algorithms]
         return group_seeds(chosen, 1)

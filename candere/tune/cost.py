@@ -5,6 +5,8 @@ so the model is a measured table of milliseconds per environment step of a CANDE
 run (actor and classifier updates; the baselines are cheaper), per domain and actor width
 with the presets' batch sizes, on one torch thread of this 2-core machine (torch 2.13 CPU).
 Measured with ``bench/bench_tune.py --cost`` (see docs/orchestration.md).
+Where whole trials were timed (CartPole at 1024 wide, :data:`WHOLE_TRIAL_MS_PER_STEP`), their
+measured cost replaces the bench's.
 """
 
 from __future__ import annotations
@@ -39,7 +41,8 @@ this share of the two-hidden-layer step of the same width: a single-seed CartPol
 CANDERE-COACH update step of 22.4 ms at (1024,) against 155.0 ms at (1024, 1024), both
 measured in one run of ``bench/bench_seed_batch.py --only "local candere_coach,paper
 candere_coach,paper linear2 candere_coach" --sizes 1`` on an idle 2-core AMD EPYC
-(docs/performance.md). Other widths of one layer are priced as two layers (an overestimate)."""
+(docs/performance.md). Used only where :data:`WHOLE_TRIAL_MS_PER_STEP` has no entry (DoorKey and
+LunarLander). Other widths of one layer are priced as two layers (an overestimate)."""
 BATCH_MARGINAL: dict[int, float] = {16: 0.25, 64: 0.25, 256: 0.6, 1024: 0.97}
 """Seed batching (``lane_seeds``): each seed beyond the first adds this share of a single
 seed's step cost, per actor width. Measured with ``bench/bench_seed_batch.py`` at 2x64
