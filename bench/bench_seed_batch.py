@@ -3,7 +3,8 @@
     python bench/bench_seed_batch.py [--sizes 1,2,5,10] [--steps 300] [--paper-steps 4]
 
 One torch thread. For each setting (the local preset's CartPole CANDERE-COACH and Deep COACH,
-2x64 actor, batch 64; and the paper width, 2x1024, batch 256) and each S, a
+2x64 actor, batch 64; the paper width, 2x1024 and 1x1024, batch 256; the size ladder's 2x256,
+batch 256) and each S, a
 :class:`candere.batched.BatchedRun` of S seeds first fills its buffers until updates start,
 then times ``--steps`` environment steps of every seed, each with one minibatch update
 (evaluation off). S = 1 is the batched code with one lane; the single-seed
@@ -52,6 +53,9 @@ SETTINGS = {
                                     "classifier_hidden": (64,), "batch_size": 256},
     "paper linear2 deep_coach": {"algorithm": "deep_coach", "actor_hidden": (1024,),
                                  "classifier_hidden": (64,), "batch_size": 256},
+    "ladder 2x256 candere_coach": {"algorithm": "candere_coach", "actor_hidden": (256, 256),
+                                   "batch_size": 256},
+    "ladder 2x256 deep_coach": {"algorithm": "deep_coach", "actor_hidden": (256, 256), "batch_size": 256},
 }
 
 
@@ -145,7 +149,8 @@ def main() -> None:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", default="1,2,5,10")
     parser.add_argument("--steps", type=int, default=300, help="timed steps at the local preset")
-    parser.add_argument("--paper-steps", type=int, default=4, help="timed steps at the paper width")
+    parser.add_argument("--paper-steps", type=int, default=4,
+                        help="timed steps at actors wider than 64 (the paper widths, 2x256)")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--clock", choices=sorted(CLOCKS), default="wall",
                         help="time steps by wall clock or by this thread's CPU time")
@@ -165,7 +170,8 @@ def main() -> None:
     rate_cache: dict = {}
     for name in names:
         settings = SETTINGS[name]
-        steps = args.paper_steps if name.startswith("paper") else args.steps
+        wide = max(settings["actor_hidden"]) > 64
+        steps = args.paper_steps if wide else args.steps
         config = config_of(settings)
         runs = {"single Run": Run(config)}
         for size in sizes:
@@ -179,7 +185,7 @@ def main() -> None:
         floor = floor_seconds(settings, rate_cache)
         single = statistics.median(times["S=1"]) if "S=1" in times else None
         run_step = statistics.median(times["single Run"])
-        kernel_repeats = 3 if name.startswith("paper") else 20
+        kernel_repeats = 3 if wide else 20
         print(f"\n{name} (actor {settings['actor_hidden']}, batch {settings['batch_size']}), "
               f"median of {args.rounds} rounds of {steps} steps; floor {floor * 1e3:.2f} ms per seed-step")
         print(f"  {'':11} {'ms/step':>9} {'ms/seed-step':>13} {'steps/s/seed':>13} {'x S=1 step':>11} "

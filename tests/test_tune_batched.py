@@ -67,6 +67,23 @@ def test_dry_run_groups_seeds_by_the_presets_default_or_the_option(capsys):
     assert cli.main(["fig:exp1", "--seeds-per-trial", "0", "--dry-run"]) == 2
 
 
+def test_actors_256_wide_or_wider_run_one_seed_per_trial_unless_told(capsys):
+    """Where seed batching stops paying (cli.UNBATCHED_WIDTH, docs/performance.md): the local
+    preset batches its seeds 0-2 into one trial at 2x64 and 2x128, and runs one seed per
+    trial at 2x256 and 1x1024; ``--seeds-per-trial`` still batches them."""
+    def first_condition_seeds(*options: str) -> list[list[int]]:
+        assert cli.main(["fig:exp1", "--preset", "local", *options, "--dry-run"]) == 0
+        lines = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
+        return [trial_seeds(t) for t in lines if condition_key(t) == condition_key(lines[0])]
+
+    assert cli.UNBATCHED_WIDTH == 256
+    assert first_condition_seeds() == [[0, 1, 2]]
+    assert first_condition_seeds("--set", "actor_hidden=128,128") == [[0, 1, 2]]
+    assert first_condition_seeds("--set", "actor_hidden=256,256") == [[0], [1], [2]]
+    assert first_condition_seeds("--size", "linear2") == [[0], [1], [2]]
+    assert first_condition_seeds("--set", "actor_hidden=256,256", "--seeds-per-trial", "3") == [[0, 1, 2]]
+
+
 def test_split_config_checks_lane_seeds_and_device():
     trial = get_grid("fig:exp1").trials(get_preset("smoke"))[0]
     _, orchestration = split_config({**trial, "lane_seeds": [0, 3]})
@@ -298,3 +315,24 @@ def test_cost_model_prices_the_paper_sizes_from_their_whole_trials():
     assert ms_per_step("cartpole", 1024, layers=1) < ms_per_step("cartpole", 1024, layers=2)
     assert ms_per_step("doorkey", 1024, layers=1) == pytest.approx(
         MS_PER_STEP["doorkey"][1024] * ONE_HIDDEN_LAYER_SHARE[1024])
+
+
+def test_cost_model_prices_the_2x256_rung_from_its_whole_trials():
+    """The calibration points at 2x256 / batch 256 (cost.WHOLE_TRIAL_MS_PER_STEP and
+    WHOLE_TRIAL_MARGINAL, docs/performance.md): fig:all_plot's CartPole 40 % panel, its ten
+    single-seed CANDERE-COACH trials 253.5 s on average at 98616fb; a 10-seed trial of them
+    16.2x a single seed's step once updates run, so batching them costs more than running
+    the ten apart."""
+    from candere.tune.cli import resolve_trials
+    from candere.tune.cost import grid_cpu_hours
+    from tune_configs.overrides import parse_overrides
+
+    _, _, trials = resolve_trials("fig:all_plot", "local", tuple(range(10)),
+                                  parse_overrides(["actor_hidden=256,256", "batch_size=256"], None))
+    chosen = [t for t in trials if t["domain"] == "cartpole" and t["noise"] == 0.4
+              and t["algorithm"] == "candere_coach"]
+    single, batched = group_seeds(chosen, 1), group_seeds(chosen, 10)
+    assert len(single) == 10 and len(batched) == 1
+    assert grid_cpu_hours(single) == pytest.approx(10 * 253.5 / 3600, rel=0.03)
+    assert batch_factor(256, 10, "cartpole") == pytest.approx(16.2, rel=0.01)
+    assert trial_seconds(batched[0]) > 10 * trial_seconds(single[0])

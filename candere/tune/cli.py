@@ -173,16 +173,20 @@ def resolve_trials(name: str, preset_name: str, seeds: tuple[int, ...] | None = 
     return grid, preset, trials
 
 
-UNBATCHED_WIDTH = 1024
+UNBATCHED_WIDTH = 256
 """Actors this wide (widest hidden layer) run one seed per trial unless ``--seeds-per-trial``
 says otherwise: there a step is arithmetic-bound and a 10-seed batch costs more per seed than
-ten single-seed trials (``bench/bench_seed_batch.py``: (1024,) at S=10 1.76x a single ``Run``
-per seed; (1024, 1024) 0.97 of a seed's cost per extra seed; docs/performance.md)."""
+ten single-seed trials. ``bench/bench_seed_batch.py`` at S=10, per seed against a single
+``Run``: (256, 256) 1.33x (CANDERE-COACH) and 1.13x (Deep COACH), (1024,) 1.76x; (1024, 1024)
+0.97 of a seed's cost per extra seed. Whole CartPole trials at (256, 256), batch 256: a 10-seed
+CANDERE-COACH trial took 326 s per 1000 steps, a single-seed one 18-23 s (docs/performance.md,
+"Where seed batching stops paying")."""
 
 
 def default_seeds_per_trial(preset_value: int, trials: list[dict]) -> int:
     """The preset's seeds per trial, or 1 if any trial's actor is :data:`UNBATCHED_WIDTH`
-    wide or wider (e.g. the local preset with ``--size linear2``)."""
+    wide or wider (e.g. the local preset with ``--size linear2`` or ``--set
+    actor_hidden=256,256``)."""
     widest = max((max(t.get("actor_hidden") or [0]) for t in trials), default=0)
     return 1 if widest >= UNBATCHED_WIDTH else preset_value
 

@@ -5,7 +5,7 @@ so the model is a measured table of milliseconds per environment step of a CANDE
 run (actor and classifier updates; the baselines are cheaper), per domain and actor width
 with the presets' batch sizes, on one torch thread of this 2-core machine (torch 2.13 CPU).
 Measured with ``bench/bench_tune.py --cost`` (see docs/orchestration.md).
-Where whole trials were timed (CartPole at 1024 wide, :data:`WHOLE_TRIAL_MS_PER_STEP`), their
+Where whole trials were timed (CartPole at 1024 and 2x256, :data:`WHOLE_TRIAL_MS_PER_STEP`), their
 measured cost replaces the bench's.
 """
 
@@ -43,16 +43,23 @@ measured in one run of ``bench/bench_seed_batch.py --only "local candere_coach,p
 candere_coach,paper linear2 candere_coach" --sizes 1`` on an idle 2-core AMD EPYC
 (docs/performance.md). Used only where :data:`WHOLE_TRIAL_MS_PER_STEP` has no entry (DoorKey and
 LunarLander). Other widths of one layer are priced as two layers (an overestimate)."""
-BATCH_MARGINAL: dict[int, float] = {16: 0.25, 64: 0.25, 256: 0.6, 1024: 0.97}
+BATCH_MARGINAL: dict[int, float] = {16: 0.25, 64: 0.25, 256: 1.36, 1024: 0.97}
 """Seed batching (``lane_seeds``): each seed beyond the first adds this share of a single
 seed's step cost, per actor width. Measured with ``bench/bench_seed_batch.py`` at 2x64
-(S=10: 3.1-3.5x one seed's step, so 0.23-0.28) and 2x1024 (9.8x, 0.97), under load
-(docs/performance.md); 2x16 and 2x256 are not measured (2x16 taken as 2x64, 2x256 between)."""
+(S=10: 3.1-3.5x one seed's step, so 0.23-0.28), 2x256 / batch 256 (CANDERE-COACH, S=10: 13.3x
+a single ``Run``'s step, so 1.36; Deep COACH 11.3x) and 2x1024 (9.8x, 0.97), under load
+(docs/performance.md); 2x16 is not measured (taken as 2x64). Above 1 batching costs more than
+the seeds run apart, which is why those widths run one seed per trial by default
+(``candere.tune.cli.UNBATCHED_WIDTH``)."""
 
 
-WHOLE_TRIAL_MARGINAL: dict[str, dict[int, float]] = {"cartpole": {64: 0.11}}
+WHOLE_TRIAL_MARGINAL: dict[str, dict[int, float]] = {"cartpole": {64: 0.11, 256: 1.68}}
 """Per domain and actor width, the seed-batching marginal fitted to whole trials; it replaces
-:data:`BATCH_MARGINAL` there. CartPole at 2x64: the 10-seed grid ``cartpole_figures --preset
+:data:`BATCH_MARGINAL` there. CartPole at 2x256 / batch 256: a 10-seed CANDERE-COACH trial of
+fig:all_plot's 40 % panel took 326 s for its 5000-step report, where the panel's single-seed
+CANDERE-COACH trials, two at a time, took 20.2 s per 1000 steps once updates ran (mean of
+their reports from 4000 steps on): ``1 + 9 m = 16.2`` (docs/performance.md, "Where seed
+batching stops paying"). CartPole at 2x64: the 10-seed grid ``cartpole_figures --preset
 local --seeds 0-9`` took 2.60 CPU-hours (1 h 18 min on 2 cores, idle), less the evaluation
 time that lockstep evaluation saves (a 10-seed trial's 19.2 s of evaluation became 6.5 s of
 its 170 s, ``bench/bench_whole_trial.py`` idle: 7.5 %), is 2.41 CPU-hours, i.e. 108 s per
@@ -62,7 +69,7 @@ prices a 10-seed CANDERE-COACH trial alone about a third low."""
 
 
 WHOLE_TRIAL_MS_PER_STEP: dict[str, dict[tuple[int, int], float]] = {
-    "cartpole": {(1024, 2): 212.0, (1024, 1): 31.8},
+    "cartpole": {(1024, 2): 212.0, (1024, 1): 31.8, (256, 2): 16.9},
 }
 """Per domain and (actor width, hidden layers), the milliseconds per environment step of
 single-seed trials timed whole (``time_this_iter_s`` summed over a trial's ``result.json``,
@@ -76,6 +83,10 @@ update-step bench priced (what else a trial does was not split out).
 - CartPole at 1x1024 (``--size linear2``): the fig:all_plot 30 % grid at seeds 0-2, 12 trials
   of the four algorithms two at a time with nothing else running, 5.0-9.6 min each, 95.5 min
   in all: 31.8 ms a step, where :data:`ONE_HIDDEN_LAYER_SHARE` gave 20.1.
+- CartPole at 2x256 / batch 256 (the size ladder's rung): the fig:all_plot 40 % panel's ten
+  single-seed CANDERE-COACH trials, two at a time with nothing else running, 3.5-5.6 min each,
+  253.5 s on average: 16.9 ms a step, where the bench's table gave 15.4 (the baselines' trials
+  run cheaper, so this prices a grid of all four algorithms somewhat high).
 
 Both in docs/performance.md, "Grids". DoorKey and LunarLander at 1024 are not timed whole and
 stay on the bench's table."""
