@@ -176,11 +176,9 @@ def resolve_trials(name: str, preset_name: str, seeds: tuple[int, ...] | None = 
 UNBATCHED_WIDTH = 256
 """Actors this wide (widest hidden layer) run one seed per trial unless ``--seeds-per-trial``
 says otherwise: there a step is arithmetic-bound and a 10-seed batch costs more per seed than
-ten single-seed trials. ``bench/bench_seed_batch.py`` at S=10, per seed against a single
-``Run``: (256, 256) 1.33x (CANDERE-COACH) and 1.13x (Deep COACH), (1024,) 1.76x; (1024, 1024)
-0.97 of a seed's cost per extra seed. Whole CartPole trials at (256, 256), batch 256: a 10-seed
-CANDERE-COACH trial took 326 s per 1000 steps, a single-seed one 18-23 s (docs/performance.md,
-"Where seed batching stops paying")."""
+ten single-seed trials: the measured per-seed marginals are ``candere.tune.cost.BATCH_MARGINAL``
+and ``WHOLE_TRIAL_MARGINAL`` (about 1 or more from 256 wide; docs/performance.md, "Where seed
+batching stops paying")."""
 
 
 def default_seeds_per_trial(preset_value: int, trials: list[dict]) -> int:
