@@ -1,5 +1,6 @@
 """Packing an experiment folder: Tune's files and every trial's results, and only the
-checkpoints a resume needs (the newest of each unfinished trial)."""
+checkpoints a resume needs (the newest of each unfinished trial, its older ones as empty
+folders for Tune's cleanup to delete)."""
 
 from __future__ import annotations
 
@@ -45,7 +46,9 @@ def test_pack_keeps_results_and_only_the_checkpoints_a_resume_needs(experiment, 
     archive = tmp_path / "out.tar.gz"
     counts = pack_experiment(experiment, archive)
     with tarfile.open(archive) as tar:
-        names = sorted(tar.getnames())
+        names = sorted(member.name for member in tar.getmembers() if member.isfile())
+        folders = sorted(member.name for member in tar.getmembers() if member.isdir())
+    assert folders == ["grid-local/b_running/checkpoint_000003"]
     assert names == sorted([
         "grid-local/experiment_state-2026-12-15_01-00-00.json",
         "grid-local/tuner.pkl",
@@ -67,6 +70,9 @@ def test_unpacked_files_are_byte_identical(experiment, tmp_path):
     for name in ["a_finished/result.json", "b_running/result.json",
                  "b_running/checkpoint_000010/run.pt", "tuner.pkl"]:
         assert (target / "grid-local" / name).read_bytes() == (experiment / name).read_bytes()
+    older = target / "grid-local" / "b_running" / "checkpoint_000003"
+    assert older.is_dir() and not any(older.iterdir())
+    assert not (target / "grid-local" / "a_finished" / "checkpoint_000002").exists()
 
 
 def test_a_folder_that_is_not_an_experiment_is_refused(tmp_path, capsys):

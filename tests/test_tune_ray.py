@@ -14,12 +14,14 @@ import signal
 import socket
 import subprocess
 import sys
+import tarfile
 import tempfile
 import time
 from pathlib import Path
 
 import pytest
 
+from candere.tune.pack import pack_experiment
 from tune_configs.figures import CONDITION_KEYS
 from tune_configs.grids import get_grid
 from tune_configs.presets import get_preset
@@ -203,11 +205,13 @@ def test_every_grid_runs_end_to_end_at_the_smoke_preset():
         shutil.rmtree(base, ignore_errors=True)
 
 
-def test_ctrl_c_reports_unfinished_trials_and_the_same_command_resumes_them():
+def test_ctrl_c_reports_unfinished_trials_and_the_same_command_resumes_them_from_a_pack():
     # Tune ends fit() without an error on SIGINT; the trials it stopped or never started must
     # be reported as unfinished (exit 1), not as finished, and the rerun must run them.
     # Smoke trials end before a signal can land; two local-preset trials (15k steps, about a
-    # minute each) give the driver time to be interrupted mid-trial.
+    # minute each) give the driver time to be interrupted mid-trial. The rerun resumes from
+    # the experiment packed and unpacked, as on another machine: a trial stopped with two
+    # checkpoints must resume without Tune failing to delete the older one.
     base = tempfile.mkdtemp(prefix="ri", dir="/tmp")
     storage = f"{base}/results"
     name = "fig_exp1-local-seeds0-1-only-budget=inf-noise=0"
@@ -218,11 +222,20 @@ def test_ctrl_c_reports_unfinished_trials_and_the_same_command_resumes_them():
     sids = []
     try:
         first = _start_and_await_results(command, experiment, 1, sids)
+        deadline = time.monotonic() + 120
+        while not glob.glob(f"{experiment}/*/checkpoint_000001"):
+            assert first.poll() is None and time.monotonic() < deadline, "no second checkpoint"
+            time.sleep(0.2)
         os.kill(first.pid, signal.SIGINT)
         output, _ = first.communicate(timeout=120)
         assert first.returncode == 1, output
         assert "2 of 2 trials did not finish (the experiment was stopped)" in output, output
         kill_sessions([first.pid])
+        archive = Path(base, "packed.tar.gz")
+        pack_experiment(experiment, archive)
+        shutil.rmtree(experiment)
+        with tarfile.open(archive) as tar:
+            tar.extractall(storage, filter="data")
 
         second = subprocess.Popen(command, cwd=ROOT, start_new_session=True,
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -230,6 +243,7 @@ def test_ctrl_c_reports_unfinished_trials_and_the_same_command_resumes_them():
         output, _ = second.communicate(timeout=300)
         assert second.returncode == 0, output
         assert "resumed" in output and "2 trials finished, 0 errored" in output
+        assert "Error handling checkpoint" not in output, output
         for trial in glob.glob(f"{experiment}/*/"):
             rows = [json.loads(line) for line in Path(trial, "result.json").read_text().splitlines()]
             assert [r["env/steps"] for r in rows] == list(range(1000, 15001, 1000)), trial

@@ -8,7 +8,10 @@ analysis`` reads it unpacked exactly as the original, and rerunning the grid's c
 the unpacked folder resumes the experiment. Checkpoints are what make a folder large (a
 DoorKey trial keeps about 70 MB); the archive keeps only the ones a resume needs: the
 newest checkpoint of each trial that has not run every planned step. A finished trial is
-never restarted by a resume, so its checkpoints are dropped.
+never restarted by a resume, so its checkpoints are dropped. The older checkpoints of an
+unfinished trial go in as empty folders: Tune's bookkeeping still lists them and deletes
+them at the trial's next save, and a missing folder there logs a traceback on every
+resumed trial (the resume itself reads only the newest).
 
 Unpack with ``tar -xzf ARCHIVE -C <storage root>`` (the archive's top folder is the
 experiment's name). No Ray here.
@@ -34,24 +37,26 @@ def trial_finished(trial_dir: Path) -> bool:
     return reached_last_step(rows[-1] if rows else None)
 
 
-def newest_checkpoint(trial_dir: Path) -> Path | None:
-    """The highest-numbered ``checkpoint_*`` folder of ``trial_dir``; ``None`` if it has none."""
+def checkpoints(trial_dir: Path) -> list[Path]:
+    """The ``checkpoint_*`` folders of ``trial_dir``, oldest (lowest number) first."""
     found = sorted((int(m.group(1)), p) for p in trial_dir.iterdir()
                    if p.is_dir() and (m := CHECKPOINT.match(p.name)))
-    return found[-1][1] if found else None
+    return [path for _, path in found]
 
 
 def pack_experiment(experiment: str | Path, archive: str | Path) -> dict[str, int]:
     """Write ``archive`` (gzip tar) from the experiment folder ``experiment``: its own files,
-    every trial folder's files, and the newest checkpoint of each unfinished trial (each
-    trial's ``result.json`` is read once).
+    every trial folder's files, the newest checkpoint of each unfinished trial and that
+    trial's older checkpoints as empty folders (each trial's ``result.json`` is read once).
 
     Returns ``{"trials", "finished", "checkpoints", "files", "bytes"}``: trial folders,
-    finished trials, checkpoints kept, files written and the archive's size in bytes."""
+    finished trials, checkpoints kept with their files, files written (empty folders are
+    not files) and the archive's size in bytes."""
     experiment = Path(experiment)
     if not (experiment.is_dir() and any(experiment.glob("experiment_state-*.json"))):
         raise ValueError(f"{experiment}: not a Tune experiment folder (no experiment_state-*.json)")
     members: list[Path] = []
+    empty_folders: list[Path] = []
     trials = finished = kept = 0
     for path in sorted(experiment.iterdir()):
         if path.is_file():
@@ -63,11 +68,12 @@ def pack_experiment(experiment: str | Path, archive: str | Path) -> dict[str, in
         members.extend(sorted(p for p in path.iterdir() if p.is_file()))
         if trial_finished(path):
             finished += 1
-        elif (checkpoint := newest_checkpoint(path)) is not None:
+        elif found := checkpoints(path):
             kept += 1
-            members.extend(sorted(p for p in checkpoint.rglob("*") if p.is_file()))
+            members.extend(sorted(p for p in found[-1].rglob("*") if p.is_file()))
+            empty_folders.extend(found[:-1])
     with tarfile.open(archive, "w:gz") as tar:
-        for path in members:
+        for path in empty_folders + members:
             tar.add(path, arcname=str(Path(experiment.name) / path.relative_to(experiment)),
                     recursive=False)
     return {"trials": trials, "finished": finished, "checkpoints": kept, "files": len(members),
