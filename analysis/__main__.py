@@ -50,6 +50,10 @@ def build_parser() -> OneLineParser:
                         help="report on the trials run with these grid overrides: their label "
                         "as in the experiment folder after -set- (e.g. batch_size=256) or a "
                         "size name (linear2, hidden2); default: the trials without overrides")
+    parser.add_argument("--preset", default=None, choices=("smoke", "local", "paper"),
+                        help="report on the trials at this preset's horizons (CartPole 15k "
+                        "steps at local, 30k at paper); default: every horizon, refused if "
+                        "one condition has trials of two (the size ladder always uses all)")
     parser.add_argument("--formats", default="png,pdf", help="figure formats, comma-separated "
                         f"from {', '.join(FORMATS)} (default png,pdf)")
     return parser
@@ -94,7 +98,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     settings = Settings(smooth=args.smooth, stat=args.stat, last_frac=args.last_frac,
                         alpha=args.alpha, n_resamples=args.n_resamples, seed=args.seed,
                         formats=args.formats, labels=args.labels, y_range=args.y_range,
-                        overrides=args.overrides)
+                        overrides=args.overrides, preset=args.preset)
     try:
         out = run_analysis(args.paths, args.out, settings)
     except NoResultsError as error:

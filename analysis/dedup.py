@@ -1,8 +1,9 @@
 """Deduplication rules 2 and 3 of :mod:`analysis.load` and the warnings that compare copies.
 
 Rule 2: one ``trial_id`` in several trial folders is counted once. Rule 3: one condition + seed
-in several experiments is counted once, and where the copies differ at the steps both
-reported a warning says so. Also: an experiment whose trials ran more than one commit.
++ planned horizon in several experiments is counted once, and where the copies differ at the
+steps both reported a warning says so. Also: an experiment whose trials ran more than one
+commit.
 """
 
 from __future__ import annotations
@@ -43,7 +44,9 @@ def mark_duplicates(trials: pd.DataFrame, warnings: list[str]) -> None:
                 f"{trials.loc[group.index[0], 'path']} (more iterations); this copy ignored"
             )
     used = trials["status"] == "used"
-    key_cols = [*CONDITION_KEYS, "seed"]
+    # A trial planned for another horizon (another preset's steps) is another run, not a
+    # longer copy: a 30k-step seed must not replace the same seed's 15k-step trial.
+    key_cols = [*CONDITION_KEYS, "seed", "target_steps"]
     ranked = trials[used].sort_values(
         ["last_step", "rows", "experiment"], ascending=[False, False, True]
     )

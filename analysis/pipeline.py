@@ -66,6 +66,12 @@ class Settings:
     """The grid overrides (:func:`tune_configs.overrides.overrides_label`) whose trials the
     figures, claims, summary and reading study are of; ``""``: the trials run without
     ``--set`` / ``--size``. The size ladder always uses every trial."""
+    preset: str | None = None
+    """The preset (:mod:`tune_configs.presets`) whose horizons the figures, claims, summary
+    and reading study are of: only trials planned for that preset's ``steps`` in their
+    domain. ``None``: every horizon, refused if one condition holds trials of two horizons
+    (their curves and final windows cannot be pooled). The size ladder always uses every
+    trial (the horizon is part of a rung)."""
 
 
 SMOKE_NOTE = ("Smoke preset (1 seed, a few hundred steps): a check that everything runs; "
@@ -98,6 +104,44 @@ def overrides_view(wide: pd.DataFrame, overrides: str) -> pd.DataFrame:
     return wide[wide["overrides"] == overrides].assign(overrides=NO_OVERRIDES)
 
 
+def horizon_view(wide: pd.DataFrame, trials: pd.DataFrame, preset: str | None) -> pd.DataFrame:
+    """The rows of ``wide`` at ``preset``'s horizons (each trial's planned ``steps`` equal to
+    the preset's for its domain); ``preset=None``: every row, after checking that no
+    condition holds trials planned for two horizons. Raises :class:`NoResultsError` naming
+    the horizons found when the preset selects nothing or the horizons mix."""
+    from tune_configs.figures import CONDITION_KEYS
+    from tune_configs.presets import get_preset, presets
+
+    if wide.empty:
+        return wide
+    planned = trials[trials["status"] == "used"].set_index("trial_id")["target_steps"]
+    steps = pd.to_numeric(wide["trial_id"].map(planned), errors="coerce")
+    if preset is not None:
+        chosen = get_preset(preset)
+        wanted = wide["domain"].map({domain: chosen.run_settings(domain).get("steps")
+                                     for domain in wide["domain"].unique()})
+        keep = steps == pd.to_numeric(wanted, errors="coerce")
+        if not keep.any():
+            raise NoResultsError(f"--preset {preset}: no trial at its horizons; the results' "
+                                 f"horizons: {_horizons(wide, steps)}")
+        return wide[keep]
+    horizons = wide.assign(_steps=steps).groupby(list(CONDITION_KEYS), dropna=False)["_steps"]
+    mixed = horizons.nunique()
+    if (mixed > 1).any():
+        raise NoResultsError(
+            f"trials of one condition at several horizons ({_horizons(wide, steps)}): their "
+            f"curves and final windows cannot be pooled; choose one with --preset "
+            f"({', '.join(presets())})")
+    return wide
+
+
+def _horizons(wide: pd.DataFrame, steps: pd.Series) -> str:
+    """``"cartpole 15000, 30000 steps"``: the planned horizons per domain."""
+    by_domain = steps.groupby(wide["domain"]).unique()
+    return "; ".join(f"{domain} {', '.join(str(int(s)) for s in sorted(v) if s == s)} steps"
+                     for domain, v in by_domain.items())
+
+
 def run_analysis(paths: Sequence[str], out_dir: str | Path,
                  settings: Settings | None = None) -> dict[str, object]:
     """Write figures, summary (``summary.md``, ``summary.tex``), tables (CSV) and
@@ -110,8 +154,9 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
     if settings.overrides not in present:
         raise NoResultsError(f"--overrides {settings.overrides!r}: no trials were run with these "
                              f"overrides; present: {', '.join(repr(o) for o in present)}")
+    wide = horizon_view(overrides_view(results.wide, settings.overrides), results.trials,
+                        settings.preset)
     out_dir.mkdir(parents=True, exist_ok=True)
-    wide = overrides_view(results.wide, settings.overrides)
     curves = aggregate_curves(wide, (RETURN, PURE_RATIO), smooth=settings.smooth,
                               n_resamples=settings.n_resamples, seed=settings.seed)
     labels = (list(settings.labels) if settings.labels is not None

@@ -324,3 +324,52 @@ def test_report_names_folders_under_the_working_directory_relative_to_it(tmp_pat
     assert relative_to_cwd(inside) == ("results/exp/trial_a: same condition and seed as "
                                        "results/other/trial_b")
     assert relative_to_cwd("/elsewhere/results/x") == "/elsewhere/results/x"
+
+
+def write_horizon(experiment: Path, horizon: int, final: float) -> None:
+    """fig:all_plot's CartPole 40 % Deep COACH, seeds 0-2, planned for ``horizon`` steps:
+    ten reports, every one at ``final``."""
+    condition = next(c for c in FIGURES["fig:all_plot"].panels[3].conditions()
+                     if c["algorithm"] == "deep_coach")
+    write_experiment_files(experiment)
+    for seed in range(3):
+        rows = []
+        for step in range(horizon // 10, horizon + 1, horizon // 10):
+            row = {key: math.nan for key in METRICS}
+            row.update({"env/steps": step, "eval/return_mean": final})
+            rows.append(row)
+        config = {**condition, "seed": seed, "steps": horizon, "eval_every": horizon // 10,
+                  "actor_hidden": [64, 64], "batch_size": 64}
+        write_trial(experiment, seed, config, rows, trial_id=f"{experiment.name}_{seed}")
+
+
+def test_two_horizons_of_one_seed_are_two_runs_and_the_report_takes_one(
+        tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    # The same condition and seeds at the smoke horizon (300 steps) and the local one (15k):
+    # neither copy replaces the other, the report refuses to pool them, --preset picks one,
+    # and the size ladder keeps both rungs.
+    write_horizon(tmp_path / "short", 300, 100.0)
+    write_horizon(tmp_path / "long", 15_000, 900.0)
+    paths = [str(tmp_path / "short"), str(tmp_path / "long")]
+    results = load_results(paths)
+    assert list(results.trials["status"]) == ["used"] * 6
+    out = tmp_path / "out"
+    assert main([*paths, "--out", str(out), "--formats", "png"]) == 2
+    error = capsys.readouterr().err
+    assert "several horizons (cartpole 300, 15000 steps)" in error and "--preset" in error
+    assert not out.exists()
+    assert main([*paths, "--out", str(out), "--formats", "png", "--preset", "local"]) == 0
+    finals = pd.read_csv(out / "final_returns.csv")
+    assert list(finals["final"]) == [900.0] * 3
+    ladder = pd.read_csv(out / "size_ladder.csv")
+    assert sorted(zip(ladder["steps"], ladder["mean"], strict=True)) == [(300, 100.0), (15000, 900.0)]
+    assert main([*paths, "--out", str(out), "--preset", "paper"]) == 2
+    assert "--preset paper: no trial at its horizons" in capsys.readouterr().err
+
+
+def test_the_preset_choices_are_the_presets() -> None:
+    from analysis.__main__ import build_parser
+    from tune_configs.presets import presets
+
+    action = next(a for a in build_parser()._actions if a.dest == "preset")
+    assert tuple(action.choices) == tuple(presets())
