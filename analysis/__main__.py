@@ -50,7 +50,9 @@ def build_parser() -> OneLineParser:
                         help="report on the trials run with these grid overrides: their label "
                         "as in the experiment folder after -set- (e.g. batch_size=256) or a "
                         "size name (linear2, hidden2); default: the trials without overrides")
-    parser.add_argument("--preset", default=None, choices=("smoke", "local", "paper"),
+    from tune_configs.presets import presets
+
+    parser.add_argument("--preset", default=None, choices=tuple(presets()),
                         help="report on the trials at this preset's horizons (CartPole 15k "
                         "steps at local, 30k at paper); default: every horizon, refused if "
                         "one condition has trials of two (the size ladder always uses all)")

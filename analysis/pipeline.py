@@ -107,37 +107,37 @@ def overrides_view(wide: pd.DataFrame, overrides: str) -> pd.DataFrame:
 def horizon_view(wide: pd.DataFrame, trials: pd.DataFrame, preset: str | None) -> pd.DataFrame:
     """The rows of ``wide`` at ``preset``'s horizons (each trial's planned ``steps`` equal to
     the preset's for its domain); ``preset=None``: every row, after checking that no
-    condition holds trials planned for two horizons. Raises :class:`NoResultsError` naming
+    condition holds trials planned for two horizons. Decided per trial (``trials``, one row
+    each), then applied to ``wide`` by ``trial_id``. Raises :class:`NoResultsError` naming
     the horizons found when the preset selects nothing or the horizons mix."""
     from tune_configs.figures import CONDITION_KEYS
     from tune_configs.presets import get_preset, presets
 
     if wide.empty:
         return wide
-    planned = trials[trials["status"] == "used"].set_index("trial_id")["target_steps"]
-    steps = pd.to_numeric(wide["trial_id"].map(planned), errors="coerce")
+    shown = trials[(trials["status"] == "used") & trials["trial_id"].isin(wide["trial_id"])]
+    shown = shown.assign(target_steps=pd.to_numeric(shown["target_steps"], errors="coerce"))
     if preset is not None:
         chosen = get_preset(preset)
-        wanted = wide["domain"].map({domain: chosen.run_settings(domain).get("steps")
-                                     for domain in wide["domain"].unique()})
-        keep = steps == pd.to_numeric(wanted, errors="coerce")
-        if not keep.any():
+        wanted = shown["domain"].map({domain: chosen.run_settings(domain).get("steps")
+                                      for domain in shown["domain"].unique()})
+        kept = shown[shown["target_steps"] == pd.to_numeric(wanted, errors="coerce")]
+        if kept.empty:
             raise NoResultsError(f"--preset {preset}: no trial at its horizons; the results' "
-                                 f"horizons: {_horizons(wide, steps)}")
-        return wide[keep]
-    horizons = wide.assign(_steps=steps).groupby(list(CONDITION_KEYS), dropna=False)["_steps"]
-    mixed = horizons.nunique()
-    if (mixed > 1).any():
+                                 f"horizons: {_horizons(shown)}")
+        return wide[wide["trial_id"].isin(kept["trial_id"])]
+    per_condition = shown.groupby(list(CONDITION_KEYS), dropna=False)["target_steps"]
+    if (per_condition.nunique() > 1).any():
         raise NoResultsError(
-            f"trials of one condition at several horizons ({_horizons(wide, steps)}): their "
+            f"trials of one condition at several horizons ({_horizons(shown)}): their "
             f"curves and final windows cannot be pooled; choose one with --preset "
             f"({', '.join(presets())})")
     return wide
 
 
-def _horizons(wide: pd.DataFrame, steps: pd.Series) -> str:
-    """``"cartpole 15000, 30000 steps"``: the planned horizons per domain."""
-    by_domain = steps.groupby(wide["domain"]).unique()
+def _horizons(trials: pd.DataFrame) -> str:
+    """``"cartpole 15000, 30000 steps"``: the planned horizons per domain of ``trials``."""
+    by_domain = trials.groupby("domain")["target_steps"].unique()
     return "; ".join(f"{domain} {', '.join(str(int(s)) for s in sorted(v) if s == s)} steps"
                      for domain, v in by_domain.items())
 
