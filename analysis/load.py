@@ -420,6 +420,13 @@ def load_results(paths: str | Sequence[str], max_depth: int = 3) -> Results:
 # --- reshaping -------------------------------------------------------------------------------
 
 
+def finished(trials: pd.DataFrame) -> pd.Series:
+    """Per row of :attr:`Results.trials`: whether the trial was used and ran every planned
+    step (``last_step`` reached the config's ``steps``; ``False`` without a target)."""
+    target = pd.to_numeric(trials["target_steps"], errors="coerce")
+    return (trials["status"] == "used") & (trials["last_step"] >= target)
+
+
 def to_long(wide: pd.DataFrame, metrics: Iterable[str] | None = None) -> pd.DataFrame:
     """Wide per-report frame to the tidy long frame (columns :data:`LONG_COLUMNS`).
 

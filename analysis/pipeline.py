@@ -13,7 +13,7 @@ from analysis.aggregate import aggregate_curves, coverage
 from analysis.claims import ClaimData, check_claims
 from analysis.figures import ALGORITHM_COLORS, draw_all, labels_with_results, plot_figure, save_figure
 from analysis.information import write_information
-from analysis.load import NoResultsError, load_results
+from analysis.load import NoResultsError, finished, load_results
 from analysis.paper_claims import paper_claims
 from analysis.reading_study import write_reading_study
 from analysis.report import ReportInputs, write_report
@@ -92,8 +92,7 @@ def complete_trials(results, wide: pd.DataFrame | None = None) -> pd.DataFrame:
     """The rows of ``wide`` (default ``results.wide``) whose trial ran every planned step
     (``last_step`` reached the config's ``steps``): a grid still running must not count
     half-run seeds."""
-    trials = results.trials
-    done = trials[(trials["status"] == "used") & (trials["last_step"] >= trials["target_steps"])]
+    done = results.trials[finished(results.trials)]
     wide = results.wide if wide is None else wide
     return wide[wide["trial_id"].isin(done["trial_id"])]
 
@@ -194,6 +193,8 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
                                     settings.dpi, SMOKE_NOTE if smoke else None)
     beyond = draw_beyond(curves, out_dir, settings, SMOKE_NOTE if smoke else None)
     found = coverage(results.trials)
+    shown = results.trials[results.trials["trial_id"].isin(wide["trial_id"])]
+    unfinished = int((~finished(shown)).sum())
     results.long.to_csv(out_dir / "tidy.csv.gz", index=False)
     curves.to_csv(out_dir / "curves.csv", index=False)
     finals.to_csv(out_dir / "final_returns.csv", index=False)
@@ -207,6 +208,10 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
         warnings=results.warnings, settings=asdict(settings),
         time_split_markdown=time_split_markdown(time_split(results.wide)),
         notes=([f"{SMOKE_NOTE} ({', '.join(smoke)})"] if smoke else [])
+        + ([f"{unfinished} of {len(shown)} trials have not run every planned step (Coverage): "
+            f"the claims, tab:summary and figures score each on its own last "
+            f"{settings.last_frac:.0%} of steps; the size ladder, reading study and teacher "
+            f"information leave them out"] if unfinished else [])
         + ([f"Reading study (variants other than the defaults): {study[0].name}"] if study else [])
         + ([f"Grid overrides in the results: {', '.join(repr(o) for o in present)}; this report "
             f"is of {settings.overrides!r} (python -m analysis --overrides ...); the size ladder "

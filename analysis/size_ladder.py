@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.claims import ClaimData, check_claims
+from analysis.load import finished
 from analysis.paper_claims import paper_claims
 from analysis.stats import interval_columns, welch_greater
 from tune_configs.figures import ALGORITHM_LABELS, MAIN_COMPARISON, NO_OVERRIDES
@@ -167,12 +168,12 @@ def ladder_claims(trials: pd.DataFrame, wide: pd.DataFrame, last_frac: float,
 
     ``trials``: :attr:`analysis.load.Results.trials`; ``wide``: the loader's wide frame with
     every overrides label (a rung's rows are relabelled as run without overrides, so that the
-    claims' conditions select them); ``last_frac`` and ``alpha`` as in the claims table. One row
-    per (rung, claim), columns :data:`LADDER_CLAIM_COLUMNS`, rungs in ladder order."""
+    claims' conditions select them); ``last_frac`` and ``alpha`` as in the claims table. Only
+    trials that ran every planned step count, as in :func:`ladder_table`'s finals. One row per
+    (rung, claim), columns :data:`LADDER_CLAIM_COLUMNS`, rungs in ladder order."""
     if trials.empty or wide.empty:
         return pd.DataFrame(columns=LADDER_CLAIM_COLUMNS)
-    used = trials[(trials["status"] == "used") & (trials["domain"] == "cartpole")
-                  & (trials["actor_hidden"] != "")]
+    used = trials[finished(trials) & (trials["domain"] == "cartpole") & (trials["actor_hidden"] != "")]
     claims = [c for c in paper_claims() if c.id in LADDER_CLAIMS]
     records = []
     for (hidden, batch, steps), group in used.groupby(["actor_hidden", "batch_size", "target_steps"]):

@@ -373,3 +373,23 @@ def test_the_preset_choices_are_the_presets() -> None:
 
     action = next(a for a in build_parser()._actions if a.dest == "preset")
     assert tuple(action.choices) == tuple(presets())
+
+
+def test_the_report_counts_trials_cut_off_before_their_planned_steps(tmp_path: Path) -> None:
+    # The DoorKey panel's finished trials and one that stopped at step 500 of 1000: the report
+    # says so and which outputs leave it out; the same grid without it gets no such note.
+    from analysis.pipeline import Settings, run_analysis
+
+    settings = Settings(formats=("png",), n_resamples=100, labels=())
+    whole = write_summary_experiment(tmp_path, effect=0.5, name="whole")
+    run_analysis([str(whole)], tmp_path / "out_whole", settings)
+    assert "planned step" not in (tmp_path / "out_whole" / "report.md").read_text()
+    cut = write_summary_experiment(tmp_path, effect=0.5, name="cut")
+    condition = next(iter(summary_panel_conditions().values()))
+    write_trial(cut, 99, config_of(condition, 3), rows_for([0.9] * 10)[:5])
+    run_analysis([str(cut)], tmp_path / "out_cut", settings)
+    report = (tmp_path / "out_cut" / "report.md").read_text()
+    n = len(load_results([str(cut)]).trials)
+    assert f"1 of {n} trials have not run every planned step" in report
+    assert ("own last 10% of steps; the size ladder, reading study and teacher information "
+            "leave them out") in report

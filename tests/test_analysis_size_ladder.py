@@ -121,22 +121,24 @@ def test_tests_give_welch_p_by_hand_in_both_directions():
     assert ladder_tests_markdown(ladder_tests(trials.iloc[:0], finals.iloc[:0])).startswith("No rung")
 
 
-def _constant_trials(exp: Path, entries) -> None:
+def _constant_trials(exp: Path, entries, first_seed: int = 0, last_step: int = 300) -> None:
     """``entries``: (config overrides, algorithm, noise, final return per seed); every trial
-    runs 300 steps at a constant return, fig:all_plot's CartPole condition otherwise."""
+    plans 300 steps and reports a constant return up to ``last_step``, fig:all_plot's CartPole
+    condition otherwise; seeds count from ``first_seed``."""
     from analysis.synthetic import write_experiment_files, write_trial
     from candere.metrics import METRICS
     from tune_configs.figures import FIGURES
 
-    write_experiment_files(exp)
+    if not exp.exists():
+        write_experiment_files(exp)
     panels = {p.conditions()[0]["noise"]: p for p in FIGURES["fig:all_plot"].panels
               if p.conditions()[0]["domain"] == "cartpole"}
-    index = 0
+    index = len(list(exp.glob("CandereTrainable_*")))
     for size, algorithm, noise, values in entries:
         condition = next(c for c in panels[noise].conditions() if c["algorithm"] == algorithm)
-        for seed, value in enumerate(values):
+        for seed, value in enumerate(values, start=first_seed):
             rows = [{**{k: math.nan for k in METRICS}, "env/steps": step,
-                     "eval/return_mean": value} for step in (100, 200, 300)]
+                     "eval/return_mean": value} for step in (100, 200, 300) if step <= last_step]
             config = {**condition, **size, "seed": seed, "steps": 300, "eval_every": 100}
             write_trial(exp, index, config, rows)
             index += 1
@@ -171,3 +173,22 @@ def test_claims_are_decided_per_rung_on_that_rungs_trials_alone(tmp_path):
     assert lines[0] == "| claim | 2x64 / b64 / 0k | 1x1024 / b256 / 0k | 2x1024 / b256 / 0k |"
     assert lines[-1].startswith("| `cp40_ar`: ") and lines[-1].endswith(
         "| supported | contradicted | missing |")
+
+
+def test_claims_count_only_trials_that_ran_every_planned_step(tmp_path):
+    """Two finished w/o AR seeds end low and four cut-off ones high: counting the cut-off ones
+    would make cp40_ar inconclusive (w/o AR 10-1000, mean 671); without them it is supported
+    (CANDERE-COACH 942 against 20), as the ladder table's finals count them."""
+    from analysis.load import load_results
+
+    wide = {"actor_hidden": [1024], "batch_size": 256, "overrides": "actor_hidden=1024+batch_size=256"}
+    exp = tmp_path / "exp"
+    _constant_trials(exp, [(wide, "candere_coach", 0.4, [900.0, 950.0, 1000.0, 920.0]),
+                           (wide, "candere_coach_no_ar", 0.4, [10.0, 30.0])])
+    _constant_trials(exp, [(wide, "candere_coach_no_ar", 0.4, [990.0, 1000.0, 995.0, 1000.0])],
+                     first_seed=2, last_step=200)
+    results = load_results([str(exp)])
+    assert sorted(results.trials["last_step"]) == [200.0] * 4 + [300.0] * 6
+    table = ladder_claims(results.trials, results.wide, last_frac=0.1).set_index("id")
+    assert table.loc["cp40_ar", "status"] == "supported"
+    assert "(n=2)" in table.loc["cp40_ar", "evidence"] and "(n=4)" in table.loc["cp40_ar", "evidence"]
