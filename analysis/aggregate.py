@@ -104,11 +104,13 @@ def _curve_stats(pivot: pd.DataFrame, n_resamples: int, confidence: float,
 
 
 def coverage(trials: pd.DataFrame) -> pd.DataFrame:
-    """What was found per condition: seeds found vs expected, environment steps reached.
+    """What was found per condition and planned horizon: seeds found vs expected, environment
+    steps reached.
 
     ``trials``: :attr:`analysis.load.Results.trials`. *Expected* seeds are the seeds of any
     trial folder in the experiments holding that condition (a grid runs every condition over
-    the same seeds). Returns one row per condition: ``experiments`` (text), ``seeds_found``
+    the same seeds). A condition run at two horizons (the config's ``steps``) gets a row for
+    each. Returns one row per condition and horizon: ``experiments`` (text), ``seeds_found``
     (seeds with a used trial), ``seeds_expected``, ``missing_seeds`` (text),
     ``min_last_step`` / ``max_last_step`` (environment steps of the used trials) and
     ``target_steps`` (the config's ``steps``; NaN if not set).
@@ -117,13 +119,15 @@ def coverage(trials: pd.DataFrame) -> pd.DataFrame:
     known = trials[trials["status"] != "bad config"]
     if known.empty:
         return pd.DataFrame()
+    known = known.assign(target_steps=pd.to_numeric(known["target_steps"], errors="coerce"))
     seeds_by_experiment = known.groupby("experiment")["seed"].agg(lambda s: set(s.astype(int)))
-    for condition, group in known.groupby(list(CONDITION_KEYS), dropna=False, sort=True):
+    for (*condition, _), group in known.groupby([*CONDITION_KEYS, "target_steps"], dropna=False,
+                                                sort=True):
         experiments = sorted(set(group["experiment"]))
         expected = sorted(set().union(*(seeds_by_experiment[e] for e in experiments)))
         used = group[group["status"] == "used"]
         found = sorted(set(used["seed"].astype(int)))
-        target = pd.to_numeric(group["target_steps"], errors="coerce")
+        target = group["target_steps"]
         rows.append({
             **dict(zip(CONDITION_KEYS, condition, strict=True)),
             "experiments": ", ".join(experiments),

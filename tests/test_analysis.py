@@ -363,6 +363,10 @@ def test_two_horizons_of_one_seed_are_two_runs_and_the_report_takes_one(
     assert list(finals["final"]) == [900.0] * 3
     ladder = pd.read_csv(out / "size_ladder.csv")
     assert sorted(zip(ladder["steps"], ladder["mean"], strict=True)) == [(300, 100.0), (15000, 900.0)]
+    found = pd.read_csv(out / "coverage.csv")  # one row per horizon, each complete
+    assert sorted(zip(found["target_steps"], found["seeds_found"], found["max_last_step"],
+                      strict=True)) == [(300, 3, 300.0), (15000, 3, 15000.0)]
+    assert "2 of 2 conditions have every expected seed" in (out / "report.md").read_text()
     assert main([*paths, "--out", str(out), "--preset", "paper"]) == 2
     assert "--preset paper: no trial at its horizons" in capsys.readouterr().err
 
