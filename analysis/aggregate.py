@@ -121,13 +121,12 @@ def coverage(trials: pd.DataFrame) -> pd.DataFrame:
         return pd.DataFrame()
     known = known.assign(target_steps=pd.to_numeric(known["target_steps"], errors="coerce"))
     seeds_by_experiment = known.groupby("experiment")["seed"].agg(lambda s: set(s.astype(int)))
-    for (*condition, _), group in known.groupby([*CONDITION_KEYS, "target_steps"], dropna=False,
-                                                sort=True):
+    for (*condition, target), group in known.groupby([*CONDITION_KEYS, "target_steps"],
+                                                     dropna=False, sort=True):
         experiments = sorted(set(group["experiment"]))
         expected = sorted(set().union(*(seeds_by_experiment[e] for e in experiments)))
         used = group[group["status"] == "used"]
         found = sorted(set(used["seed"].astype(int)))
-        target = group["target_steps"]
         rows.append({
             **dict(zip(CONDITION_KEYS, condition, strict=True)),
             "experiments": ", ".join(experiments),
@@ -136,6 +135,6 @@ def coverage(trials: pd.DataFrame) -> pd.DataFrame:
             "missing_seeds": ", ".join(str(s) for s in expected if s not in found),
             "min_last_step": used["last_step"].min() if len(used) else math.nan,
             "max_last_step": used["last_step"].max() if len(used) else math.nan,
-            "target_steps": target.max(),
+            "target_steps": target,
         })
     return pd.DataFrame(rows)
