@@ -291,8 +291,8 @@ def test_cost_model_scales_the_step_with_the_minibatch():
 def test_cost_model_prices_the_paper_sizes_from_their_whole_trials():
     """The calibration points of cost.WHOLE_TRIAL_MS_PER_STEP, grids timed whole at 98616fb
     (docs/performance.md, "Grids"): fig:all_plot CartPole 40 % at 2x1024 (``--size hidden2``),
-    CANDERE-COACH and Deep COACH seeds 0-2, the two trials with nothing beside them 53.5 and
-    52.6 min (6 trials at their mean: 5.3 CPU-hours); fig:all_plot CartPole 30 % at 1x1024
+    CANDERE-COACH and Deep COACH seeds 0-2, the two cheapest trials 53.5 and 52.6 min (6
+    trials at their mean: 5.3 CPU-hours); fig:all_plot CartPole 30 % at 1x1024
     (``--size linear2``), seeds 0-2, 12 trials side by side, 95.5 min in all. DoorKey keeps the
     bench's price."""
     from candere.tune.cli import resolve_trials

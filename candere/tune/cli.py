@@ -79,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seeds-per-trial", type=int, default=None, metavar="S",
                         help="run up to S seeds of a condition as one batched trial (results "
                         "stay per seed); default: the preset's (smoke 1, local 10, paper 1), "
-                        "1 for an actor 1024 wide (e.g. --size linear2)")
+                        "1 for an actor 256 wide or wider (e.g. --size linear2)")
     parser.add_argument("--device", default=None, choices=["cpu", "cuda", "auto"],
                         help="where a trial's networks live (default cpu; cuda when "
                         "--gpus-per-trial is set)")

@@ -99,8 +99,9 @@ def connect(address: str | None, temp_dir: str | None = None, quiet: bool = True
         address = os.environ["RAY_ADDRESS"]
     if address is None:
         # Ray runs its workers at niceness 15 (ray-project/ray#24928), so on a shared machine
-        # any other busy process starves the trials: measured here, two trials got 4 % of a
-        # core each beside two plain processes. The trials are this instance's whole work.
+        # any other busy process starves the trials: measured, two trials got 4 % of a core
+        # each beside two plain processes and two test runs. The trials are this instance's
+        # whole work.
         os.environ.setdefault("RAY_worker_niceness", "0")
         try:
             with lean_ray(quiet) if lean else contextlib.nullcontext():

@@ -31,8 +31,6 @@ grid at 2x64 and batch 256 took 397 s per trial with a core to itself (7 trials 
 for 4x the batch (docs/performance.md)."""
 SETUP_SECONDS = 0.5
 """Building a run with a cached teacher (pretraining included)."""
-TEACHER_LOAD_SECONDS = {"cartpole": 0.5, "doorkey": 1.2, "lunarlander": 7.5}
-"""Loading a PPO expert, once per worker process and domain (reused across trials)."""
 ITERATION_OVERHEAD_SECONDS = 0.03
 """Tune's cost per iteration: result processing and a small checkpoint."""
 ONE_HIDDEN_LAYER_SHARE: dict[int, float] = {1024: 22.4 / 155.0}
@@ -75,11 +73,14 @@ WHOLE_TRIAL_MS_PER_STEP: dict[str, dict[tuple[int, int], float]] = {
 single-seed trials timed whole (``time_this_iter_s`` summed over a trial's ``result.json``,
 divided by its steps), at the width's :data:`TABLE_BATCH`; it replaces :data:`MS_PER_STEP`
 and :data:`ONE_HIDDEN_LAYER_SHARE` there. At 1024 wide whole trials cost 1.5-1.6x what the
-update-step bench priced (what else a trial does was not split out).
+bench's table and share price (139 and 20.1 ms; 1.4x the 155.0 and 22.4 ms of one later bench
+run; what else a trial does was not split out).
 
-- CartPole at 2x1024 (``--size hidden2``): the two trials of the fig:all_plot 40 % grid that
-  ran with nothing beside them but each other, 53.5 min (CANDERE-COACH) and 52.6 min (Deep
-  COACH) for 15k steps: 212 ms a step, where the bench's table gave 139.
+- CartPole at 2x1024 (``--size hidden2``): the two cheapest trials of the fig:all_plot 40 %
+  grid, 53.5 min (CANDERE-COACH seed 2, beside the grid's other trials and, for its first
+  9,000 steps, another grid and the test suite) and 52.6 min (Deep COACH seed 2, beside Deep
+  COACH seed 1 with nothing else running) for 15k steps: 212 ms a step, where the bench's
+  table gave 139.
 - CartPole at 1x1024 (``--size linear2``): the fig:all_plot 30 % grid at seeds 0-2, 12 trials
   of the four algorithms two at a time with nothing else running, 5.0-9.6 min each, 95.5 min
   in all: 31.8 ms a step, where :data:`ONE_HIDDEN_LAYER_SHARE` gave 20.1.
