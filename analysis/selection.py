@@ -141,10 +141,13 @@ class Verdict:
 
     @property
     def beats_preload(self) -> bool:
+        """Whether the chosen learner ends significantly above Preload at 40 % (p < ALPHA)."""
         return bool(self.p_beats_preload < ALPHA)
 
     @property
     def not_worse_at_30(self) -> bool:
+        """Whether Deep COACH is not significantly above the chosen learner at 30 % (a finite
+        p of at least ALPHA; a missing test does not count as not worse)."""
         return bool(np.isfinite(self.p_deep_coach_higher) and self.p_deep_coach_higher >= ALPHA)
 
     @property

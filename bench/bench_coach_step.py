@@ -29,6 +29,7 @@ from candere.run import Run
 
 
 def layer_shapes(obs_dim: int, hidden: tuple[int, ...], n_out: int) -> list[tuple[int, int]]:
+    """(inputs, outputs) of each linear layer of an MLP ``obs_dim -> *hidden -> n_out``."""
     sizes = (obs_dim, *hidden, n_out)
     return list(zip(sizes[:-1], sizes[1:], strict=True))
 
@@ -66,6 +67,8 @@ PUBLISHED_VARIANTS = {
 
 def time_steps(algorithm: str, hidden: tuple[int, ...], steps: int, batch_size: int = 256,
                clock=time.perf_counter, **settings) -> tuple[float, Run]:
+    """Seconds per environment step of a CartPole run of ``algorithm`` (30 % noise) once its
+    updates run, by ``clock`` over ``steps`` steps after 5 warm-up steps; and the run."""
     config = RunConfig.from_dict({"algorithm": algorithm, "noise": 0.3, "actor_hidden": hidden,
                                   "batch_size": batch_size, "eval_every": 10**9, "steps": 10**6,
                                   "entropy_coef": 0.0, **settings})
@@ -79,6 +82,8 @@ def time_steps(algorithm: str, hidden: tuple[int, ...], steps: int, batch_size: 
 
 
 def main() -> None:
+    """Command line: print the update step's cost against its FLOP floor and the published
+    settings' ratios (the module docstring)."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--hidden", default="1024,1024")
     parser.add_argument("--steps", type=int, default=40)

@@ -60,6 +60,7 @@ SETTINGS = {
 
 
 def config_of(settings: dict) -> RunConfig:
+    """The bench case's run config: ``settings`` at 30 % noise, no evaluation, no end."""
     return RunConfig.from_dict({"noise": 0.3, "eval_every": 10**9, "steps": 10**6, **settings})
 
 
@@ -77,6 +78,7 @@ thread), which a loaded machine's scheduling does not inflate."""
 
 
 def seconds_per_step(run, steps: int, clock=time.perf_counter) -> float:
+    """Seconds per environment step of ``run`` (a ``Run`` or ``BatchedRun``) over ``steps``."""
     start = clock()
     run.advance(steps)
     return (clock() - start) / steps
@@ -93,6 +95,8 @@ def update_rows(settings: dict) -> int:
 
 
 def floor_seconds(settings: dict, rate_cache: dict) -> float:
+    """Seconds of one seed's actor update at this machine's matmul rate (the FLOP floor);
+    ``rate_cache`` keeps the measured rate per (rows, layer shapes)."""
     config = config_of(settings).resolved()
     rows = update_rows(settings)
     shapes = layer_shapes(4, tuple(config.actor_hidden), 2)
@@ -145,6 +149,8 @@ def whole_trial(seeds: int, algorithm: str) -> None:
 
 
 def main() -> None:
+    """Command line: print each case's cost per seed-step at each batch size (the module
+    docstring)."""
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", default="1,2,5,10")

@@ -170,6 +170,7 @@ class CpuSampler:
         self._sample()
 
     def totals(self) -> dict[str, float]:
+        """CPU seconds used since the first sample, per group of processes."""
         out = {"driver": 0.0, "trial workers": 0.0, "ray daemons": 0.0}
         for pid, (seconds, cmd) in self.last.items():
             used = seconds - self.first.get(pid, 0.0)

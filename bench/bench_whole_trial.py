@@ -168,6 +168,8 @@ def eval_only(repeats: int = 3) -> None:
 
 
 def main() -> None:
+    """Command line: time whole local-preset trials and print their split (the module
+    docstring)."""
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--noises", default="0,0.3")

@@ -95,6 +95,7 @@ class Figure:
 
     @property
     def domains(self) -> tuple[str, ...]:
+        """The domains the figure's panels use, sorted."""
         return tuple(sorted({c["domain"] for c in self.conditions()}))
 
 

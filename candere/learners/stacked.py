@@ -289,4 +289,6 @@ class StackedClassifier(_StackedNetwork):
         return losses.detach().cpu().numpy()
 
     def sync_lanes(self) -> None:
+        """Write the stacked classifier's weights into each lane's own filter network (the
+        per-seed copies a checkpoint saves)."""
         self.network.copy_to([f.classifier.net for f in self.filters])
