@@ -5,6 +5,7 @@ before anything is created."""
 
 from __future__ import annotations
 
+import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -61,7 +62,7 @@ def build_parser() -> OneLineParser:
     return parser
 
 
-def parse_args(argv: Sequence[str] | None = None):
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     """Parse and check the command line; bad values exit with code 2 and one line."""
     from analysis.figures import resolve_labels
 

@@ -57,7 +57,7 @@ HUE_NAMES = {"algorithm": "Algorithm", "noise": "Noise", "budget": "Budget",
              "pretrain_size": "Pretrain size"}
 
 
-def hue_label(hue: str, value) -> str:
+def hue_label(hue: str, value: str | float | None) -> str:
     """Legend text of one hue value: paper names for algorithms, ``"30%"`` for noise rates,
     ``"unlimited"`` for a ``None`` budget."""
     if hue == "algorithm":
@@ -92,7 +92,7 @@ def ordered_values(hue: str) -> list:
     return sorted(values, key=_order_key)
 
 
-def ordered_color(hue: str, value) -> tuple:
+def ordered_color(hue: str, value: float | None) -> tuple:
     """The colour of ``value`` of the ordered condition ``hue``: the same in every figure."""
     import matplotlib
 
@@ -104,7 +104,7 @@ def ordered_color(hue: str, value) -> tuple:
     return tuple(matplotlib.colormaps[ORDERED_CMAP](low + (high - low) * position))
 
 
-def ordered_marker(hue: str, value) -> str:
+def ordered_marker(hue: str, value: float | None) -> str:
     """The marker of ``value`` of the ordered condition ``hue`` (same in every figure)."""
     values = ordered_values(hue)
     index = values.index(value) if value in values else len(values)

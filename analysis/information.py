@@ -43,6 +43,7 @@ import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -55,6 +56,9 @@ from candere.algorithms import ALGORITHM_COLORS, ALGORITHM_LABELS, get_algorithm
 from candere.domains import get_domain
 from tune_configs.figures import CONDITION_KEYS, RETURN
 from tune_configs.variants import variant_settings
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure as MplFigure
 
 LN2 = math.log(2.0)
 USED = "feedback/used"
@@ -71,7 +75,7 @@ SCORE_COLUMNS = ("n_seeds", "final", "final_low", "final_high", "area", "area_lo
 # --- capacities ------------------------------------------------------------------------------
 
 
-def binary_entropy(p) -> np.ndarray:
+def binary_entropy(p: float | np.ndarray) -> np.ndarray:
     """``H2(p) = -p log2 p - (1 - p) log2 (1 - p)`` in bits, elementwise (0 at 0 and 1)."""
     p = np.asarray(p, dtype=np.float64)
     if np.any((p < 0) | (p > 1)):
@@ -274,7 +278,7 @@ def information_table(wide: pd.DataFrame, last_frac: float = FINAL_FRAC, n_resam
     return pd.DataFrame(rows, columns=columns)
 
 
-def plot_information(table: pd.DataFrame, note: str | None = None):
+def plot_information(table: pd.DataFrame, note: str | None = None) -> tuple[MplFigure, np.ndarray]:
     """Final return (left) and area under the curve (right) against teacher bits (log axis),
     one row of panels per domain, one point per condition with its 95 % CI; colour = algorithm
     (:data:`candere.algorithms.ALGORITHM_COLORS`), marker = noise rate; points of equal bits are

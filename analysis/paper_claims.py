@@ -33,7 +33,7 @@ UNLEARN_MIN_DROP = {"cartpole": 100.0, "doorkey": 0.1, "lunarlander": 50.0}
 """Smallest drop (return units) from the best window to the final window called unlearning."""
 
 
-def condition(label: str, panel: int, hue_value) -> dict:
+def condition(label: str, panel: int, hue_value: str | float | None) -> dict:
     """The condition of figure ``label``'s panel number ``panel`` whose hue equals
     ``hue_value`` (from :data:`tune_configs.figures.FIGURES`)."""
     spec = FIGURES[label].panels[panel]

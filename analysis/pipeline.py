@@ -13,7 +13,7 @@ from analysis.aggregate import aggregate_curves, coverage
 from analysis.claims import ClaimData, check_claims
 from analysis.figures import ALGORITHM_COLORS, draw_all, labels_with_results, plot_figure, save_figure
 from analysis.information import write_information
-from analysis.load import NoResultsError, finished, load_results
+from analysis.load import NoResultsError, Results, finished, load_results
 from analysis.paper_claims import paper_claims
 from analysis.reading_study import write_reading_study
 from analysis.report import ReportInputs, write_report
@@ -88,7 +88,7 @@ def smoke_experiments(trials: pd.DataFrame) -> list[str]:
     return sorted(name for name in used if re.search(r"-smoke(?:-|$)", name))
 
 
-def complete_trials(results, wide: pd.DataFrame | None = None) -> pd.DataFrame:
+def complete_trials(results: Results, wide: pd.DataFrame | None = None) -> pd.DataFrame:
     """The rows of ``wide`` (default ``results.wide``) whose trial ran every planned step
     (``last_step`` reached the config's ``steps``): a grid still running must not count
     half-run seeds."""

@@ -18,6 +18,7 @@ trials alone, so each claim's verdict can be read across the sizes.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -204,8 +205,8 @@ def ladder_claims_markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
-def draw_ladder(table: pd.DataFrame, out_dir: str | Path, colors: dict, formats=("png",),
-                dpi: int = 120) -> list[Path]:
+def draw_ladder(table: pd.DataFrame, out_dir: str | Path, colors: dict[str, str],
+                formats: Sequence[str] = ("png",), dpi: int = 120) -> list[Path]:
     """``size_ladder.<format>``: one panel per noise rate, rungs on x, mean final return with its
     interval per algorithm (offset sideways so the intervals do not hide each other). Returns
     the written files ([] for an empty table)."""

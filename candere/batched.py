@@ -50,8 +50,9 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import torch
@@ -67,6 +68,9 @@ from candere.learners.coach import act_rows
 from candere.learners.stacked import StackedClassifier, StackedCoach, StackedTamer
 from candere.metrics import EVAL_METRICS
 from candere.run import NAN, Run, _WindowStats, filter_metrics
+
+if TYPE_CHECKING:
+    from candere.teachers import Teacher
 
 
 class LanesSelection(NamedTuple):
@@ -105,7 +109,8 @@ class BatchedRun:
         device: where the stacked networks live: ``"cpu"`` (default), ``"cuda"``, ``"auto"``.
     """
 
-    def __init__(self, config: RunConfig, seeds, teacher=None, device: str | None = "cpu"):
+    def __init__(self, config: RunConfig, seeds: Sequence[int], teacher: Teacher | None = None,
+                 device: str | None = "cpu"):
         from candere.teachers import Teacher
 
         built = time.perf_counter()

@@ -126,7 +126,7 @@ def pretrain_classifier(
 
 
 @torch.no_grad()
-def predicted_labels(classifier: FeedbackClassifier, states, actions) -> np.ndarray:
+def predicted_labels(classifier: FeedbackClassifier, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
     """The classifier's most likely label in {-1, +1} for each pair, shape ``(n,)``."""
     logits = classifier(torch.as_tensor(states, dtype=torch.float32), torch.as_tensor(actions))
     return np.where(logits.argmax(dim=1).numpy() == 1, 1, -1)

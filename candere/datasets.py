@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from candere.domains import Domain
+from candere.domains import Domain, Expert
 from candere.noise import SymmetricNoise
 
 
@@ -40,7 +40,7 @@ class LabelledPairs:
         return len(self.actions)
 
 
-def label_every_action(states: np.ndarray, teacher, n_actions: int
+def label_every_action(states: np.ndarray, teacher: Expert, n_actions: int
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every action of every state with the teacher's label (the paper's augmentation).
 
@@ -57,7 +57,7 @@ def label_every_action(states: np.ndarray, teacher, n_actions: int
 
 def build_pretraining_dataset(
     domain: Domain,
-    teacher,
+    teacher: Expert,
     n_states: int,
     rng: np.random.Generator,
     label_noise: float = 0.0,

@@ -19,9 +19,12 @@ step), so every return is identical to the per-environment evaluation.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from candere.domains import Domain
 
 
 class Episodes(Protocol):
@@ -68,7 +71,7 @@ class GymEpisodes:
             env.close()
 
 
-def make_episodes(domain, n: int, vector: bool = True) -> Episodes:
+def make_episodes(domain: Domain, n: int, vector: bool = True) -> Episodes:
     """``n`` evaluation episodes of ``domain`` (a :class:`candere.domains.Domain`): its NumPy
     vector episodes where it has them (``domain.make_episodes``) and ``vector`` is true, else
     :class:`GymEpisodes` of its ``make_env``."""

@@ -20,11 +20,14 @@ start applies to them.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
 from candere.noise import NoiseModel, margin_uncertainty
+
+if TYPE_CHECKING:
+    from candere.teachers import Teacher
 
 
 @dataclass(frozen=True)
@@ -53,7 +56,7 @@ class FeedbackSource(Protocol):
         ...
 
 
-def check_label(label, step: int) -> int:
+def check_label(label: object, step: int) -> int:
     """``label`` as an int in {-1, +1}; anything else is an error naming the step."""
     if label not in (-1, 1) or isinstance(label, bool):
         raise ValueError(f"a feedback label must be -1 or +1, got {label!r} at step {step}")
@@ -81,7 +84,7 @@ class FeedbackChannel:
 
     def __init__(
         self,
-        teacher,
+        teacher: Teacher,
         noise: NoiseModel,
         rng: np.random.Generator,
         frequency: int = 10,

@@ -66,7 +66,9 @@ class SymmetricNoise(NoiseModel):
     def mean_rate(self) -> float:
         return self.p
 
-    def flip_probabilities(self, true_labels, uncertainty=None):
+    def flip_probabilities(
+        self, true_labels: np.ndarray, uncertainty: np.ndarray | None = None
+    ) -> np.ndarray:
         return np.full(np.shape(true_labels), self.p)
 
     def __repr__(self) -> str:
@@ -88,7 +90,9 @@ class AsymmetricNoise(NoiseModel):
     def mean_rate(self) -> float:
         return 0.5 * (self.p_positive + self.p_negative)
 
-    def flip_probabilities(self, true_labels, uncertainty=None):
+    def flip_probabilities(
+        self, true_labels: np.ndarray, uncertainty: np.ndarray | None = None
+    ) -> np.ndarray:
         return np.where(np.asarray(true_labels) > 0, self.p_positive, self.p_negative)
 
     def __repr__(self) -> str:
@@ -137,7 +141,9 @@ class StateDependentNoise(NoiseModel):
     def mean_rate(self) -> float:
         return self._mean_rate
 
-    def flip_probabilities(self, true_labels, uncertainty=None):
+    def flip_probabilities(
+        self, true_labels: np.ndarray | None, uncertainty: np.ndarray | None = None
+    ) -> np.ndarray:
         if uncertainty is None:
             raise ValueError("StateDependentNoise needs the expert's uncertainty at each state")
         u = np.clip(np.asarray(uncertainty, dtype=np.float64), 0.0, 1.0)

@@ -29,6 +29,8 @@ Assumptions, and where the estimate is biased:
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from candere.classifier import FeedbackClassifier, predicted_labels, pretrain_classifier
@@ -57,8 +59,8 @@ def noise_rate_from_disagreement(disagreement: float, accuracy: float) -> float:
 
 
 def cross_validated_accuracy(
-    make_classifier, states: np.ndarray, actions: np.ndarray, labels: np.ndarray,
-    rng: np.random.Generator, folds: int = CV_FOLDS, **pretrain_kwargs,
+    make_classifier: Callable[[], FeedbackClassifier], states: np.ndarray, actions: np.ndarray,
+    labels: np.ndarray, rng: np.random.Generator, folds: int = CV_FOLDS, **pretrain_kwargs,
 ) -> float:
     """Accuracy of the classifier recipe on held-out pretraining pairs (k-fold, by state).
 

@@ -18,6 +18,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -29,9 +30,9 @@ from candere.classwise import ClassWiseFilter
 from candere.config import ESTIMATE, EVAL_POLICIES, RunConfig
 from candere.coteaching import CoTeachingFilter
 from candere.datasets import build_pretraining_dataset
-from candere.domains import get_domain
+from candere.domains import Domain, get_domain
 from candere.evaluation import lockstep_returns, make_episodes
-from candere.feedback import FeedbackChannel
+from candere.feedback import FeedbackChannel, FeedbackSource
 from candere.filter import NoiseFilter, PassThroughFilter, Selection, selection_metrics
 from candere.learners import CoachLearner, TamerLearner
 from candere.learners.references import ClassifierPolicy, behaviour_clone
@@ -46,6 +47,9 @@ from candere.noise import (
 from candere.noise_estimate import NoiseRateEstimator, cross_validated_accuracy
 from candere.posterior import PosteriorFilter
 
+if TYPE_CHECKING:
+    from candere.teachers import Teacher
+
 NAN = float("nan")
 _STREAMS = ("env", "policy", "channel", "sample", "pretrain", "eval", "torch", "noise", "estimate")
 """Independent random streams spawned from the run's seed, one per consumer."""
@@ -59,7 +63,8 @@ def run_generators(seed: int) -> dict[str, np.random.Generator]:
     return {name: np.random.default_rng(child) for name, child in zip(_STREAMS, children, strict=True)}
 
 
-def build_noise_model(config: RunConfig, domain, teacher, rng: np.random.Generator) -> NoiseModel:
+def build_noise_model(config: RunConfig, domain: Domain, teacher: Teacher,
+                      rng: np.random.Generator) -> NoiseModel:
     """The feedback noise model the config names."""
     if config.noise_model == "symmetric":
         return SymmetricNoise(config.noise)
@@ -68,7 +73,7 @@ def build_noise_model(config: RunConfig, domain, teacher, rng: np.random.Generat
     return StateDependentNoise(config.noise, reference_uncertainty(domain, teacher, rng))
 
 
-def reference_uncertainty(domain, teacher, rng: np.random.Generator) -> np.ndarray:
+def reference_uncertainty(domain: Domain, teacher: Teacher, rng: np.random.Generator) -> np.ndarray:
     """The expert's margin uncertainty in [0, 1] at :data:`STATE_DEPENDENT_REFERENCE_STATES`
     states of ``domain``'s pretraining sampler drawn with ``rng``, shape ``(500,)``: the
     reference a state-dependent noise model is calibrated on."""
@@ -76,7 +81,8 @@ def reference_uncertainty(domain, teacher, rng: np.random.Generator) -> np.ndarr
     return margin_uncertainty(teacher.action_probabilities(states))
 
 
-def build_learner(config: RunConfig, domain, input_dim: int | None = None):
+def build_learner(config: RunConfig, domain: Domain,
+                  input_dim: int | None = None) -> CoachLearner | TamerLearner:
     """The learner of the (resolved) config's algorithm (COACH actor or TAMER H-model).
 
     ``input_dim``: length of the learner's input (default: the domain's observation size).
@@ -176,7 +182,8 @@ class Run:
             labels only. Default: the record of ``config.teacher_record`` if set, else none.
     """
 
-    def __init__(self, config: RunConfig, teacher=None, source=None):
+    def __init__(self, config: RunConfig, teacher: Teacher | None = None,
+                 source: FeedbackSource | None = None):
         from candere.teachers import Teacher
 
         built = time.perf_counter()

@@ -17,6 +17,7 @@ kept here: they are read from :mod:`candere.domains` and :mod:`candere.algorithm
 from __future__ import annotations
 
 import itertools
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from candere.algorithms import ALGORITHM_LABELS as ALGORITHM_LABELS  # re-exported for the analysis
@@ -104,7 +105,7 @@ def condition_key(condition: dict) -> tuple:
     return tuple(condition[key] for key in CONDITION_KEYS)
 
 
-def unique_conditions(conditions) -> list[dict]:
+def unique_conditions(conditions: Iterable[dict]) -> list[dict]:
     """Drop repeated conditions, keeping the first occurrence's order."""
     seen, out = set(), []
     for condition in conditions:

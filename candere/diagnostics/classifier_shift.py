@@ -28,7 +28,7 @@ from candere.classifier import FeedbackClassifier, predicted_labels, pretrain_cl
 from candere.cli import HelpFormatter, OneLineParser, plain
 from candere.config import RunConfig
 from candere.datasets import build_pretraining_dataset, label_every_action
-from candere.domains import APPENDIX_SAMPLER, Domain, get_domain
+from candere.domains import APPENDIX_SAMPLER, Domain, Encoder, Expert, get_domain
 
 Policy = Callable[[np.ndarray, np.random.Generator], int]
 
@@ -48,7 +48,8 @@ def rollout_states(domain: Domain, policy: Policy, n: int, rng: np.random.Genera
     return np.asarray(states, dtype=np.float32)
 
 
-def evaluation_states(domain: Domain, teacher, n: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+def evaluation_states(domain: Domain, teacher: Expert, n: int,
+                      rng: np.random.Generator) -> dict[str, np.ndarray]:
     """``n`` states of each distribution the classifier is scored on, by name."""
     def random_policy(obs, r):
         return int(r.integers(domain.n_actions))
@@ -66,14 +67,14 @@ def evaluation_states(domain: Domain, teacher, n: int, rng: np.random.Generator)
     }
 
 
-def learner_encoder(config: RunConfig, domain: Domain):
+def learner_encoder(config: RunConfig, domain: Domain) -> Encoder:
     """The frozen map from raw observations to what the run's classifier sees (its input)."""
     learner_input = domain.learner_input(config.observation)
     return learner_input.build_encoder() if learner_input.build_encoder else (lambda obs: obs)
 
 
-def pair_accuracy(classifier: FeedbackClassifier, teacher, states: np.ndarray, n_actions: int,
-                  encode=None) -> float:
+def pair_accuracy(classifier: FeedbackClassifier, teacher: Expert, states: np.ndarray, n_actions: int,
+                  encode: Encoder | None = None) -> float:
     """Share of (state, action) pairs, every action of every state, whose predicted label is
     the expert's (+1 for its action, -1 for the others). ``encode``: the classifier's input
     map (default: the raw observation)."""
@@ -82,7 +83,8 @@ def pair_accuracy(classifier: FeedbackClassifier, teacher, states: np.ndarray, n
     return float((predicted_labels(classifier, inputs, pair_actions) == truth).mean())
 
 
-def pretrained_classifier(config: RunConfig, domain: Domain, teacher, seed: int) -> FeedbackClassifier:
+def pretrained_classifier(config: RunConfig, domain: Domain, teacher: Expert,
+                          seed: int) -> FeedbackClassifier:
     """A classifier pretrained as a run with ``config`` and ``seed`` would pretrain it (same
     dataset size, sampler, loss and optimiser settings; its own generator from ``seed``)."""
     rng = np.random.default_rng(seed)
@@ -100,7 +102,7 @@ def pretrained_classifier(config: RunConfig, domain: Domain, teacher, seed: int)
 
 
 def shift_table(domain_name: str, samplers: list[str], sizes: list[int], seeds: int,
-                n_states: int = 3000, teacher=None) -> list[dict]:
+                n_states: int = 3000, teacher: Expert | None = None) -> list[dict]:
     """Rows ``{"sampler", "pretrain_size", <distribution>: mean accuracy}``, one per
     (sampler, size); accuracy in [0, 1] averaged over ``seeds`` pretraining seeds."""
     from candere.teachers import Teacher

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Iterable
 from typing import NamedTuple
 
 import numpy as np
@@ -38,7 +39,7 @@ class UpdateResult(NamedTuple):
     softmax policy (TAMER)."""
 
 
-def build_optimizer(name: str, parameters, lr: float) -> torch.optim.Optimizer:
+def build_optimizer(name: str, parameters: Iterable[torch.nn.Parameter], lr: float) -> torch.optim.Optimizer:
     """The actor's optimiser ``name`` (one of :data:`ACTOR_OPTIMIZERS`) over ``parameters``."""
     if name == "adam":
         return torch.optim.Adam(parameters, lr=lr, foreach=True)

@@ -17,6 +17,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from candere.buffer import FeedbackBatch
 from candere.classifier import FeedbackClassifier
 from candere.learners.base import UpdateResult
 from candere.learners.coach import act_rows
@@ -66,7 +67,7 @@ class ClassifierPolicy:
         actions, log_probs = act_rows(self.action_probabilities(obs[None]), [rng])
         return int(actions[0]), float(log_probs[0])
 
-    def update(self, batch, current_obs=None) -> UpdateResult:
+    def update(self, batch: FeedbackBatch, current_obs: np.ndarray | None = None) -> UpdateResult:
         """Never called (a reference receives no feedback); an error if it is."""
         raise RuntimeError("the classifier reference does not learn from feedback")
 

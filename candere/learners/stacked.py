@@ -22,6 +22,7 @@ run's state is the list of its seeds' single-seed states.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -102,7 +103,8 @@ class _StackedNetwork:
     """A stacked network with its optimiser (one step updates every seed)."""
 
     def __init__(self, networks: list[nn.Sequential], optimizer: str, lr: float,
-                 device: torch.device | str, optimizer_factory=None):
+                 device: torch.device | str,
+                 optimizer_factory: Callable[[list[nn.Parameter]], torch.optim.Optimizer] | None = None):
         self.device = torch.device(device)
         self.network = StackedMLP(networks, self.device)
         self.params = self.network.ordered_parameters()

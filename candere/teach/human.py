@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from candere.domains import Expert
 from candere.teachers.record import RecordWriter
 
 MIN_SPEED, MAX_SPEED = 0.25, 60.0
@@ -76,7 +77,7 @@ class HumanTeacher:
         clock: monotonic clock in seconds (tests pass a fake one).
     """
 
-    def __init__(self, expert, record: RecordWriter | None = None,
+    def __init__(self, expert: Expert, record: RecordWriter | None = None,
                  window: Callable[[], list] | None = None, speed: float = 4.0,
                  heartbeat_timeout: float = 3.0, clock: Callable[[], float] = time.monotonic):
         self.expert = expert

@@ -5,9 +5,13 @@ from __future__ import annotations
 import hashlib
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
+
+if TYPE_CHECKING:
+    from stable_baselines3 import PPO
 
 EXPERTS_DIR = Path(__file__).resolve().parent / "experts"
 MANIFEST_PATH = EXPERTS_DIR / "manifest.json"
@@ -47,7 +51,7 @@ class Teacher:
     import of this module).
     """
 
-    def __init__(self, domain: str, model) -> None:
+    def __init__(self, domain: str, model: PPO) -> None:
         self.domain = domain
         self.model = model
         self.policy = model.policy

@@ -8,6 +8,7 @@ ReLU) and RL Zoo for the optimisation settings the issue lists; the differences 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
 from torch import nn
@@ -48,7 +49,7 @@ class PPOSettings:
         """Plain dict for the manifest."""
         return asdict(self)
 
-    def ppo_kwargs(self, grid_shape=None) -> dict:
+    def ppo_kwargs(self, grid_shape: Sequence[int] | None = None) -> dict:
         """Keyword arguments for ``PPO(policy, env, **kwargs)``."""
 
         def schedule(value: float, linear: bool):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import gymnasium as gym
 import numpy as np
 import torch
@@ -22,7 +24,8 @@ class GridCNN(BaseFeaturesExtractor):
     5x5 grid it would shrink the map below the third kernel. Output: ``features_dim`` floats.
     """
 
-    def __init__(self, observation_space: gym.spaces.Box, grid_shape=(5, 5, 3), features_dim: int = 64):
+    def __init__(self, observation_space: gym.spaces.Box, grid_shape: Sequence[int] = (5, 5, 3),
+                 features_dim: int = 64):
         super().__init__(observation_space, features_dim)
         self.grid_shape = tuple(grid_shape)
         height, width, channels = self.grid_shape

@@ -30,6 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+from candere.domains import Domain
+
 RECORD_FORMAT = "candere-teaching-record"
 RECORD_VERSION = 1
 HEADER_FILE = "record.json"
@@ -159,7 +161,7 @@ class RecordedTeacher:
         self.mismatches = 0
 
     @classmethod
-    def load(cls, directory: str | Path, domain) -> RecordedTeacher:
+    def load(cls, directory: str | Path, domain: Domain) -> RecordedTeacher:
         """The record in ``directory``, checked against ``domain`` (a :class:`candere.domains.Domain`)."""
         header = read_header(directory)
         expected = (("domain", domain.name), ("obs_dim", domain.obs_dim), ("n_actions", domain.n_actions))

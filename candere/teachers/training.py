@@ -6,6 +6,7 @@ import copy
 import json
 import platform
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -15,8 +16,11 @@ from candere.domains import get_domain
 from candere.teachers.expert import MANIFEST_PATH, Teacher, expert_path, read_manifest, sha256_of
 from candere.teachers.hyperparameters import expert_settings
 
+if TYPE_CHECKING:
+    from stable_baselines3 import PPO
 
-def train_expert(name: str, seed: int = 0, total_timesteps: int | None = None):
+
+def train_expert(name: str, seed: int = 0, total_timesteps: int | None = None) -> PPO:
     """Train the PPO expert ``name``: a domain (settings of ``PPO_SETTINGS``) or a feature
     expert of ``FEATURE_EXPERTS`` (trained on its domain for its CNN features).
 
@@ -111,7 +115,7 @@ def library_versions() -> dict[str, str]:
 
 
 def save_expert(
-    model, name: str, seed: int, eval_episodes: int = 100, manifest_path: Path = MANIFEST_PATH
+    model: PPO, name: str, seed: int, eval_episodes: int = 100, manifest_path: Path = MANIFEST_PATH
 ) -> dict:
     """Save ``model`` as the committed expert ``name`` and record it in the manifest.
 

@@ -25,6 +25,7 @@ import json
 import logging
 import os
 import sys
+from typing import TextIO
 
 from candere.cli import OneLineParser, plain
 from candere.tune.batching import group_seeds
@@ -235,7 +236,7 @@ def subset_suffix(only: dict[str, list[str]]) -> str:
     return "-only-" + "-".join(parts)
 
 
-def list_grids(out=None) -> None:
+def list_grids(out: TextIO | None = None) -> None:
     """Print every grid with its trial count and estimated CPU-hours per preset."""
     out = out or sys.stdout
     from tune_configs.grids import grids

@@ -17,6 +17,7 @@ import contextlib
 import logging
 import os
 import socket
+from collections.abc import Iterator
 
 LEAN_SYSTEM_CONFIG = {"enable_metrics_collection": False, "enable_worker_prestart": False,
                       "prestart_worker_first_driver": False}
@@ -53,7 +54,7 @@ def check_reachable(address: str, timeout: float = 3.0) -> None:
 
 
 @contextlib.contextmanager
-def lean_ray(quiet: bool = True):
+def lean_ray(quiet: bool = True) -> Iterator[None]:
     """While active, a local ``ray.init`` starts no autoscaler monitor, no log monitor (if
     ``quiet``: worker output is not shown anyway) and the dashboard processes in minimal mode.
 

@@ -15,6 +15,7 @@ import posixpath
 from dataclasses import dataclass, field
 
 from ray import tune
+from ray.tune.experiment import Trial
 
 from candere.tune.progress import ProgressLine
 from candere.tune.results import DedupJsonLoggerCallback
@@ -94,7 +95,7 @@ class Outcome:
         return not self.errors and self.unfinished == 0
 
 
-def trial_dirname(trial) -> str:
+def trial_dirname(trial: Trial) -> str:
     """Trial folder names that say what the trial is (Tune's ``trial_dirname_creator``)."""
     return trial_folder_name(trial.trial_id, trial.config)
 

@@ -36,7 +36,9 @@ import os
 import struct
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ray.tune.experiment import Trial
 from ray.tune.logger import LoggerCallback
@@ -52,6 +54,11 @@ from candere.tune.tracking import (
     trial_series,
 )
 from candere.tune.trial import reached_last_step, result_rows
+
+if TYPE_CHECKING:
+    from mlflow import MlflowClient
+    from tensorboardX.event_file_writer import EventsWriter
+    from wandb.sdk.wandb_run import Run as WandbRun
 
 logger = logging.getLogger(__name__)
 
@@ -299,7 +306,7 @@ class TensorBoardLogger(SeriesLogger):
 
         return Event(wall_time=time.time(), step=step, summary=summary)
 
-    def write(self, handle, series: Series, iteration: int, step: int,
+    def write(self, handle: EventsWriter, series: Series, iteration: int, step: int,
               metrics: dict[str, float]) -> None:
         """All of the iteration's scalars as one event (so it is written whole or not)."""
         from tensorboardX.proto.summary_pb2 import Summary
@@ -314,7 +321,7 @@ class TensorBoardLogger(SeriesLogger):
         for handle in handles:
             handle.flush()
 
-    def close_series(self, handle, series: Series | None, status: str) -> None:
+    def close_series(self, handle: EventsWriter, series: Series | None, status: str) -> None:
         """Close the event file."""
         handle.close()
 
@@ -357,7 +364,7 @@ class MLflowLogger(SeriesLogger):
     def _experiment_name(self) -> str:
         return os.environ.get("MLFLOW_EXPERIMENT_NAME") or self.experiment_name
 
-    def client(self):
+    def client(self) -> MlflowClient:
         """The ``MlflowClient`` and the experiment id (created on first use)."""
         if self._client is None:
             quick_mlflow_requests()
@@ -396,7 +403,7 @@ class MLflowLogger(SeriesLogger):
             client.log_batch(run_id, params=params[start:start + self.MAX_PARAMS])
         return run_id, logged
 
-    def write(self, handle, series: Series, iteration: int, step: int,
+    def write(self, handle: str, series: Series, iteration: int, step: int,
               metrics: dict[str, float]) -> None:
         """One ``log_batch`` with every metric of the iteration (``training_iteration`` too),
         sent in the background (MLflow's ``synchronous=False``) once the run's previous one
@@ -420,7 +427,7 @@ class MLflowLogger(SeriesLogger):
         """Forget the run: the tracking server failed, another request would wait for it."""
         self._pending.pop(handle, None)
 
-    def close_series(self, handle, series: Series | None, status: str) -> None:
+    def close_series(self, handle: str, series: Series | None, status: str) -> None:
         """FINISHED, FAILED or KILLED (a stopped trial; its run is set running on resume),
         after its last iteration arrived."""
         self._settle(handle)
@@ -431,7 +438,7 @@ class MLflowLogger(SeriesLogger):
 # --- Weights & Biases ------------------------------------------------------------------------
 
 
-def wandb_records(path: str | Path):
+def wandb_records(path: str | Path) -> Iterator[bytes]:
     """The records of a W&B run file (``run-<id>.wandb``: a 7-byte header, then LevelDB-log
     blocks of 32 KiB); a record cut short by a kill ends it."""
     data = Path(path).read_bytes()
@@ -548,11 +555,11 @@ class WandbLogger(SeriesLogger):
             logged = set(range(1, int(run.step or 0)))
         return run, logged
 
-    def write(self, handle, series: Series, iteration: int, step: int,
+    def write(self, handle: WandbRun, series: Series, iteration: int, step: int,
               metrics: dict[str, float]) -> None:
         """``run.log(metrics, step=iteration)``."""
         handle.log({**metrics, ITERATION: iteration}, step=iteration)
 
-    def close_series(self, handle, series: Series | None, status: str) -> None:
+    def close_series(self, handle: WandbRun, series: Series | None, status: str) -> None:
         """``run.finish`` (exit code 1 for a failed trial)."""
         handle.finish(exit_code=1 if status == FAILED else 0)

@@ -16,6 +16,7 @@ import sys
 import time
 from collections import deque
 from collections.abc import Callable
+from typing import TextIO
 
 from ray import tune
 from ray.tune.experiment import Trial
@@ -80,7 +81,7 @@ def format_progress(name: str, done: int, total: int, running: int, pending: int
     return wordings[-1][-room:]
 
 
-def terminal_width(stream) -> int:
+def terminal_width(stream: TextIO) -> int:
     """Columns of the terminal ``stream`` writes to (80 if it cannot be told)."""
     try:
         return os.get_terminal_size(stream.fileno()).columns
@@ -102,7 +103,7 @@ class ProgressLine(tune.Callback):
     """
 
     def __init__(self, name: str, total_trials: int, total_steps: int, interval: float = 30.0,
-                 stream=None, clock: Callable[[], float] = time.monotonic,
+                 stream: TextIO | None = None, clock: Callable[[], float] = time.monotonic,
                  rate_window: float = RATE_WINDOW):
         self.name = name
         self.total_trials = total_trials

@@ -17,6 +17,7 @@ import json
 import logging
 from pathlib import Path
 
+from ray.tune.experiment import Trial
 from ray.tune.logger import JsonLoggerCallback
 from ray.tune.result import EXPR_RESULT_FILE, TRAINING_ITERATION
 
@@ -58,7 +59,7 @@ class DedupJsonLoggerCallback(JsonLoggerCallback):
         super().__init__()
         self._written: dict = {}
 
-    def log_trial_start(self, trial) -> None:
+    def log_trial_start(self, trial: Trial) -> None:
         """Open (and restore) the trial's file as Tune does, then clean it."""
         super().log_trial_start(trial)
         self._trial_files[trial].close()
@@ -68,7 +69,7 @@ class DedupJsonLoggerCallback(JsonLoggerCallback):
         self._written[trial] = iterations
         self._trial_files[trial] = path.open("at")
 
-    def log_trial_result(self, iteration: int, trial, result: dict) -> None:
+    def log_trial_result(self, iteration: int, trial: Trial, result: dict) -> None:
         """Append ``result``; a training iteration already in the file has its stored line
         removed first (the re-reported row replaces it)."""
         if trial not in self._trial_files:

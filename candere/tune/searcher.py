@@ -60,7 +60,7 @@ class TrialListSearcher(Searcher):
             self.set_state(pickle.load(handle))
 
 
-def repair_state(fs, folder: str, trials: list[dict], handed_out: int) -> str | None:
+def repair_state(fs: pafs.FileSystem, folder: str, trials: list[dict], handed_out: int) -> str | None:
     """Rewrite the newest ``searcher-state-*.pkl`` in ``folder`` (a pyarrow filesystem path)
     if it cannot be unpickled (a kill of the driver while Tune wrote it leaves it empty or
     cut short), as the state of a searcher that handed out the first ``handed_out`` of

@@ -19,6 +19,7 @@ import functools
 import os
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import torch
 from ray import tune
@@ -26,11 +27,14 @@ from ray import tune
 from candere.provenance import COMMIT_KEY, source_commit
 from candere.tune.trial import DONE, split_config
 
+if TYPE_CHECKING:
+    from candere.teachers import Teacher
+
 CHECKPOINT_FILE = "run.pt"
 
 
 @functools.lru_cache(maxsize=8)
-def cached_teacher(domain: str):
+def cached_teacher(domain: str) -> Teacher:
     """The committed expert of ``domain``, loaded once per worker process.
 
     The teacher is deterministic and holds no state that a run changes, so reusing it
