@@ -181,6 +181,26 @@ def test_list_prints_every_grid_with_counts_and_cost(capsys):
     assert "CPU-h" in out and "smoke trials" in out and "paper trials" in out
 
 
+def test_list_with_a_size_prices_the_grids_run_at_that_size(capsys):
+    """fig:exp1 (CartPole, 10 conditions) with ``--size linear2``: at the local preset 3 seeds
+    a condition, one per trial (1024 wide runs unbatched), each 0.5 s of setup + 15,000 steps
+    x 31.8 ms + 15 iterations x 0.03 s = 477.95 s, so 30 trials and 3.98 CPU-hours; at the
+    paper preset 10 seeds of 30,000 steps, 955.4 s each: 100 trials, 26.54 CPU-hours."""
+    assert cli.main(["list", "--size", "linear2"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("--size linear2: the appendix's")
+    row = next(line.split() for line in out.splitlines() if line.startswith("fig:exp1 "))
+    assert row[1] == "10" and row[4:] == ["30", "3.98", "100", "26.54"]
+
+
+def test_list_refuses_an_unknown_size_naming_the_known_ones(capsys):
+    with pytest.raises(SystemExit) as stopped:
+        cli.main(["list", "--size", "huge"])
+    assert stopped.value.code == 2
+    error = capsys.readouterr().err
+    assert "invalid choice: 'huge'" in error and "'linear2', 'hidden2'" in error
+
+
 def test_dry_run_prints_one_config_per_trial(capsys):
     assert cli.main(["fig_exp1", "--preset", "smoke", "--dry-run"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()

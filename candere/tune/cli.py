@@ -236,26 +236,47 @@ def subset_suffix(only: dict[str, list[str]]) -> str:
     return "-only-" + "-".join(parts)
 
 
-def list_grids(out: TextIO | None = None) -> None:
-    """Print every grid with its trial count and estimated CPU-hours per preset."""
+def list_grids(out: TextIO | None = None, size: str | None = None) -> None:
+    """Print every grid with its trial count and estimated CPU-hours per preset; with
+    ``size`` (a :data:`tune_configs.overrides.SIZES` name), of the grids run with that size's
+    settings (``--size``), seeds grouped as such a run groups them."""
     out = out or sys.stdout
     from tune_configs.grids import grids
     from tune_configs.presets import presets
 
+    overrides = parse_overrides([], size) if size else {}
     names = list(presets())
+    if size:
+        print(f"--size {size}: {SIZES[size].description}", file=out)
     header = f"{'grid':28} {'conds':>5} " + " ".join(f"{n + ' trials':>13} {'CPU-h':>8}"
                                                      for n in names)
     print(header, file=out)
     for grid in grids().values():
         cells = []
         for preset in presets().values():
-            trials = group_seeds(grid.trials(preset), preset.seeds_per_trial)
+            trials = grid.trials(preset)
+            if overrides:
+                trials = apply_overrides(trials, overrides)
+            trials = group_seeds(trials, default_seeds_per_trial(preset.seeds_per_trial, trials))
             cells.append(f"{len(trials):>13} {grid_cpu_hours(trials):>8.2f}")
         print(f"{grid.name:28} {len(grid.conditions):>5} " + " ".join(cells), file=out)
-    print("trials: as the preset groups seeds (--seeds-per-trial; smoke 1, local 10, paper 1). "
+    print("trials: as the preset groups seeds (--seeds-per-trial; smoke 1, local 10, paper 1; "
+          f"one seed per trial for actors {UNBATCHED_WIDTH} wide or wider). "
           "CPU-hours: measured cost model (candere/tune/cost.py), one thread per "
           "trial, seed-batched trials at their measured cost; wall time on N cores is about "
-          "CPU-hours / N.", file=out)
+          "CPU-hours / N." + ("" if size else f" `list --size {'|'.join(SIZES)}` prices the "
+                              "paper's sizes."), file=out)
+
+
+def list_command(argv: list[str]) -> int:
+    """``python -m candere.tune list [--size NAME]``; the exit code (2 for an unknown size)."""
+    parser = OneLineParser(prog="python -m candere.tune list",
+                           description="print every grid's trials and CPU-hours per preset")
+    parser.add_argument("--size", default=None, choices=list(SIZES),
+                        help="price the grids run with this size's settings (as --size does)")
+    args = parser.parse_args(argv)
+    list_grids(size=args.size)
+    return EXIT_OK
 
 
 def _print_outcome(outcome, out=None) -> None:
@@ -373,8 +394,7 @@ def main(argv: list[str] | None = None, *, trainable: type | None = None) -> int
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["list"]:
-        list_grids()
-        return EXIT_OK
+        return list_command(argv[1:])
     args = build_parser().parse_args(argv)
     try:
         return run(args, trainable)
