@@ -46,6 +46,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 from scipy.optimize import minimize_scalar
 from scipy.special import comb, entr
@@ -75,7 +76,7 @@ SCORE_COLUMNS = ("n_seeds", "final", "final_low", "final_high", "area", "area_lo
 # --- capacities ------------------------------------------------------------------------------
 
 
-def binary_entropy(p: float | np.ndarray) -> np.ndarray:
+def binary_entropy(p: npt.ArrayLike) -> np.ndarray:
     """``H2(p) = -p log2 p - (1 - p) log2 (1 - p)`` in bits, elementwise (0 at 0 and 1)."""
     p = np.asarray(p, dtype=np.float64)
     if np.any((p < 0) | (p > 1)):

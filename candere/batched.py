@@ -52,7 +52,7 @@ import dataclasses
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -61,6 +61,7 @@ from candere.buffer import LanesBatch, LanesStorage
 from candere.config import ESTIMATE, EVAL_POLICIES, RunConfig
 from candere.coteaching import CoTeachingFilter
 from candere.evaluation import lanes_lockstep_returns, make_episodes
+from candere.feedback import ScriptedTeacher
 from candere.filter import NoiseFilter, Selection, lanes_selection_metrics, selection_sizes
 from candere.learners import CoachLearner
 from candere.learners.base import ROW_EXACT_WIDTH, inverse_cdf
@@ -68,9 +69,6 @@ from candere.learners.coach import act_rows
 from candere.learners.stacked import StackedClassifier, StackedCoach, StackedTamer
 from candere.metrics import EVAL_METRICS
 from candere.run import NAN, Run, _WindowStats, filter_metrics
-
-if TYPE_CHECKING:
-    from candere.teachers import Teacher
 
 
 class LanesSelection(NamedTuple):
@@ -109,7 +107,7 @@ class BatchedRun:
         device: where the stacked networks live: ``"cpu"`` (default), ``"cuda"``, ``"auto"``.
     """
 
-    def __init__(self, config: RunConfig, seeds: Sequence[int], teacher: Teacher | None = None,
+    def __init__(self, config: RunConfig, seeds: Sequence[int], teacher: ScriptedTeacher | None = None,
                  device: str | None = "cpu"):
         from candere.teachers import Teacher
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
 
 @dataclass(frozen=True)
@@ -121,8 +122,8 @@ class FeedbackBuffer:
         self._next = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
-    def add_pairs(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray,
-                  true_labels: np.ndarray, n_actions: int) -> None:
+    def add_pairs(self, states: np.ndarray, actions: npt.ArrayLike, labels: npt.ArrayLike,
+                  true_labels: npt.ArrayLike, n_actions: int) -> None:
         """Store labelled pairs as one-step events (preloading) with behaviour prob 1/n_actions."""
         log_behaviour = float(np.log(1.0 / n_actions))
         for s, a, f, t in zip(states, actions, labels, true_labels, strict=True):

@@ -20,14 +20,11 @@ start applies to them.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from candere.noise import NoiseModel, margin_uncertainty
-
-if TYPE_CHECKING:
-    from candere.teachers import Teacher
 
 
 @dataclass(frozen=True)
@@ -40,6 +37,21 @@ class Feedback:
     """The label the agent receives, in {-1, +1}."""
     true_label: int
     """The teacher's noise-free label, in {-1, +1}."""
+
+
+class ScriptedTeacher(Protocol):
+    """What the channel and the state-dependent noise model need of a scripted teacher: its
+    action and its action distribution. :class:`candere.teachers.Teacher` (the PPO expert)
+    is one; so is any scripted policy with both methods (it is then a
+    :class:`candere.domains.Expert` too)."""
+
+    def act(self, obs: np.ndarray) -> np.ndarray | int:
+        """An ``int`` for one observation ``(obs_dim,)``, ``(n,)`` ints for a batch."""
+        ...
+
+    def action_probabilities(self, obs: np.ndarray) -> np.ndarray:
+        """Shape ``(n_actions,)`` for one observation, ``(n, n_actions)`` for a batch."""
+        ...
 
 
 @runtime_checkable
@@ -84,7 +96,7 @@ class FeedbackChannel:
 
     def __init__(
         self,
-        teacher: Teacher,
+        teacher: ScriptedTeacher,
         noise: NoiseModel,
         rng: np.random.Generator,
         frequency: int = 10,

@@ -18,7 +18,6 @@ import time
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -32,7 +31,7 @@ from candere.coteaching import CoTeachingFilter
 from candere.datasets import build_pretraining_dataset
 from candere.domains import Domain, get_domain
 from candere.evaluation import lockstep_returns, make_episodes
-from candere.feedback import FeedbackChannel, FeedbackSource
+from candere.feedback import FeedbackChannel, FeedbackSource, ScriptedTeacher
 from candere.filter import NoiseFilter, PassThroughFilter, Selection, selection_metrics
 from candere.learners import CoachLearner, TamerLearner
 from candere.learners.references import ClassifierPolicy, behaviour_clone
@@ -47,9 +46,6 @@ from candere.noise import (
 from candere.noise_estimate import NoiseRateEstimator, cross_validated_accuracy
 from candere.posterior import PosteriorFilter
 
-if TYPE_CHECKING:
-    from candere.teachers import Teacher
-
 NAN = float("nan")
 _STREAMS = ("env", "policy", "channel", "sample", "pretrain", "eval", "torch", "noise", "estimate")
 """Independent random streams spawned from the run's seed, one per consumer."""
@@ -63,7 +59,7 @@ def run_generators(seed: int) -> dict[str, np.random.Generator]:
     return {name: np.random.default_rng(child) for name, child in zip(_STREAMS, children, strict=True)}
 
 
-def build_noise_model(config: RunConfig, domain: Domain, teacher: Teacher,
+def build_noise_model(config: RunConfig, domain: Domain, teacher: ScriptedTeacher,
                       rng: np.random.Generator) -> NoiseModel:
     """The feedback noise model the config names."""
     if config.noise_model == "symmetric":
@@ -73,7 +69,8 @@ def build_noise_model(config: RunConfig, domain: Domain, teacher: Teacher,
     return StateDependentNoise(config.noise, reference_uncertainty(domain, teacher, rng))
 
 
-def reference_uncertainty(domain: Domain, teacher: Teacher, rng: np.random.Generator) -> np.ndarray:
+def reference_uncertainty(domain: Domain, teacher: ScriptedTeacher,
+                          rng: np.random.Generator) -> np.ndarray:
     """The expert's margin uncertainty in [0, 1] at :data:`STATE_DEPENDENT_REFERENCE_STATES`
     states of ``domain``'s pretraining sampler drawn with ``rng``, shape ``(500,)``: the
     reference a state-dependent noise model is calibrated on."""
@@ -182,7 +179,7 @@ class Run:
             labels only. Default: the record of ``config.teacher_record`` if set, else none.
     """
 
-    def __init__(self, config: RunConfig, teacher: Teacher | None = None,
+    def __init__(self, config: RunConfig, teacher: ScriptedTeacher | None = None,
                  source: FeedbackSource | None = None):
         from candere.teachers import Teacher
 

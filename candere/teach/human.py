@@ -24,11 +24,14 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from candere.domains import Expert
 from candere.teachers.record import RecordWriter
+
+if TYPE_CHECKING:
+    from candere.domains import Expert
 
 MIN_SPEED, MAX_SPEED = 0.25, 60.0
 """Allowed speeds, in environment steps per second."""

@@ -27,10 +27,12 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from candere.domains import Domain
+if TYPE_CHECKING:
+    from candere.domains import Domain
 
 RECORD_FORMAT = "candere-teaching-record"
 RECORD_VERSION = 1

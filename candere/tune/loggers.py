@@ -57,8 +57,6 @@ from candere.tune.trial import reached_last_step, result_rows
 
 if TYPE_CHECKING:
     from mlflow import MlflowClient
-    from tensorboardX.event_file_writer import EventsWriter
-    from wandb.sdk.wandb_run import Run as WandbRun
 
 logger = logging.getLogger(__name__)
 
@@ -306,7 +304,7 @@ class TensorBoardLogger(SeriesLogger):
 
         return Event(wall_time=time.time(), step=step, summary=summary)
 
-    def write(self, handle: EventsWriter, series: Series, iteration: int, step: int,
+    def write(self, handle: object, series: Series, iteration: int, step: int,
               metrics: dict[str, float]) -> None:
         """All of the iteration's scalars as one event (so it is written whole or not)."""
         from tensorboardX.proto.summary_pb2 import Summary
@@ -321,7 +319,7 @@ class TensorBoardLogger(SeriesLogger):
         for handle in handles:
             handle.flush()
 
-    def close_series(self, handle: EventsWriter, series: Series | None, status: str) -> None:
+    def close_series(self, handle: object, series: Series | None, status: str) -> None:
         """Close the event file."""
         handle.close()
 
@@ -365,7 +363,8 @@ class MLflowLogger(SeriesLogger):
         return os.environ.get("MLFLOW_EXPERIMENT_NAME") or self.experiment_name
 
     def client(self) -> MlflowClient:
-        """The ``MlflowClient`` and the experiment id (created on first use)."""
+        """The ``MlflowClient``, created on first use with the experiment (whose id it keeps in
+        ``_experiment_id``)."""
         if self._client is None:
             quick_mlflow_requests()
             from mlflow import MlflowClient
@@ -403,7 +402,7 @@ class MLflowLogger(SeriesLogger):
             client.log_batch(run_id, params=params[start:start + self.MAX_PARAMS])
         return run_id, logged
 
-    def write(self, handle: str, series: Series, iteration: int, step: int,
+    def write(self, handle: object, series: Series, iteration: int, step: int,
               metrics: dict[str, float]) -> None:
         """One ``log_batch`` with every metric of the iteration (``training_iteration`` too),
         sent in the background (MLflow's ``synchronous=False``) once the run's previous one
@@ -427,7 +426,7 @@ class MLflowLogger(SeriesLogger):
         """Forget the run: the tracking server failed, another request would wait for it."""
         self._pending.pop(handle, None)
 
-    def close_series(self, handle: str, series: Series | None, status: str) -> None:
+    def close_series(self, handle: object, series: Series | None, status: str) -> None:
         """FINISHED, FAILED or KILLED (a stopped trial; its run is set running on resume),
         after its last iteration arrived."""
         self._settle(handle)
@@ -555,11 +554,11 @@ class WandbLogger(SeriesLogger):
             logged = set(range(1, int(run.step or 0)))
         return run, logged
 
-    def write(self, handle: WandbRun, series: Series, iteration: int, step: int,
+    def write(self, handle: object, series: Series, iteration: int, step: int,
               metrics: dict[str, float]) -> None:
         """``run.log(metrics, step=iteration)``."""
         handle.log({**metrics, ITERATION: iteration}, step=iteration)
 
-    def close_series(self, handle: WandbRun, series: Series | None, status: str) -> None:
+    def close_series(self, handle: object, series: Series | None, status: str) -> None:
         """``run.finish`` (exit code 1 for a failed trial)."""
         handle.finish(exit_code=1 if status == FAILED else 0)
