@@ -12,8 +12,8 @@ a score with no finite value in its window is NaN.
   learning speed and level together);
 - *early* / *late* (:func:`early_score`, :func:`late_score`): mean over the first / last
   ``frac`` (default :data:`TREND_FRAC`, 25 %) of the step span (trend checks);
-- *best* (:func:`best_window_score`): the best mean over any window as wide as ``last_frac``
-  of the steps (unlearning checks);
+- *best* (:func:`best_window_score`): the best mean over any run of consecutive reports as
+  long as the final window's (unlearning checks);
 - *early* / *late by reports* (:func:`early_reports_score`, :func:`late_reports_score`): mean
   over the first / last ``ceil(frac * n)`` reports (default :data:`LOG_PHASE_FRAC`, 30 %;
   ``python -m analysis.run_logs``).
@@ -95,12 +95,18 @@ def late_score(steps: np.ndarray, values: np.ndarray, frac: float = TREND_FRAC) 
 
 def best_window_score(steps: np.ndarray, values: np.ndarray,
                       last_frac: float = FINAL_FRAC) -> float:
-    """The largest mean of ``values`` over a window ``[s, s + last_frac * last]`` starting at
-    a report's step ``s`` (``last`` = the largest step): the best stretch as wide as the
-    final window."""
+    """The largest mean of ``values`` over ``k`` consecutive reports, ``k`` = the number of
+    reports in :func:`final_window` (metric units; NaN values ignored): the best stretch as
+    wide as the final window, which is one of the candidates. Reports in step order.
+
+    Counted in reports so that every candidate holds as many reports as the final window: a
+    window of ``last_frac * last`` steps starting at a report holds one report more than the
+    half-open final window on a regular grid, and near the end fewer (the last report alone),
+    which let one high last report count as the best window."""
     steps, values = np.asarray(steps, dtype=float), np.asarray(values, dtype=float)
-    width = last_frac * steps.max()
-    return max(_finite_mean(values[(steps >= s) & (steps <= s + width)]) for s in steps)
+    values = values[np.argsort(steps, kind="stable")]
+    k = int(final_window(steps, last_frac).sum())
+    return max(_finite_mean(values[start:start + k]) for start in range(len(values) - k + 1))
 
 
 def _phase_length(n_reports: int, frac: float) -> int:

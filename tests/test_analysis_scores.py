@@ -42,11 +42,28 @@ def test_five_report_curve():
     # by reports (30 % of 5 reports -> ceil(1.5) = 2 reports)
     assert early_reports_score(RISING) == pytest.approx(1.5)
     assert late_reports_score(RISING) == pytest.approx(12.0)
-    # best window of width 40 % of 1000 = 400 steps: [400, 800] -> (8 + 16 + 4) / 3
-    assert best_window_score(STEPS, FALLING, last_frac=0.4) == pytest.approx(28 / 3)
+    # best window as long as the final window (40 %: step > 600 -> 800, 1000: 2 reports):
+    # pairs (1, 8), (8, 16), (16, 4), (4, 2) -> (8 + 16) / 2
+    assert best_window_score(STEPS, FALLING, last_frac=0.4) == pytest.approx(12.0)
     assert score(STEPS, FALLING, "final") == 2.0
     with pytest.raises(ValueError, match="unknown score kind"):
         score(STEPS, FALLING, "median")
+
+
+def test_a_high_last_report_alone_is_not_a_best_window():
+    """15 reports every 1000 steps, 50 each but the last, 500: the final window (step > 13,500)
+    is 14,000 and 15,000, (50 + 500) / 2 = 275, and no run of two reports is higher, so the
+    drop from the best window is 0 (a window starting at 15,000 would hold the 500 alone)."""
+    steps = np.arange(1000, 15001, 1000)
+    values = np.full(15, 50.0)
+    values[-1] = 500.0
+    assert final_score(steps, values) == pytest.approx(275.0)
+    assert best_window_score(steps, values) == pytest.approx(275.0)
+    # and at 20,000 steps (final: 19,000 and 20,000) a three-report stretch is not a candidate
+    steps = np.arange(1000, 20001, 1000)
+    values = np.where(np.isin(steps, [5000, 6000, 7000]), [100.0], [10.0])
+    values[5] = 40.0  # step 6000: the best pair is (100, 40) or (40, 100), mean 70
+    assert best_window_score(steps, values) == pytest.approx(70.0)
 
 
 def test_early_late_by_span_and_by_reports_differ_on_uneven_reports():
