@@ -25,7 +25,8 @@ what they could at best have learnt from their teacher:
 An algorithm is credited with what it consumes (:class:`candere.algorithms.AlgorithmSpec`):
 the pretraining set if it uses one (CANDERE's classifier, Preload's buffer, the references),
 the clean start if it has one (``clean_start_unit`` pairs: ``N |A|`` labels, states: ``N``;
-they are the first labels of the budget), and every other label it received as noisy. The
+they are the first labels of the budget; 1 bit each, or ``1 - H2(q)`` with
+``clean_start_noise=pretrain``), and every other label it received as noisy. The
 number of labels is the run's own count (``feedback/used`` at its last report); for a plan,
 ``min(budget, steps // frequency)`` (:func:`planned_labels`).
 
@@ -161,13 +162,13 @@ def state_dependent_reference(domain: str, mean_rate: float, seed: int = 0) -> f
 
 def condition_settings(condition: Mapping) -> dict:
     """The run settings the bits depend on (``noise_model``, ``noise_negative``,
-    ``clean_start_unit``, ``frequency``, ``steps``) for a condition: RunConfig's defaults, then
+    ``clean_start_unit``, ``clean_start_noise``, ``frequency``, ``steps``) for a condition: RunConfig's defaults, then
     the condition's variant (``tune_configs.variants``), then its ``overrides`` (a dict or the
     label of :func:`tune_configs.overrides.overrides_label`) where the condition has that key."""
     from candere.tune.trial import RUN_DEFAULTS
 
     settings = {k: RUN_DEFAULTS[k] for k in ("noise_model", "noise_negative", "clean_start_unit",
-                                             "frequency", "steps")}
+                                             "clean_start_noise", "frequency", "steps")}
     variant = condition.get("variant")
     if isinstance(variant, str):
         settings.update({k: v for k, v in variant_settings(variant).items() if k in settings})
@@ -244,7 +245,8 @@ def teacher_bits(condition: Mapping, labels: int | None = None) -> TeacherBits:
         clean_first = size * (domain.n_actions if settings["clean_start_unit"] == "pairs" else 1)
     clean = min(labels, clean_first)
     per_label = label_capacity(condition["domain"], float(condition["noise"]), settings)
-    return TeacherBits(labels, clean, labels - clean, per_label, pretraining, float(clean),
+    per_clean = symmetric_capacity(flip) if settings["clean_start_noise"] == "pretrain" else 1.0
+    return TeacherBits(labels, clean, labels - clean, per_label, pretraining, clean * per_clean,
                        (labels - clean) * per_label)
 
 

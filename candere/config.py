@@ -30,13 +30,16 @@ CLASSIFIER_ONLINE_DATA = ("filtered", "clean", "none")
 """What the classifier trains on online: B_c + B_ar (Algorithm 1), B_c only, or nothing."""
 CLEAN_START_UNITS = ("pairs", "states")
 """How many clean labels Deep COACH starts with: N * |A| (pairs) or N (states)."""
+CLEAN_START_NOISE = ("none", "pretrain")
+"""Deep COACH's clean-start labels: noise-free, or flipped at ``pretrain_noise`` as the
+pretraining pairs are."""
 PRETRAIN_LOSSES = ("cross_entropy", "focal")
 """The classifier's pretraining loss (``candere.classifier.classifier_loss_per_sample``)."""
 FIELD_CHOICES: dict[str, tuple[str, ...]] = {
     "noise_model": NOISE_KINDS, "actor_optimizer": ACTOR_OPTIMIZERS,
     "entropy_placement": ENTROPY_PLACEMENTS, "eval_policy": EVAL_POLICIES, "batch_unit": BATCH_UNITS,
     "classifier_online_data": CLASSIFIER_ONLINE_DATA, "clean_start_unit": CLEAN_START_UNITS,
-    "pretrain_loss": PRETRAIN_LOSSES,
+    "clean_start_noise": CLEAN_START_NOISE, "pretrain_loss": PRETRAIN_LOSSES,
 }
 """The allowed values of the RunConfig fields with a fixed set of them (``domain`` and
 ``algorithm`` are registries: ``candere.domains``, ``candere.algorithms``)."""
@@ -147,6 +150,10 @@ class RunConfig:
     clean_start_unit: str = "pairs"
     """Deep COACH's noise-free start: ``pairs`` (pretrain_size * n_actions labels, the labels
     CANDERE's classifier learns from) or ``states`` (pretrain_size labels)."""
+    clean_start_noise: str = "none"
+    """Deep COACH's start labels: ``none`` (noise-free, the paper's "noise-free feedback") or
+    ``pretrain`` (each flipped with probability ``pretrain_noise``, the rate of the noisy
+    pretraining dataset CANDERE and Preload get in fig:CANDERE_noisy_dataset)."""
 
     coteaching_warmup: int = 1000
     """Co-teaching (``coteaching_coach``): updates over which the remember rate falls linearly
@@ -250,7 +257,8 @@ class RunConfig:
             get_domain(self.domain).learner_input(self.observation)
         for name, allowed in (("batch_unit", BATCH_UNITS),
                               ("classifier_online_data", CLASSIFIER_ONLINE_DATA),
-                              ("clean_start_unit", CLEAN_START_UNITS)):
+                              ("clean_start_unit", CLEAN_START_UNITS),
+                              ("clean_start_noise", CLEAN_START_NOISE)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
         if self.actor_lr <= 0:

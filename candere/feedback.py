@@ -89,7 +89,9 @@ class FeedbackChannel:
 
     Call :meth:`step` once per environment step with the observation the agent acted on
     (shape ``(obs_dim,)``) and its action; it returns a :class:`Feedback` on query steps and
-    ``None`` otherwise. With a ``source`` (:class:`FeedbackSource`), the source decides at
+    ``None`` otherwise. The first ``clean_first`` labels skip the noise model (Deep COACH's
+    clean start); ``clean_flip`` flips each of them with that probability instead (0: they
+    are noise-free). With a ``source`` (:class:`FeedbackSource`), the source decides at
     every step whether there is a label and which; ``teacher`` then gives only the reference
     (true) label, for metrics.
     """
@@ -103,6 +105,7 @@ class FeedbackChannel:
         budget: int | None = None,
         clean_first: int = 0,
         source: FeedbackSource | None = None,
+        clean_flip: float = 0.0,
     ):
         if int(frequency) != frequency or frequency < 1:
             raise ValueError(f"frequency must be an integer >= 1, got {frequency}")
@@ -114,6 +117,9 @@ class FeedbackChannel:
         self.frequency = int(frequency)
         self.budget = check_budget(budget)
         self.clean_first = int(clean_first)
+        if not 0.0 <= clean_flip < 0.5:
+            raise ValueError(f"clean_flip must be in [0, 0.5), got {clean_flip}")
+        self.clean_flip = float(clean_flip)
         if source is not None and not isinstance(source, FeedbackSource):
             raise TypeError(f"source must have a label(step, obs, action, accepting) method, got {source!r}")
         self.source = source
@@ -150,7 +156,9 @@ class FeedbackChannel:
             return None
         true_label = 1 if int(action) == int(self.teacher.act(obs)) else -1
         if self.used < self.clean_first:
-            noisy_label = true_label
+            # drawn only when flipping can happen, so the noise-free start draws nothing
+            flipped = self.clean_flip > 0 and self.rng.random() < self.clean_flip
+            noisy_label = -true_label if flipped else true_label
         else:
             uncertainty = None
             if self.noise.needs_uncertainty:

@@ -212,8 +212,10 @@ class Run:
 
             source = RecordedTeacher.load(config.teacher_record, domain)
         budget = config.budget if self.spec.uses_feedback else 0  # a reference asks nothing
+        clean_flip = config.pretrain_noise if config.clean_start_noise == "pretrain" else 0.0
         self.channel = FeedbackChannel(
-            self.teacher, noise, rngs["channel"], config.frequency, budget, clean_first, source
+            self.teacher, noise, rngs["channel"], config.frequency, budget, clean_first, source,
+            clean_flip,
         )
         self.buffer = FeedbackBuffer(config.buffer_capacity, config.window, learner_input.dim)
 

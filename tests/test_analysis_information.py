@@ -102,6 +102,10 @@ def test_teacher_bits_of_the_fig_all_plot_cartpole_conditions_by_hand():
     assert reference.teacher_bits == 30.0 and reference.labels == 0
     plain = teacher_bits(cartpole("deep_coach", pretrain_size=0), 1000)  # fig:exp1: no clean start
     assert plain.teacher_bits == pytest.approx(1000 * c40)
+    noisy_start = teacher_bits(cartpole("deep_coach", pretrain_noise=0.2,
+                                        overrides="clean_start_noise=pretrain"), 1000)
+    assert noisy_start.clean_label_bits == pytest.approx(60 * (1 - h2(0.2)))  # 16.7 of 60
+    assert teacher_bits(cartpole("deep_coach", pretrain_noise=0.2), 1000).clean_label_bits == 60.0
     noisy_set = teacher_bits(cartpole("candere_coach", pretrain_noise=0.2), 1000)
     assert noisy_set.pretraining_bits == pytest.approx(30 * brute_force_state_bits(2, 0.2))
     doorkey = teacher_bits({**cartpole("deep_coach_preload", 0.3), "domain": "doorkey", "pretrain_size": 12,

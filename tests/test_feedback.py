@@ -58,6 +58,23 @@ def test_clean_first_labels_are_noise_free(threshold_teacher, rng):
     assert 0.40 < flip_rate < 0.50
 
 
+def test_clean_flip_flips_the_clean_start_at_its_rate_and_draws_nothing_at_zero(threshold_teacher):
+    """2000 clean-start labels flipped with probability 0.2: Binomial(2000, 0.2) flips, mean
+    400, standard deviation sqrt(2000 * 0.2 * 0.8) = 17.9, so within 400 +- 72 (4 sd). At 0 the
+    start is noise-free and the labels after it are the default channel's, draw for draw."""
+    def channel(flip):
+        return FeedbackChannel(threshold_teacher, SymmetricNoise(0.3), np.random.default_rng(4),
+                               frequency=1, clean_first=2000, clean_flip=flip)
+
+    start = run_channel(channel(0.2), 2000, np.random.default_rng(5))
+    flips = sum(fb.noisy_label != fb.true_label for fb in start)
+    assert 328 <= flips <= 472
+    default = FeedbackChannel(threshold_teacher, SymmetricNoise(0.3), np.random.default_rng(4),
+                              frequency=1, clean_first=2000)
+    assert (run_channel(channel(0.0), 2500, np.random.default_rng(6))
+            == run_channel(default, 2500, np.random.default_rng(6)))
+
+
 def test_same_seed_same_labels(threshold_teacher):
     def labels(seed):
         channel = FeedbackChannel(
@@ -89,6 +106,7 @@ def test_state_dict_round_trip_continues_identically(threshold_teacher):
         ({"frequency": 0}, "frequency must be an integer >= 1, got 0"),
         ({"budget": -5}, r"budget must be None \(unlimited\) or an integer >= 0, got -5"),
         ({"clean_first": -1}, "clean_first must be an integer >= 0, got -1"),
+        ({"clean_flip": 0.5}, r"clean_flip must be in \[0, 0.5\), got 0.5"),
     ],
 )
 def test_bad_channel_arguments(threshold_teacher, rng, kwargs, message):

@@ -16,6 +16,16 @@ def test_clean_start_counts_pairs_or_states():
     assert pairs.channel.clean_first == 10 * 2 and states.channel.clean_first == 10
 
 
+def test_clean_start_noise_pretrain_flips_the_start_at_the_pretraining_rate():
+    base = {**SMALL, "algorithm": "deep_coach", "pretrain_noise": 0.3}
+    noisy = Run(RunConfig.from_dict({**base, "clean_start_noise": "pretrain"}))
+    assert noisy.channel.clean_first == 20 and noisy.channel.clean_flip == 0.3
+    assert Run(RunConfig.from_dict(base)).channel.clean_flip == 0.0
+    labels = [noisy.channel.step(np.zeros(4), 0) for _ in range(200)]
+    start = [fb for fb in labels if fb is not None][:20]
+    assert len(start) == 20 and any(fb.noisy_label != fb.true_label for fb in start)
+
+
 def test_batch_unit_rows_samples_batch_size_over_window_events():
     config = RunConfig.from_dict({**SMALL, "algorithm": "deep_coach", "batch_size": 40, "batch_unit": "rows"})
     assert config.events_per_batch == 4 and config.resolved().min_buffer == 4

@@ -60,6 +60,7 @@ CASES: dict[str, tuple[str, object, str, str]] = {
     "relabel_rate": ("0.5", 0.5, "1.5", "relabel_rate must be in [0, 1], got 1.5"),
     "classifier_online_data": ("clean", "clean", "dirty", "expected one of filtered, clean, none"),
     "clean_start_unit": ("states", "states", "atoms", "expected one of pairs, states"),
+    "clean_start_noise": ("pretrain", "pretrain", "noisy", "expected one of none, pretrain"),
     "coteaching_warmup": ("10", 10, "-1", "coteaching_warmup must be an integer >= 0, got -1"),
     "tamer_epsilon": ("0.2", 0.2, "x", "expected a number"),
     "eval_every": ("50", 50, "-5", "eval_every must be an integer >= 1, got -5"),
