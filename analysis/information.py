@@ -163,8 +163,9 @@ def state_dependent_reference(domain: str, mean_rate: float, seed: int = 0) -> f
 def condition_settings(condition: Mapping) -> dict:
     """The run settings the bits depend on (``noise_model``, ``noise_negative``,
     ``clean_start_unit``, ``clean_start_noise``, ``frequency``, ``steps``) for a condition:
-    RunConfig's defaults, then the condition's variant (``tune_configs.variants``), then its ``overrides`` (a dict or the
-    label of :func:`tune_configs.overrides.overrides_label`) where the condition has that key."""
+    RunConfig's defaults, then the condition's variant (``tune_configs.variants``), then its
+    ``overrides`` (a dict or the label of :func:`tune_configs.overrides.overrides_label`) where
+    the condition has that key."""
     from candere.tune.trial import RUN_DEFAULTS
 
     settings = {k: RUN_DEFAULTS[k] for k in ("noise_model", "noise_negative", "clean_start_unit",
