@@ -234,7 +234,8 @@ def mixed_policy_sampler(
     """States visited by a policy taking the expert's action with probability 0.5.
 
     Whole episodes are rolled out until at least ``MIXED_POLICY_POOL_FACTOR * n`` states are
-    visited; then ``n`` distinct visited states are drawn uniformly. Drawing from a pool, rather
+    visited; then ``n`` of the visits are drawn uniformly without replacement (two visits of one
+    state can both be drawn: DoorKey's small grid repeats states). Drawing from a pool, rather
     than keeping the first ``n`` states, spreads the sample over many episodes and phases.
     """
     if teacher is None:
