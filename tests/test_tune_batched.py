@@ -84,6 +84,20 @@ def test_actors_256_wide_or_wider_run_one_seed_per_trial_unless_told(capsys):
     assert first_condition_seeds("--set", "actor_hidden=256,256", "--seeds-per-trial", "3") == [[0, 1, 2]]
 
 
+def test_an_estimated_noise_rate_runs_one_seed_per_trial_and_refuses_a_batch(capsys):
+    """BatchedRun refuses assumed_noise=estimate inside the trial; the CLI runs such a grid
+    one seed per trial (fig:CANDERE_noisy_dataset's 3 CANDERE-COACH conditions x seeds 0-2 =
+    9 trials), and an explicit batch is bad input before any trial starts."""
+    grid = ["fig:CANDERE_noisy_dataset", "--preset", "local", "--only", "algorithm=candere_coach",
+            "--set", "assumed_noise=estimate", "--dry-run"]
+    assert cli.main(grid) == 0
+    lines = [json.loads(line) for line in capsys.readouterr().out.strip().splitlines()]
+    assert len(lines) == 9 and all(len(trial_seeds(t)) == 1 for t in lines)
+    assert cli.main([*grid, "--seeds-per-trial", "3"]) == 2
+    assert ("--seeds-per-trial 3: seed-batched runs do not support assumed_noise=estimate"
+            in capsys.readouterr().err)
+
+
 def test_split_config_checks_lane_seeds_and_device():
     trial = get_grid("fig:exp1").trials(get_preset("smoke"))[0]
     _, orchestration = split_config({**trial, "lane_seeds": [0, 3]})

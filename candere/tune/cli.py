@@ -182,12 +182,25 @@ and ``WHOLE_TRIAL_MARGINAL`` (about 1 or more from 256 wide; docs/performance.md
 batching stops paying")."""
 
 
+def unbatchable_setting(trials: list[dict]) -> str | None:
+    """The first setting of ``trials`` that a seed-batched run refuses
+    (:class:`candere.batched.BatchedRun`: an estimated noise rate, a recorded teacher), as
+    ``key=value``; ``None`` if every trial can be batched."""
+    for config in trials:
+        if config.get("assumed_noise") == "estimate":
+            return "assumed_noise=estimate"
+        if config.get("teacher_record") is not None:
+            return f"teacher_record={config['teacher_record']}"
+    return None
+
+
 def default_seeds_per_trial(preset_value: int, trials: list[dict]) -> int:
     """The preset's seeds per trial, or 1 if any trial's actor is :data:`UNBATCHED_WIDTH`
     wide or wider (e.g. the local preset with ``--size linear2`` or ``--set
-    actor_hidden=256,256``)."""
+    actor_hidden=256,256``) or a trial has a setting batched runs refuse
+    (:func:`unbatchable_setting`)."""
     widest = max((max(t.get("actor_hidden") or [0]) for t in trials), default=0)
-    return 1 if widest >= UNBATCHED_WIDTH else preset_value
+    return 1 if widest >= UNBATCHED_WIDTH or unbatchable_setting(trials) else preset_value
 
 
 def parse_only(filters: list[str]) -> dict[str, list[str]]:
@@ -331,6 +344,9 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
                  else default_seeds_per_trial(preset.seeds_per_trial, trials))
     if per_trial < 1:
         raise InputError(f"--seeds-per-trial must be >= 1, got {per_trial}")
+    if per_trial > 1 and (setting := unbatchable_setting(trials)):
+        raise InputError(f"--seeds-per-trial {per_trial}: seed-batched runs do not support "
+                         f"{setting}; use --seeds-per-trial 1 (the default for such grids)")
     if args.gpus_per_trial < 0:
         raise InputError(f"--gpus-per-trial must be >= 0, got {args.gpus_per_trial}")
     device = args.device or ("cuda" if args.gpus_per_trial > 0 else "cpu")
