@@ -10,7 +10,8 @@
 #                  https://download.pytorch.org/whl/cpu for the CPU build on any Linux machine
 # Re-running is cheap: the package is reinstalled only when pyproject.toml changes. The extras:
 # test, cluster (ray[default]), teach (the teaching page) and track (tensorboard, mlflow, wandb
-# for --logger: about 40 s and 310 MB more on a fresh environment).
+# for --logger: about 40 s and 310 MB more on a fresh environment) and search (optuna, for
+# python -m candere.tune search).
 # The browser test of the teaching page needs Debian's chromium (/usr/bin/chromium): as root it
 # is installed with apt-get when missing (Playwright drives it; `playwright install` cannot
 # download browsers here).
@@ -26,7 +27,7 @@ fi
 stamp="$venv/.candere-installed"
 want=$(sha256sum pyproject.toml | cut -d' ' -f1)
 if [[ ! -f "$stamp" || "$(cat "$stamp")" != "$want" ]]; then
-  "$py" -m pip install -q -e ".[test,cluster,teach,track]"
+  "$py" -m pip install -q -e ".[test,cluster,teach,track,search]"
   echo "$want" > "$stamp"
 fi
 if [[ ! -x /usr/bin/chromium && $(id -u) == 0 ]] && command -v apt-get >/dev/null; then
