@@ -134,6 +134,10 @@ class Domain:
     """Episode return the paper counts as success (LunarLander: 200), if it names one."""
     max_return: float | None = None
     """Largest episode return the domain allows, if bounded (CartPole: 1000)."""
+    solved_return: float | None = None
+    """A seed whose final return reaches this counts as *solved* in the trial-level scores
+    (``trial/*_solved``, :mod:`candere.trial_scores`): the success return where the paper names
+    one, else a level only a balancing / goal-reaching policy attains; ``None``: not defined."""
     sampler_description: str = ""
     """One line on how ``state_sampler`` draws states, for docs and logs."""
     extra: dict = field(default_factory=dict)
@@ -298,6 +302,35 @@ CARTPOLE_STATE_LOW = (-2.4, -2.4, -0.418, -0.418)
 CARTPOLE_STATE_HIGH = (2.4, 2.4, 0.418, 0.418)
 
 
+SCALED_INPUT = "scaled"
+"""Learner-input name: the observation divided entry by entry by the domain's half-widths."""
+
+
+class ScaledObservation:
+    """The frozen encoder of the ``scaled`` learner input: ``obs / half_widths``, float32.
+
+    Args:
+        half_widths: shape ``(obs_dim,)``, every entry > 0 (the domain's box or bounds).
+    """
+
+    def __init__(self, half_widths: tuple[float, ...]):
+        widths = np.asarray(half_widths, dtype=np.float32)
+        if widths.ndim != 1 or not np.all(widths > 0):
+            raise ValueError(f"half_widths must be a vector of positive numbers, got {half_widths}")
+        self.half_widths = widths
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """``obs`` shape ``(n, obs_dim)`` (or ``(obs_dim,)``) -> the same shape, float32."""
+        return (np.asarray(obs, dtype=np.float32) / self.half_widths).astype(np.float32)
+
+
+def scaled_input(half_widths: tuple[float, ...], source: str) -> LearnerInput:
+    """The ``scaled`` learner input of a domain whose half-widths are ``half_widths``
+    (``source`` says where they come from, for docs and logs)."""
+    return LearnerInput(len(half_widths), f"the observation divided by {source}",
+                        lambda: ScaledObservation(half_widths))
+
+
 def _cartpole_episodes(n: int) -> Episodes:
     from candere.cartpole_vector import CartPoleEpisodes
 
@@ -321,8 +354,15 @@ def _cartpole() -> Domain:
         sampler_description="uniform in the appendix's clipped box (position, velocity, "
         "angle, angular velocity) = +-(2.4, 2.4, 0.418, 0.418)",
         extra={"state_low": CARTPOLE_STATE_LOW, "state_high": CARTPOLE_STATE_HIGH},
+        learner_inputs={SCALED_INPUT: scaled_input(
+            CARTPOLE_STATE_HIGH, "the appendix box half-widths (2.4, 2.4, 0.418, 0.418)")},
         make_episodes=_cartpole_episodes,
+        solved_return=0.95 * CARTPOLE_MAX_STEPS,
     )
+
+
+LUNARLANDER_HALF_WIDTHS = (2.5, 2.5, 10.0, 10.0, 6.2831855, 10.0, 1.0, 1.0)
+"""LunarLander-v3's ``observation_space.high`` (= -low); a test checks them against Gymnasium."""
 
 
 @register_domain("lunarlander")
@@ -339,7 +379,11 @@ def _lunarlander() -> Domain:
                                 relabel_rate=0.6, pretrain_loss="focal",
                                 entropy_coef=0.0, eval_policy="greedy"),
         success_return=200.0,
+        solved_return=200.0,
         sampler_description="states of trajectories of a 50% expert / 50% random policy",
+        learner_inputs={SCALED_INPUT: scaled_input(
+            LUNARLANDER_HALF_WIDTHS, "LunarLander-v3's observation bounds "
+            "(2.5, 2.5, 10, 10, 2 pi, 10, 1, 1)")},
     )
 
 
@@ -377,6 +421,7 @@ def _doorkey() -> Domain:
                                 relabel_rate=0.8, pretrain_loss="focal",
                                 entropy_coef=0.3, eval_policy="sample"),
         max_return=1.0,
+        solved_return=0.9,
         sampler_description="states of trajectories of a 50% expert / 50% random policy",
         extra={"grid_shape": DOORKEY_GRID_SHAPE},
         learner_inputs={

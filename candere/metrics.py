@@ -126,3 +126,24 @@ def without_time(metrics: dict) -> dict:
     """A copy of a report ``metrics`` without its :data:`TIME_METRICS` keys (to compare the
     reports of two runs of the same seed, which must be equal but for these)."""
     return {key: value for key, value in metrics.items() if not key.startswith("time/")}
+
+
+TRIAL_METRICS: dict[str, str] = {
+    "trial/seeds": "seeds the trial runs (its lane_seeds, or 1)",
+    "trial/eval_return_mean": "mean over the trial's seeds of this report's eval/return_mean",
+    "trial/eval_return_iqm": "interquartile mean (scipy.stats.trim_mean(x, 0.25)) over the "
+    "trial's seeds of this report's eval/return_mean",
+    "trial/eval_return_solved": "share of the trial's seeds whose eval/return_mean reaches the "
+    "domain's solved_return (CartPole 950, LunarLander 200, DoorKey 0.9); NaN without one",
+    "trial/final_return_mean": "mean over the trial's seeds of the final-window return: each "
+    "seed's eval/return_mean averaged over the trailing reports as many as the run's final "
+    "window (last 10 % of the planned steps) holds; at the last report, the mean of the seeds' "
+    "final scores as python -m analysis computes them. The search objective",
+    "trial/final_return_iqm": "interquartile mean over the trial's seeds of the final-window return",
+    "trial/final_return_solved": "share of the trial's seeds whose final-window return reaches the "
+    "domain's solved_return; NaN without one",
+}
+"""The trial-level keys every Tune trial reports at the top level of each result, beside a
+batched trial's ``lanes/<seed>`` (``candere.trial_scores``): what ``tune.TuneConfig(metric=...,
+mode="max")``, a scheduler and ``ExperimentAnalysis.get_best_trial`` read. Not per-seed
+metrics: ``analysis/`` reads the seeds' own keys (:data:`METRICS`), not these."""

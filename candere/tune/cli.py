@@ -6,6 +6,8 @@
     python -m candere.tune fig:exp1 --preset smoke       # one figure, minutes
     python -m candere.tune paper_figures --preset local  # everything, on this machine
     python -m candere.tune paper_figures --preset paper --address auto --storage s3://bucket/candere
+    python -m candere.tune search fig:all_plot --panel domain=cartpole --panel noise=0.4 --trials 160
+                                                         # tune each algorithm at equal budget
 
 Results go to ``<storage>/<grid alias>-<preset>/`` (default storage ``./results``). Running
 the same command again resumes that experiment: unfinished and errored trials continue
@@ -411,6 +413,10 @@ def main(argv: list[str] | None = None, *, trainable: type | None = None) -> int
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["list"]:
         return list_command(argv[1:])
+    if argv[:1] == ["search"]:
+        from candere.tune.search import search_command
+
+        return search_command(argv[1:])
     args = build_parser().parse_args(argv)
     try:
         return run(args, trainable)

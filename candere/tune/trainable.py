@@ -16,6 +16,7 @@ orchestration keys, split and validated by :func:`candere.tune.trial.split_confi
 from __future__ import annotations
 
 import functools
+import json
 import os
 import time
 from pathlib import Path
@@ -24,13 +25,17 @@ from typing import TYPE_CHECKING
 import torch
 from ray import tune
 
+from candere.domains import get_domain
 from candere.provenance import COMMIT_KEY, source_commit
+from candere.trial_scores import TrialScores
 from candere.tune.trial import DONE, split_config
 
 if TYPE_CHECKING:
     from candere.teachers import Teacher
 
 CHECKPOINT_FILE = "run.pt"
+SCORES_FILE = "trial_scores.json"
+"""Beside the run's state in a checkpoint: the trial-level scores' trailing window."""
 
 
 @functools.lru_cache(maxsize=8)
@@ -75,6 +80,8 @@ class CandereTrainable(tune.Trainable):
             self.run = BatchedRun(self.run_config, seeds or [self.run_config.seed], teacher, device)
         else:
             self.run = Run(self.run_config, teacher=teacher)
+        self.scores = TrialScores(seeds or [self.run_config.seed], self.run_config.steps,
+                                  self.report_every, get_domain(self.run_config.domain).solved_return)
         self._returned = time.perf_counter()
         """When the last ``step`` returned (or the run was built): Tune's time starts there."""
 
@@ -82,9 +89,11 @@ class CandereTrainable(tune.Trainable):
         """Advance by ``report_every`` steps (less at the end); metrics plus ``done``.
 
         A batched trial reports ``env/steps``, ``done`` and each seed's metrics under
-        ``lanes/<seed>`` (:data:`candere.tune.batching.LANES`). ``time/report_seconds`` also
-        counts the trial's time outside ``step`` since the previous one returned (Tune's result
-        handling and checkpoints; a batched trial's seeds each count their share)."""
+        ``lanes/<seed>`` (:data:`candere.tune.batching.LANES`); every trial also reports the
+        trial-level ``trial/*`` keys (:data:`candere.metrics.TRIAL_METRICS`) at the top level.
+        ``time/report_seconds`` also counts the trial's time outside ``step`` since the
+        previous one returned (Tune's result handling and checkpoints; a batched trial's seeds
+        each count their share)."""
         from candere.batched import BatchedRun
         from candere.tune.batching import LANES
 
@@ -97,22 +106,29 @@ class CandereTrainable(tune.Trainable):
             metrics = {"env/steps": self.run.steps,
                        LANES: {str(seed): report for seed, report in zip(self.run.seeds, reports,
                                                                          strict=True)}}
+            returns = [report["eval/return_mean"] for report in reports]
         else:
             metrics = self.run.advance(n)
             metrics["time/report_seconds"] += outside
+            returns = [metrics["eval/return_mean"]]
+        metrics.update(self.scores.update(returns))
         metrics[DONE] = self.run.done
         metrics[COMMIT_KEY] = source_commit()
         self._returned = time.perf_counter()
         return metrics
 
     def save_checkpoint(self, checkpoint_dir: str) -> None:
-        """Write the whole run state into ``checkpoint_dir``."""
+        """Write the whole run state (and the trial scores' window) into ``checkpoint_dir``."""
         self.run.save(Path(checkpoint_dir) / CHECKPOINT_FILE)
+        (Path(checkpoint_dir) / SCORES_FILE).write_text(json.dumps(self.scores.state_dict()))
 
     def load_checkpoint(self, checkpoint: str | dict) -> None:
         """Restore the run state written by :meth:`save_checkpoint` (its seconds count as the
         run's ``time/setup_seconds``, not as Tune's)."""
-        self.run.restore(Path(os.fspath(checkpoint)) / CHECKPOINT_FILE)
+        folder = Path(os.fspath(checkpoint))
+        self.run.restore(folder / CHECKPOINT_FILE)
+        if (folder / SCORES_FILE).is_file():  # checkpoints written before the trial scores lack it
+            self.scores.load_state_dict(json.loads((folder / SCORES_FILE).read_text()))
         self._returned = time.perf_counter()
 
     def reset_config(self, new_config: dict) -> bool:

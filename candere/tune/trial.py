@@ -21,7 +21,7 @@ from pathlib import Path
 
 from candere.config import RunConfig
 
-ORCHESTRATION_KEYS = ("report_every", "variant", "overrides", "lane_seeds", "device")
+ORCHESTRATION_KEYS = ("report_every", "variant", "overrides", "lane_seeds", "device", "search")
 """Tune config keys that are not run settings: ``report_every`` = environment steps per
 Tune iteration (default: the run's ``eval_every``); ``variant`` = the name of the reading
 whose settings the config already holds (``tune_configs.variants``), a label for analysis;
@@ -29,7 +29,9 @@ whose settings the config already holds (``tune_configs.variants``), a label for
 config (``tune_configs.overrides``; ``""`` for none), a label for analysis as well;
 ``lane_seeds`` = the seeds of a batched trial (:mod:`candere.tune.batching`; the
 first equals ``seed``); ``device`` = where the (stacked) networks live, ``cpu`` (default),
-``cuda`` or ``auto``."""
+``cuda`` or ``auto``; ``search`` = the sampled point ``{knob: value}`` of a searched trial
+(:mod:`candere.tune.equal_budget`), whose settings the config already holds, a label for
+analysis."""
 DONE = "done"
 """Result key the trainable sets to ``True`` on the report that reaches the planned steps."""
 

@@ -1,0 +1,136 @@
+"""A stored search (``python -m candere.tune search``) as a table and a figure.
+
+:func:`search_table` reads an experiment folder of the search (each trial folder's
+``params.json`` and ``result.json``; nothing is rerun) into one row per trial: the algorithm,
+the sampled knobs (``knob/<name>`` columns), the settings they stand for (``settings``, JSON),
+the trial-level scores of its last report (``score`` = ``trial/final_return_mean``, the
+objective; ``iqm``, ``solved``), the steps it reached and whether it ran to the end.
+:func:`best_by_algorithm` picks each algorithm's best finished trial;
+:func:`plot_knobs` draws every trial's score against each knob, one row of panels per
+algorithm (compute never plots: it takes the table).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+SCORE = "trial/final_return_mean"
+"""The search objective (``candere.tune.search.OBJECTIVE``)."""
+KNOB_PREFIX = "knob/"
+
+
+def _rows(path: Path) -> list[dict]:
+    rows = []
+    if not path.is_file():
+        return rows
+    for line in path.read_text().splitlines():
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(row, dict):
+            rows.append(row)
+    return rows
+
+
+def search_table(folder: str | os.PathLike) -> pd.DataFrame:
+    """One row per trial of the search experiment in ``folder`` (trials without a result yet
+    included, scores NaN); columns ``trial_id, algorithm, score, iqm, solved, steps,
+    finished, settings`` and one ``knob/<name>`` per sampled knob. Empty (those columns) if
+    the folder holds no searched trial."""
+    records = []
+    for trial in sorted(Path(folder).iterdir()) if Path(folder).is_dir() else []:
+        params_file = trial / "params.json"
+        if not trial.is_dir() or trial.name.startswith(".") or not params_file.is_file():
+            continue
+        params = json.loads(params_file.read_text())
+        if "search" not in params:
+            continue
+        rows = _rows(trial / "result.json")
+        last = rows[-1] if rows else {}
+        settings = {key: params[key] for key in _settings_keys(params)}
+        record = {
+            "trial_id": str(last.get("trial_id", trial.name.split("_")[0])),
+            "algorithm": params["algorithm"],
+            "score": float(last.get(SCORE, math.nan)),
+            "iqm": float(last.get("trial/final_return_iqm", math.nan)),
+            "solved": float(last.get("trial/final_return_solved", math.nan)),
+            "steps": int(last.get("env/steps", 0)),
+            "finished": bool(last.get("done", False)),
+            "settings": json.dumps(settings, sort_keys=True),
+        }
+        for knob, value in params["search"].items():
+            record[KNOB_PREFIX + knob] = value
+        records.append(record)
+    columns = ["trial_id", "algorithm", "score", "iqm", "solved", "steps", "finished", "settings"]
+    return pd.DataFrame.from_records(records, columns=None if records else columns)
+
+
+def _settings_keys(params: dict) -> list[str]:
+    """The RunConfig fields a trial's knobs set: those its ``overrides`` label names."""
+    from tune_configs.overrides import parse_label
+
+    return sorted(parse_label(params.get("overrides", "")))
+
+
+def best_by_algorithm(table: pd.DataFrame) -> dict[str, pd.Series]:
+    """Each algorithm's finished trial of the highest score (ties: the first); algorithms
+    without a finished, scored trial are left out."""
+    best = {}
+    for algorithm, rows in table.groupby("algorithm", sort=False):
+        scored = rows[rows["finished"] & np.isfinite(rows["score"])]
+        if len(scored):
+            best[str(algorithm)] = scored.loc[scored["score"].idxmax()]
+    return best
+
+
+def plot_knobs(table: pd.DataFrame, title: str = ""):
+    """Every trial's score against each knob: one row per algorithm, one column per knob of
+    any algorithm (log x for knobs whose sampled values span over a factor of 20 and are
+    positive); returns ``(fig, axes)``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    knobs = [c for c in table.columns if c.startswith(KNOB_PREFIX)]
+    algorithms = list(dict.fromkeys(table["algorithm"]))
+    if not knobs or not algorithms:
+        raise ValueError("the search table holds no trial with sampled knobs")
+    fig, axes = plt.subplots(len(algorithms), len(knobs), squeeze=False,
+                             figsize=(2.6 * len(knobs), 2.2 * len(algorithms)), sharey=True)
+    for i, algorithm in enumerate(algorithms):
+        rows = table[table["algorithm"] == algorithm]
+        for j, knob in enumerate(knobs):
+            ax = axes[i][j]
+            values = rows[knob]
+            ok = values.notna() & np.isfinite(rows["score"])
+            if not ok.any():
+                ax.set_visible(False)
+                continue
+            x = values[ok]
+            numeric = pd.api.types.is_numeric_dtype(x)
+            if numeric:
+                ax.scatter(x.astype(float), rows["score"][ok], s=12,
+                           c=np.where(rows["finished"][ok], "C0", "C7"))
+                positive = x.astype(float) > 0
+                if positive.all() and x.max() / max(x.min(), 1e-300) > 20:
+                    ax.set_xscale("log")
+            else:
+                labels = sorted(x.astype(str).unique())
+                ax.scatter([labels.index(v) for v in x.astype(str)], rows["score"][ok], s=12)
+                ax.set_xticks(range(len(labels)), labels)
+            if i == len(algorithms) - 1:
+                ax.set_xlabel(knob[len(KNOB_PREFIX):])
+            if j == 0:
+                ax.set_ylabel(f"{algorithm}\nmean final return")
+    fig.suptitle(title or "each trial's mean final return over its tuning seeds "
+                 "(grey: stopped early)", fontsize=9)
+    fig.tight_layout()
+    return fig, axes
