@@ -63,6 +63,11 @@ VARIANTS: dict[str, Variant] = {
     "online_off": Variant(
         "classifier online training", "no online training of the classifier",
         {"classifier_online_data": "none"}, _FILTERED),
+    "scaled_input": Variant(
+        "learner input scaling", "the CartPole state divided by the appendix box half-widths "
+        "(2.4, 2.4, 0.418, 0.418) before the actor, the buffer and the classifier see it "
+        "(observation 'scaled'); the teacher keeps the raw state",
+        {"observation": "scaled"}),
     "clean_start_states": Variant(
         "Deep COACH clean start", "Deep COACH's first N labels are clean (N states), not N x |A|",
         {"clean_start_unit": "states"}, ("deep_coach",)),
