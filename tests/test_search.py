@@ -1,0 +1,211 @@
+"""``python -m candere.tune search``: bad input before Ray, the equal-budget searcher, the
+search spaces, the stored table, and a real search killed with ``kill -9`` and resumed."""
+
+from __future__ import annotations
+
+import glob
+import importlib.util
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+from analysis.search_study import best_by_algorithm, plot_knobs, search_table
+from candere.tune import cli
+from candere.tune.equal_budget import SEARCH_KEY, EqualBudgetSearcher
+from candere.tune.trial import split_config
+from tests.test_tune_ray import ROOT, _start_and_await_results, kill_sessions
+from tune_configs.grids import get_grid
+from tune_configs.presets import get_preset
+from tune_configs.search_spaces import Knob, SpaceError, knob_settings, search_space
+
+PANEL = ["fig:all_plot", "--preset", "smoke", "--panel", "domain=cartpole", "--panel", "noise=0.4"]
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--trials", "3"], r"--trials 3: fewer than the 4 algorithms"),
+    (["--trials", "6"], r"--trials 6 does not split equally among the 4 algorithms"),
+    (["--trials", "4", "--algorithms", "nope"], r"--algorithms: unknown algorithm 'nope'"),
+    (["--trials", "4", "--algorithms", "deep_tamer"], r"deep_tamer is not in the panel"),
+    (["--trials", "4", "--range", "colour=1:2"], r"--range colour: no algorithm searched has this knob"),
+    (["--trials", "4", "--range", "actor_lr=1e-3:1e-4"], r"knob actor_lr: an empty range \[0.001, 0.0001\]"),
+    (["--trials", "4", "--range", "window=7"], r"--range window=7: choose among 5, 10, 20"),
+    (["--trials", "4", "--range", "actor_lr"], r"expected KNOB=LOW:HIGH"),
+    (["--trials", "4", "--seeds", "x"], r"--seeds 'x'"),
+])
+def test_bad_input_is_one_line_and_exit_2_before_ray(capsys, extra, message):
+    import ray
+
+    assert cli.main(["search", *PANEL, *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("error: ")
+    import re
+
+    assert re.search(message, err), err
+    assert not ray.is_initialized()
+
+
+def test_a_panel_with_two_conditions_of_an_algorithm_is_refused(capsys):
+    assert cli.main(["search", "fig:all_plot", "--preset", "smoke", "--panel", "domain=cartpole",
+                     "--trials", "4"]) == 2
+    assert "holds 2 conditions of candere_coach" in capsys.readouterr().err
+
+
+def test_optuna_missing_is_one_line(capsys, monkeypatch):
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "optuna" else real(name, *a))
+    assert cli.main(["search", *PANEL, "--trials", "4"]) == 2
+    assert "optuna is not installed: pip install -e '.[search]'" in capsys.readouterr().err
+
+
+def test_dry_run_prices_equal_budgets(capsys):
+    assert cli.main(["search", *PANEL, "--trials", "8", "--dry-run"]) == 0
+    out, err = capsys.readouterr()
+    plans = [json.loads(line) for line in out.strip().splitlines()]
+    assert [p["algorithm"] for p in plans] == ["candere_coach", "candere_coach_no_ar", "deep_coach",
+                                               "deep_coach_preload"]
+    assert all(p["base"]["lane_seeds"] == list(range(300, 310)) for p in plans)
+    assert len({p["base"]["steps"] for p in plans}) == 1  # the same horizon
+    assert "4 algorithms x 2 trials of 10 seeds" in err
+
+
+def test_spaces_hold_each_algorithms_own_knobs():
+    names = {a: [k.name for k in search_space(a, "cartpole")]
+             for a in ("candere_coach", "candere_coach_no_ar", "deep_coach", "deep_tamer")}
+    common = ["actor_lr", "entropy_coef", "trace_decay", "window", "batch_size"]
+    assert names["deep_coach"] == [*common, "observation"]
+    assert names["candere_coach"] == [*common, "relabel_rate", "classifier_online_lr",
+                                      "remember_margin", "observation"]
+    assert names["candere_coach_no_ar"] == [*common, "classifier_online_lr", "remember_margin",
+                                            "observation"]
+    assert "tamer_epsilon" in names["deep_tamer"] and "entropy_coef" not in names["deep_tamer"]
+    doorkey = {k.name: k for k in search_space("deep_coach", "doorkey")}
+    assert doorkey["observation"].choices == ("raw", "cnn5", "cnn64")
+    with pytest.raises(SpaceError, match="empty range"):
+        Knob("x", "uniform", 1.0, 1.0)
+    with pytest.raises(SpaceError, match="log range needs low > 0"):
+        Knob("x", "log", 0.0, 1.0)
+
+
+def test_remember_margin_sets_the_assumed_noise_rate_clipped():
+    margin = {k.name: k for k in search_space("candere_coach", "cartpole")}["remember_margin"]
+    assert margin.settings(-0.1, {"noise": 0.3}) == {"assumed_noise": pytest.approx(0.2)}
+    assert margin.settings(0.1, {"noise": 0.4}) == {"assumed_noise": 0.49}
+    assert margin.settings(-0.1, {"noise": 0.05}) == {"assumed_noise": 0.0}
+
+
+def _bases(algorithms=("deep_coach", "candere_coach")) -> dict:
+    trials = get_grid("fig:all_plot").trials(get_preset("smoke"), (0,))
+    return {a: next(t for t in trials if t["algorithm"] == a and t["domain"] == "cartpole"
+                    and t["noise"] == 0.4) for a in algorithms}
+
+
+def test_equal_budget_searcher_alternates_and_finishes():
+    bases = _bases()
+    spaces = {a: search_space(a, "cartpole") for a in bases}
+    searcher = EqualBudgetSearcher(bases, spaces, 3, "trial/final_return_mean", "max", seed=1)
+    configs = [searcher.suggest(f"t{i}") for i in range(6)]
+    assert [c["algorithm"] for c in configs] == ["deep_coach", "candere_coach"] * 3
+    assert searcher.suggest("t6") == EqualBudgetSearcher.FINISHED
+    for config in configs:
+        settings = knob_settings(spaces[config["algorithm"]], config[SEARCH_KEY], config)
+        assert all(config[key] == value for key, value in settings.items())
+        assert config["overrides"] and "actor_lr=" in config["overrides"]
+        run_config, orchestration = split_config(config)  # a valid trial
+        assert orchestration["search"] == config[SEARCH_KEY]
+        assert 1e-5 <= run_config.actor_lr <= 1e-3
+
+
+def test_a_restored_searcher_suggests_what_the_original_would(tmp_path):
+    bases = _bases()
+    spaces = {a: search_space(a, "cartpole") for a in bases}
+
+    def make():
+        return EqualBudgetSearcher(bases, spaces, 4, "trial/final_return_mean", "max", seed=5)
+
+    first = make()
+    for i in range(3):
+        first.suggest(f"t{i}")
+        first.on_trial_complete(f"t{i}", {"trial/final_return_mean": float(i), "training_iteration": 1})
+    first.save(str(tmp_path / "state.pkl"))
+    second = make()
+    second.restore(str(tmp_path / "state.pkl"))
+    assert second.handed_out == first.handed_out == {"deep_coach": 2, "candere_coach": 1}
+    assert first.suggest("t3") == second.suggest("t3")
+
+
+def _fake_trial(folder: Path, trial_id: str, algorithm: str, knobs: dict, score: float,
+                done: bool = True) -> None:
+    trial = folder / f"{trial_id}_x"
+    trial.mkdir(parents=True)
+    label = "+".join(f"{k}={v}" for k, v in sorted(knobs.items()))
+    (trial / "params.json").write_text(json.dumps({"algorithm": algorithm, "search": knobs,
+                                                   "overrides": label, **knobs}))
+    (trial / "result.json").write_text(json.dumps({
+        "trial_id": trial_id, "env/steps": 300 if done else 100, "done": done,
+        "trial/final_return_mean": score, "trial/final_return_iqm": score / 2,
+        "trial/final_return_solved": 0.5}) + "\n")
+
+
+def test_search_table_and_best_by_hand(tmp_path):
+    _fake_trial(tmp_path, "a1", "deep_coach", {"actor_lr": 0.001}, 100.0)
+    _fake_trial(tmp_path, "a2", "deep_coach", {"actor_lr": 0.0001}, 300.0)
+    _fake_trial(tmp_path, "a3", "deep_coach", {"actor_lr": 0.01}, 900.0, done=False)  # unfinished
+    _fake_trial(tmp_path, "b1", "candere_coach", {"actor_lr": 0.001}, 50.0)
+    table = search_table(tmp_path)
+    assert len(table) == 4 and list(table["finished"]) == [True, True, False, True]
+    best = best_by_algorithm(table)
+    assert best["deep_coach"]["trial_id"] == "a2" and best["deep_coach"]["score"] == 300.0
+    assert json.loads(best["deep_coach"]["settings"]) == {"actor_lr": 0.0001}
+    assert best["candere_coach"]["trial_id"] == "b1"
+    fig, axes = plot_knobs(table)
+    assert axes.shape == (2, 1)
+    assert search_table(tmp_path / "missing").empty
+
+
+def test_sigkill_of_a_search_then_the_same_command_completes_it(capsys):
+    """4 trials (2 algorithms x 2) at the smoke preset: the driver is killed after the first
+    result; the same command resumes with the searcher's state: each algorithm ends with 2
+    finished trials, each trial's iterations 1..3 once, no trial folder twice."""
+    base = tempfile.mkdtemp(prefix="sk", dir="/tmp")
+    storage = f"{base}/results"
+    command = [sys.executable, "-m", "candere.tune", "search", *PANEL, "--trials", "4",
+               "--algorithms", "deep_coach,candere_coach", "--seeds", "300-301",
+               "--max-concurrent", "1", "--storage", storage, "--ray-temp-dir", f"{base}/ray"]
+    name = ("search-fig_all_plot-smoke-only-domain=cartpole-noise=0.4-seeds300-301-trials4"
+            "-algorithms=deep_coach+candere_coach")
+    experiment = Path(storage, name)
+    sids: list[int] = []
+    try:
+        first = _start_and_await_results(command, experiment, 1, sids, quiet=True)
+        os.kill(first.pid, signal.SIGKILL)
+        first.wait()
+        kill_sessions([first.pid])
+        assert glob.glob(f"{experiment}/experiment_state-*.json"), "killed before the first snapshot"
+        second = subprocess.Popen(command, cwd=ROOT, start_new_session=True,
+                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        sids.append(second.pid)
+        output, _ = second.communicate(timeout=300)
+        assert second.returncode == 0, output
+        assert "resumed" in output and "4 of 4 trials finished, 0 errored" in output
+        table = search_table(experiment)
+        assert sorted(table["algorithm"]) == ["candere_coach"] * 2 + ["deep_coach"] * 2
+        assert table["finished"].all() and table["trial_id"].is_unique
+        for trial in experiment.iterdir():
+            if trial.is_dir() and not trial.name.startswith(".") and (trial / "params.json").exists():
+                rows = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
+                assert [r["training_iteration"] for r in rows] == [1, 2, 3], trial.name
+        best = json.loads((experiment / "search_best.json").read_text())
+        assert set(best) == {"deep_coach", "candere_coach"}
+        assert best["deep_coach"]["command"].startswith(
+            "python -m candere.tune fig:all_plot --preset smoke --only algorithm=deep_coach")
+    finally:
+        kill_sessions(sids)
+        shutil.rmtree(base, ignore_errors=True)
