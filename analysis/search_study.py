@@ -126,11 +126,56 @@ def plot_knobs(table: pd.DataFrame, title: str = ""):
                 labels = sorted(x.astype(str).unique())
                 ax.scatter([labels.index(v) for v in x.astype(str)], rows["score"][ok], s=12)
                 ax.set_xticks(range(len(labels)), labels)
-            if i == len(algorithms) - 1:
-                ax.set_xlabel(knob[len(KNOB_PREFIX):])
+            ax.set_xlabel(knob[len(KNOB_PREFIX):], fontsize=8)
+            ax.tick_params(labelsize=7)
             if j == 0:
                 ax.set_ylabel(f"{algorithm}\nmean final return")
     fig.suptitle(title or "each trial's mean final return over its tuning seeds "
                  "(grey: stopped early)", fontsize=9)
     fig.tight_layout()
     return fig, axes
+
+
+def write_search_report(folder: str | os.PathLike, out: str | os.PathLike) -> pd.DataFrame:
+    """Write ``search_trials.csv``, ``search_best.csv`` and ``search_knobs.png`` of the
+    stored search in ``folder`` into ``out``; returns the table."""
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    table = search_table(folder)
+    if table.empty:
+        raise ValueError(f"{folder} holds no searched trial (no params.json with a 'search' key)")
+    table.to_csv(out / "search_trials.csv", index=False)
+    best = best_by_algorithm(table)
+    pd.DataFrame([row for row in best.values()]).to_csv(out / "search_best.csv", index=False)
+    fig, _ = plot_knobs(table, title=f"{Path(folder).name}: each trial's mean final return "
+                        "over its tuning seeds (grey: unfinished)")
+    fig.savefig(out / "search_knobs.png", dpi=110)
+    plt.close(fig)
+    return table
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m analysis.search_study FOLDER --out DIR``; the exit code (2: no search there)."""
+    import argparse
+    import sys
+
+    parser = argparse.ArgumentParser(prog="python -m analysis.search_study",
+                                     description="a stored search as a table and a figure")
+    parser.add_argument("folder", help="the search's experiment folder")
+    parser.add_argument("--out", default="figures/search", help="output folder")
+    args = parser.parse_args(argv)
+    try:
+        table = write_search_report(args.folder, args.out)
+    except (ValueError, FileNotFoundError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    finished = int(table["finished"].sum())
+    print(f"{len(table)} trials ({finished} finished) -> {args.out}/search_trials.csv, "
+          "search_best.csv, search_knobs.png")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -209,3 +209,14 @@ def test_sigkill_of_a_search_then_the_same_command_completes_it(capsys):
     finally:
         kill_sessions(sids)
         shutil.rmtree(base, ignore_errors=True)
+
+
+def test_the_search_report_writes_its_files_and_refuses_a_folder_without_a_search(tmp_path, capsys):
+    from analysis.search_study import main
+
+    _fake_trial(tmp_path / "exp", "a1", "deep_coach", {"actor_lr": 0.001}, 100.0)
+    assert main([str(tmp_path / "exp"), "--out", str(tmp_path / "out")]) == 0
+    assert {p.name for p in (tmp_path / "out").iterdir()} == {
+        "search_trials.csv", "search_best.csv", "search_knobs.png"}
+    assert main([str(tmp_path / "out"), "--out", str(tmp_path / "x")]) == 2
+    assert "holds no searched trial" in capsys.readouterr().err
