@@ -10,6 +10,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+import pandas as pd
+
 from analysis.load import NoResultsError
 from analysis.pipeline import Settings, claims_overview, run_analysis
 from analysis.scores import FINAL_FRAC
@@ -57,6 +59,10 @@ def build_parser() -> OneLineParser:
                         help="report on the trials at this preset's horizons (CartPole 15k "
                         "steps at local, 30k at paper); default: every horizon, refused if "
                         "one condition has trials of two (the size ladder always uses all)")
+    parser.add_argument("--compare-seeds", default=None, metavar="SEEDS",
+                        help="also decide every claim and tab:summary cell on these seeds only "
+                        "(e.g. 0-9, or 0-4,7) and write seed_sensitivity.md / .csv: the "
+                        "verdicts that change against all stored seeds (default: not written)")
     parser.add_argument("--formats", default="png,pdf", help="figure formats, comma-separated "
                         f"from {', '.join(FORMATS)} (default png,pdf)")
     return parser
@@ -81,6 +87,13 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         parser.error(f"--formats {args.formats!r}: expected comma-separated formats from "
                      f"{', '.join(FORMATS)}")
     args.formats = formats
+    if args.compare_seeds is not None:
+        from analysis.seed_sensitivity import parse_seeds
+
+        try:
+            args.compare_seeds = parse_seeds(args.compare_seeds)
+        except ValueError as error:
+            parser.error(f"--compare-seeds: {error}")
     if args.labels is not None:
         try:
             args.labels = tuple(resolve_labels([n for n in args.labels.split(",") if n]))
@@ -101,7 +114,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     settings = Settings(smooth=args.smooth, stat=args.stat, last_frac=args.last_frac,
                         alpha=args.alpha, n_resamples=args.n_resamples, seed=args.seed,
                         formats=args.formats, labels=args.labels, y_range=args.y_range,
-                        overrides=args.overrides, preset=args.preset)
+                        overrides=args.overrides, preset=args.preset,
+                        compare_seeds=args.compare_seeds)
     try:
         out = run_analysis(args.paths, args.out, settings)
     except NoResultsError as error:
@@ -117,6 +131,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if compared:
         print(f"tab:summary cells agreeing with the paper: {int(out['summary']['agrees'].sum())}"
               f"/{compared} compared")
+    if out["seed_sensitivity"]:
+        table = pd.read_csv(out["seed_sensitivity"][0])
+        print(f"seed sensitivity: {int(table['changed'].sum()) if len(table) else 0} of "
+              f"{len(table)} verdicts change ({out['seed_sensitivity'][1]})")
     if out["smoke"]:
         print(f"smoke preset ({', '.join(out['smoke'])}): a check that everything runs; "
               "smoke runs are not results")

@@ -37,6 +37,10 @@ seeds a real but small effect and no effect look the same, and calling that "con
 would overstate what was measured."""
 
 
+THRESHOLD_NO_TEST = ("threshold check (a mean against a fixed value): no test",)
+"""Why a *reaches* or *near* check has no minimum detectable difference."""
+
+
 def _decide(supports: bool, contradicts: bool) -> str:
     return "supported" if supports else "contradicted" if contradicts else "inconclusive"
 
@@ -51,11 +55,33 @@ class ClaimData:
 
 
 @dataclass(frozen=True)
+class Tested:
+    """One test a check ran, kept so that :mod:`analysis.claim_stats` can set the bimodal
+    statistics beside it: per-seed scores ``a`` (shape ``(n,)``) against ``b`` (``(m,)``,
+    one-sided Welch), or ``b = None`` for a one-sample t-test of ``a`` against 0 (paired
+    differences: a trend, a drop). ``p`` is the one-sided p-value in the claim's direction,
+    ``p_reverse`` the other direction's."""
+
+    a_name: str
+    a: np.ndarray = field(compare=False, repr=False)
+    b_name: str = ""
+    b: np.ndarray | None = field(default=None, compare=False, repr=False)
+    p: float = float("nan")
+    p_reverse: float = float("nan")
+    units: str = RETURN
+    """The metric the scores are of (their units)."""
+
+
+@dataclass(frozen=True)
 class ClaimResult:
-    """Outcome of one check: ``status`` in :data:`STATUSES`."""
+    """Outcome of one check: ``status`` in :data:`STATUSES`. ``tests``: the tests behind it
+    (none for a missing claim); ``untested``: why a part has no test (threshold checks, rank
+    correlations), for :mod:`analysis.claim_stats`."""
 
     status: str
     evidence: str
+    tests: tuple[Tested, ...] = ()
+    untested: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -113,15 +139,17 @@ def outperforms(better: dict, worse: Sequence[dict], kind: str = "final",
         missing = _missing((describe(better), ours), *others)
         if missing:
             return missing
-        parts, ok, reversed_ = [], True, False
+        parts, ok, reversed_, tests = [], True, False, []
         for name, theirs in others:
             _, p = welch_greater(ours, theirs)
             _, p_reverse = welch_greater(theirs, ours)
             ok &= bool(p < data.alpha)
             reversed_ |= bool(p_reverse < data.alpha)
             parts.append(f"vs {name} {_fmt(theirs)}: p={p:.3g}, reverse p={p_reverse:.3g}")
+            tests.append(Tested(f"{kind} {describe(better)}", ours, name, theirs, p, p_reverse,
+                                metric))
         evidence = f"{kind} {describe(better)} {_fmt(ours)}; " + "; ".join(parts)
-        return ClaimResult(_decide(ok, reversed_), evidence)
+        return ClaimResult(_decide(ok, reversed_), evidence, tuple(tests))
 
     return check
 
@@ -138,7 +166,8 @@ def reaches(cond: dict, threshold: float, above: bool = True,
         ok = (ours.mean() >= threshold) == above
         relation = ">=" if above else "<"
         return ClaimResult("supported" if ok else "contradicted",
-                           f"final {describe(cond)} {_fmt(ours)}; needs {relation} {threshold:g}")
+                           f"final {describe(cond)} {_fmt(ours)}; needs {relation} {threshold:g}",
+                           untested=THRESHOLD_NO_TEST)
 
     return check
 
@@ -155,7 +184,7 @@ def near(cond: dict, target: float, tolerance: float,
         ok = abs(ours.mean() - target) <= tolerance
         return ClaimResult("supported" if ok else "contradicted",
                            f"final {metric} {describe(cond)} {_fmt(ours)}; "
-                           f"needs {target:g} +- {tolerance:g}")
+                           f"needs {target:g} +- {tolerance:g}", untested=THRESHOLD_NO_TEST)
 
     return check
 
@@ -177,7 +206,9 @@ def trend(cond: dict, direction: str, metric: str = PURE_RATIO
         return ClaimResult(_decide(p < data.alpha, p_reverse < data.alpha),
                            f"{metric} {describe(cond)}: early {_fmt(early)}, late {_fmt(late)}; "
                            f"change {change.mean():+.3g}, one-sided p={p:.3g} ({direction}), "
-                           f"reverse p={p_reverse:.3g}")
+                           f"reverse p={p_reverse:.3g}",
+                           (Tested(f"late - early {metric} {describe(cond)}", change, p=p,
+                                   p_reverse=p_reverse, units=metric),))
 
     return check
 
@@ -200,7 +231,9 @@ def unlearns(cond: dict, min_drop: float) -> Callable[[ClaimData], ClaimResult]:
                   "supported" if p < data.alpha else "inconclusive")
         return ClaimResult(status,
                            f"{describe(cond)}: best window {_fmt(best)}, final {_fmt(final)}; "
-                           f"drop {drop.mean():.3g} (needs >= {min_drop:g}), p={p:.3g}")
+                           f"drop {drop.mean():.3g} (needs >= {min_drop:g}), p={p:.3g}",
+                           (Tested(f"best - final {describe(cond)}", drop, p=p,
+                                   p_reverse=one_sample_p(drop, "less")),))
 
     return check
 
@@ -228,7 +261,9 @@ def decreases_with_noise(conds: Sequence[dict], kind: str = "final"
         _, p_reverse = spearman(noise, pooled, "greater")
         return ClaimResult(_decide(p < data.alpha, p_reverse < data.alpha),
                            f"{kind} score by noise: " + "; ".join(parts)
-                           + f"; Spearman rho={rho:.2f}, p={p:.3g}")
+                           + f"; Spearman rho={rho:.2f}, p={p:.3g}",
+                           untested=("rank correlation over noise levels: no two-group "
+                                     "difference",))
 
     return check
 
@@ -243,20 +278,36 @@ def all_of(*checks: Callable[[ClaimData], ClaimResult]) -> Callable[[ClaimData],
         status = ("missing" if "missing" in statuses else
                   "supported" if statuses == {"supported"} else
                   "contradicted" if "contradicted" in statuses else "inconclusive")
-        return ClaimResult(status, " | ".join(f"[{r.status}] {r.evidence}" for r in results))
+        return ClaimResult(status, " | ".join(f"[{r.status}] {r.evidence}" for r in results),
+                           tuple(t for r in results for t in r.tests),
+                           tuple(dict.fromkeys(u for r in results for u in r.untested)))
 
     return check
 
 
-def check_claims(claims: Sequence[Claim], data: ClaimData) -> pd.DataFrame:
-    """Run every check; returns one row per claim: ``id``, ``source``, ``text``, ``status``,
-    ``evidence``. A check that raises is reported as ``missing`` with the error text."""
-    rows = []
+def run_checks(claims: Sequence[Claim], data: ClaimData) -> list[ClaimResult]:
+    """Every claim's :class:`ClaimResult`, in order. A check that raises is reported as
+    ``missing`` with the error text."""
+    results = []
     for claim in claims:
         try:
-            result = claim.check(data)
+            results.append(claim.check(data))
         except Exception as error:  # noqa: BLE001 - one bad check must not stop the report
-            result = ClaimResult("missing", f"check failed: {type(error).__name__}: {error}")
-        rows.append({"id": claim.id, "source": claim.source, "text": claim.text,
-                     "status": result.status, "evidence": result.evidence})
-    return pd.DataFrame(rows)
+            results.append(ClaimResult("missing",
+                                       f"check failed: {type(error).__name__}: {error}"))
+    return results
+
+
+def claims_frame(claims: Sequence[Claim], results: Sequence[ClaimResult]) -> pd.DataFrame:
+    """One row per claim: ``id``, ``source``, ``text``, ``status``, ``evidence``."""
+    return pd.DataFrame([{"id": claim.id, "source": claim.source, "text": claim.text,
+                          "status": result.status, "evidence": result.evidence}
+                         for claim, result in zip(claims, results, strict=True)],
+                        columns=["id", "source", "text", "status", "evidence"])
+
+
+def check_claims(claims: Sequence[Claim], data: ClaimData) -> pd.DataFrame:
+    """Run every check (:func:`run_checks`); returns :func:`claims_frame`. The statistics
+    beside the rule (IQM, P(X > Y), detectable differences) are
+    :func:`analysis.claim_stats.check_claims_beside`."""
+    return claims_frame(claims, run_checks(claims, data))

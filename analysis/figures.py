@@ -199,9 +199,18 @@ def plot_panel(ax: Axes, panel: Panel, curves: pd.DataFrame, stat: str = "mean",
         _domain_ylim(ax, panel.fixed.get("domain"))
     ax.grid(True, alpha=0.3)
     ax.xaxis.set_major_formatter(FuncFormatter(_steps_text))
-    ax.legend(title=HUE_NAMES.get(panel.hue, panel.hue), fontsize=7, title_fontsize=8,
+    ax.legend(title=legend_title(panel.hue, stat), fontsize=7, title_fontsize=8,
               loc="best", framealpha=0.8)
     return drawn
+
+
+def legend_title(hue: str, stat: str = "mean") -> str:
+    """A panel's legend title, naming the statistic drawn (each entry names its ``n``):
+    ``"Algorithm: mean of n seeds, 95% CI band"`` (``stat`` ``"mean"`` or ``"iqm"``)."""
+    if stat not in ("mean", "iqm"):
+        raise ValueError(f"stat must be 'mean' or 'iqm', got {stat!r}")
+    what = "mean" if stat == "mean" else "IQM"
+    return f"{HUE_NAMES.get(hue, hue)}: {what} of n seeds, 95% CI band"
 
 
 def _domain_ylim(ax: Axes, domain: str | None) -> None:

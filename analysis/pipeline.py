@@ -10,14 +10,17 @@ from pathlib import Path
 import pandas as pd
 
 from analysis.aggregate import aggregate_curves, coverage
-from analysis.claims import ClaimData, check_claims
+from analysis.claim_stats import check_claims_beside, tests_markdown
+from analysis.claims import ClaimData
 from analysis.figures import ALGORITHM_COLORS, draw_all, labels_with_results, plot_figure, save_figure
 from analysis.information import write_information
 from analysis.load import NoResultsError, Results, finished, load_results
 from analysis.paper_claims import paper_claims
+from analysis.profiles import write_profiles
 from analysis.reading_study import write_reading_study
 from analysis.report import ReportInputs, write_report
 from analysis.scores import FINAL_FRAC, final_performance
+from analysis.seed_sensitivity import seeds_text, write_seed_sensitivity
 from analysis.size_ladder import (
     draw_ladder,
     ladder_claims,
@@ -72,6 +75,10 @@ class Settings:
     domain. ``None``: every horizon, refused if one condition holds trials of two horizons
     (their curves and final windows cannot be pooled). The size ladder always uses every
     trial (the horizon is part of a rung)."""
+    compare_seeds: tuple[int, ...] | None = None
+    """Seeds whose verdicts are set against every stored seed's (``--compare-seeds 0-9``:
+    ``seed_sensitivity.md`` / ``.csv``, :mod:`analysis.seed_sensitivity`); ``None``: not
+    written."""
 
 
 SMOKE_NOTE = ("Smoke preset (1 seed, a few hundred steps): a check that everything runs; "
@@ -166,8 +173,16 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
     table = summary_table(comparisons)
     (out_dir / "summary.md").write_text(summary_markdown(table), encoding="utf-8")
     (out_dir / "summary.tex").write_text(summary_latex(table), encoding="utf-8")
-    claims = check_claims([c for c in paper_claims() if c.source in labels],
-                          ClaimData(wide, settings.last_frac, settings.alpha))
+    checked = [c for c in paper_claims() if c.source in labels]
+    claims, claim_tests = check_claims_beside(checked, ClaimData(wide, settings.last_frac,
+                                                                 settings.alpha),
+                                              settings.n_resamples, settings.seed)
+    profiles = (write_profiles(finals, out_dir, settings.formats, settings.dpi,
+                               settings.n_resamples, settings.seed, SMOKE_NOTE if smoke else None)
+                if "fig:all_plot" in labels else [])
+    sensitivity = ([] if settings.compare_seeds is None else
+                   write_seed_sensitivity(wide, checked, settings.compare_seeds, out_dir,
+                                          settings.last_frac, settings.alpha)[0])
     figures = draw_all(curves, out_dir, settings.stat, settings.formats, labels=labels,
                        dpi=settings.dpi, y_range=settings.y_range,
                        note=SMOKE_NOTE if smoke else None)
@@ -200,12 +215,16 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
     finals.to_csv(out_dir / "final_returns.csv", index=False)
     comparisons.to_csv(out_dir / "summary_tests.csv", index=False)
     claims.to_csv(out_dir / "claims.csv", index=False)
+    claim_tests.to_csv(out_dir / "claim_tests.csv", index=False)
     found.to_csv(out_dir / "coverage.csv", index=False)
     report = write_report(ReportInputs(
         paths=list(paths), wide=wide, coverage=found, claims=claims,
         summary_markdown=summary_markdown(table),
         comparisons_markdown=comparisons_markdown(comparisons), figures=figures,
         warnings=results.warnings, settings=asdict(settings),
+        claim_tests_markdown=tests_markdown(claim_tests), profiles=profiles,
+        seed_sensitivity_markdown=(sensitivity[1].read_text(encoding="utf-8")
+                                   if sensitivity else ""),
         time_split_markdown=time_split_markdown(time_split(results.wide)),
         notes=([f"{SMOKE_NOTE} ({', '.join(smoke)})"] if smoke else [])
         + ([f"{unfinished} of {len(shown)} trials have not run every planned step (Coverage): "
@@ -216,6 +235,8 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
         + ([f"Grid overrides in the results: {', '.join(repr(o) for o in present)}; this report "
             f"is of {settings.overrides!r} (python -m analysis --overrides ...); the size ladder "
             f"(size_ladder.md) compares them all"] if present != [NO_OVERRIDES] else [])
+        + ([f"Seed sensitivity (verdicts on seeds {seeds_text(settings.compare_seeds)} against "
+            f"all stored seeds): seed_sensitivity.md"] if sensitivity else [])
         + (["Size ladder: size_ladder.md"] if ladder_files else [])
         + ([f"Teacher information (return against teacher bits, docs/analysis.md): "
             f"{', '.join(p.name for p in information)}"] if information else [])
@@ -225,7 +246,8 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
             "claims": claims, "summary": table, "smoke": smoke, "reading_study": study,
             "information": information, "beyond": beyond, "size_ladder": ladder,
             "size_ladder_tests": rung_tests, "size_ladder_claims": rung_claims,
-            "overrides_present": present}
+            "overrides_present": present, "claim_tests": claim_tests, "profiles": profiles,
+            "seed_sensitivity": sensitivity}
 
 
 def draw_beyond(curves: pd.DataFrame, out_dir: Path, settings: Settings,

@@ -34,6 +34,12 @@ class ReportInputs:
     """Shown in bold under the inputs (e.g. that smoke runs are not results)."""
     time_split_markdown: str = ""
     """The table of :func:`analysis.time_split.time_split_markdown` (empty: no section)."""
+    claim_tests_markdown: str = ""
+    """:func:`analysis.claim_stats.tests_markdown` of the claims' tests (empty: no section)."""
+    profiles: Sequence[Path] = ()
+    """fig:all_plot's performance-profile files (:func:`analysis.profiles.write_profiles`)."""
+    seed_sensitivity_markdown: str = ""
+    """``seed_sensitivity.md``'s text (empty: ``--compare-seeds`` not given, no section)."""
 
 
 def missing_conditions(wide: pd.DataFrame, label: str) -> list[dict]:
@@ -66,6 +72,22 @@ def relative_to_cwd(text: str) -> str:
     return text.replace(root + "/", "") if root != "/" else text
 
 
+def beside_text(row: Mapping) -> str:
+    """The claims table's "beside the rule" cell of one ``claims.csv`` row: ``"MDD 312
+    (observed 150)"`` or the reason there is none, and a warning where Welch and P(X > Y)
+    disagree; empty for a row without those columns."""
+    if "mdd" not in row:
+        return ""
+    mdd = row["mdd"]
+    if isinstance(mdd, float) and math.isfinite(mdd):
+        text = f"MDD {mdd:.3g} (observed {row['observed_diff']:.3g})"
+    else:
+        text = f"no MDD: {row['mdd_note']}"
+    if row.get("welch_vs_poi") == "disagree":
+        text += "; ⚠ Welch and P(X>Y) disagree"
+    return text
+
+
 def render_report(inputs: ReportInputs) -> str:
     """The report as Markdown text (links are relative to the output folder)."""
     claims = inputs.claims
@@ -94,15 +116,39 @@ def render_report(inputs: ReportInputs) -> str:
         "one-sided Welch t-tests at p < 0.05; inconclusive = significant in neither "
         "direction).",
         "",
-        "| status | claim | where | evidence |",
-        "|---|---|---|---|",
+        "Beside the rule (deciding nothing): the smallest difference of means the claim's "
+        "seed counts detect at alpha 0.05 and power 0.8 with the measured spreads (MDD, the "
+        "largest over its tests), against the observed difference of that test; and a ⚠ "
+        "where Welch and P(X > Y) disagree (section \"Beside the rule\").",
+        "",
+        "| status | claim | where | evidence | beside the rule |",
+        "|---|---|---|---|---|",
     ]
     for _, row in claims.iterrows():
         source = row["source"]
         link = (f"[{source}](#{figure_filename(source).lower()})" if source in FIGURES
                 else source)
         lines.append(f"| {STATUS_MARK.get(row['status'], row['status'])} | "
-                     f"{_cell(row['text'])} | {link} | {_cell(row['evidence'])} |")
+                     f"{_cell(row['text'])} | {link} | {_cell(row['evidence'])} | "
+                     f"{_cell(beside_text(row))} |")
+    disagree = (claims[claims["welch_vs_poi"] == "disagree"]
+                if "welch_vs_poi" in claims else claims.iloc[:0])
+    if len(disagree):
+        lines += ["", f"**Welch and P(X > Y) disagree on {len(disagree)} claim(s)** (the "
+                  "status stays Welch's):", ""]
+        lines += [f"- {row['id']}: {_cell(row['disagreement'])}" for _, row in disagree.iterrows()]
+    if inputs.claim_tests_markdown:
+        lines += ["", "### Beside the rule: IQM, P(X > Y), detectable differences", "",
+                  "Every test behind the claims (claim_tests.csv). A and B are per-seed scores "
+                  "(B = 0 for a one-sample test of paired differences); IQM = interquartile "
+                  "mean with a 95% bootstrap interval; P(A>B) = probability of improvement "
+                  "(pairs with A above B, ties a half) with a 90% stratified bootstrap "
+                  "interval (5% on each side, the one-sided Welch test's level); \"says\": "
+                  "higher / lower / neither at that level (P(A>B): the interval above / below "
+                  "0.5); MDD = the difference of means the one-sided Welch test detects at "
+                  "0.05 with power 0.8 (noncentral t, the measured SDs). ⚠ = Welch and "
+                  "P(A>B) disagree. docs/analysis.md has the definitions.", "",
+                  inputs.claim_tests_markdown.rstrip("\n")]
     lines += [
         "",
         "## Summary table (tab:summary)",
@@ -131,6 +177,12 @@ def render_report(inputs: ReportInputs) -> str:
             lines.append(f"![{label}]({Path(png).name})")
         if pdf is not None:
             lines.append(f"[PDF]({Path(pdf).name})")
+        if label == "fig:all_plot" and inputs.profiles:
+            profile = next((p for p in inputs.profiles if str(p).endswith(".png")), None)
+            lines += ["", "Performance profiles of its panels (share of seeds whose final "
+                      "return exceeds tau; performance_profiles.csv):", ""]
+            if profile is not None:
+                lines.append(f"![{label} profiles]({Path(profile).name})")
         missing = missing_conditions(inputs.wide, label)
         if missing:
             lines += ["", f"No results for {len(missing)} of "
@@ -157,6 +209,9 @@ def render_report(inputs: ReportInputs) -> str:
                 f"{row['min_last_step']:.0f}-{row['max_last_step']:.0f} | "
                 f"{row['target_steps']} |"
             )
+    if inputs.seed_sensitivity_markdown:
+        text = inputs.seed_sensitivity_markdown.split("\n", 2)[-1].strip("\n")
+        lines += ["", "## Seed sensitivity", "", text]
     if inputs.time_split_markdown:
         lines += ["", "## Where the time went", "",
                   "Seconds the trials measured (`time/*`, docs/performance.md), summed per "

@@ -1,0 +1,147 @@
+"""The bimodal statistics beside each claim's rule: IQM, P(X > Y), detectable differences.
+
+A claim is decided by its check (:mod:`analysis.claims`: one-sided Welch at p < 0.05, etc.);
+nothing here changes a status. For every test a check ran (:class:`analysis.claims.Tested`)
+:func:`test_rows` gives one row of ``claim_tests.csv``: the groups' means, SDs and IQMs (95 %
+bootstrap intervals), P(X > Y) with its stratified bootstrap interval at ``1 - 2 alpha`` (90 %:
+5 % on each side, the level of the one-sided Welch test), what each of Welch and P(X > Y) says
+(:data:`analysis.bimodal.DIRECTIONS`), and the minimum detectable difference (MDD) at ``alpha``
+and power 0.8. :func:`claim_columns` sums these up per claim for ``claims.csv``: the largest
+MDD of the claim's tests (a claim needs every test, so its least powered one bounds what it can
+detect) and whether Welch and P(X > Y) disagree on any pair.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+
+from analysis import bimodal
+from analysis.claims import Claim, ClaimData, ClaimResult, Tested, claims_frame, run_checks
+
+CLAIM_COLUMNS = ("tests", "mdd", "mdd_test", "observed_diff", "mdd_note", "welch_vs_poi",
+                 "disagreement")
+"""Columns :func:`claim_columns` adds to ``claims.csv`` (``docs/analysis.md``)."""
+
+
+def _sd(values: np.ndarray) -> float:
+    return float(np.std(values, ddof=1)) if values.size >= 2 else math.nan
+
+
+def test_rows(claim_id: str, tests: Sequence[Tested], alpha: float = 0.05,
+              n_resamples: int = 2000, seed: int = 0) -> list[dict]:
+    """One row per test of a claim (columns in ``docs/analysis.md``, "Beside the rule"). Means,
+    SDs, IQMs, differences and MDDs are in the units of the scores; P(X > Y) in [0, 1]."""
+    rows = []
+    confidence = 1.0 - 2.0 * alpha
+    for test in tests:
+        a = np.asarray(test.a, dtype=float)
+        b = None if test.b is None else np.asarray(test.b, dtype=float)
+        iqm_a = bimodal.iqm_interval(a, 0.95, n_resamples, seed)
+        row = {"claim": claim_id, "a": test.a_name, "b": test.b_name or "0 (one-sample)",
+               "units": test.units, "n_a": int(a.size), "n_b": 0 if b is None else int(b.size),
+               "mean_a": float(a.mean()), "mean_b": 0.0 if b is None else float(b.mean()),
+               "sd_a": _sd(a), "sd_b": math.nan if b is None else _sd(b),
+               "iqm_a": iqm_a[0], "iqm_a_low": iqm_a[1], "iqm_a_high": iqm_a[2],
+               "p": test.p, "p_reverse": test.p_reverse,
+               "welch": bimodal.test_direction(test.p, test.p_reverse, alpha)}
+        row["diff"] = row["mean_a"] - row["mean_b"]
+        if b is None:
+            row.update(iqm_b=math.nan, iqm_b_low=math.nan, iqm_b_high=math.nan, poi=math.nan,
+                       poi_low=math.nan, poi_high=math.nan, poi_says="", agree=math.nan)
+        else:
+            iqm_b = bimodal.iqm_interval(b, 0.95, n_resamples, seed)
+            poi = bimodal.poi_interval(a, b, confidence, n_resamples, seed)
+            says = bimodal.interval_direction(poi[1], poi[2], 0.5)
+            row.update(iqm_b=iqm_b[0], iqm_b_low=iqm_b[1], iqm_b_high=iqm_b[2], poi=poi[0],
+                       poi_low=poi[1], poi_high=poi[2], poi_says=says,
+                       agree=says == row["welch"])
+        row["poi_confidence"] = confidence
+        sds = (row["sd_a"], row["n_a"]) + (() if b is None else (row["sd_b"], row["n_b"]))
+        row["mdd"] = bimodal.min_detectable_difference(*sds, alpha=alpha)
+        row["mdd_normal"] = bimodal.min_detectable_difference_normal(*sds, alpha=alpha)
+        row["mdd_note"] = "" if math.isfinite(row["mdd"]) else "no spread in any group: t undefined"
+        rows.append(row)
+    return rows
+
+
+def _number(value: float) -> str:
+    return f"{value:.3g}" if isinstance(value, float) and math.isfinite(value) else "-"
+
+
+def disagreement_text(row: dict) -> str:
+    """One pair's disagreement: ``"A vs B: Welch higher (p=0.01), P(X>Y) neither (0.71 [0.45,
+    0.93])"``."""
+    return (f"{row['a']} vs {row['b']}: Welch {row['welch']} (p={_number(row['p'])}, reverse "
+            f"p={_number(row['p_reverse'])}), P(X>Y) {row['poi_says']} ({_number(row['poi'])} "
+            f"[{_number(row['poi_low'])}, {_number(row['poi_high'])}])")
+
+
+def claim_columns(result: ClaimResult, rows: Sequence[dict]) -> dict:
+    """The :data:`CLAIM_COLUMNS` of one claim from its check's result and :func:`test_rows`:
+    ``tests`` (how many), ``mdd`` (the largest MDD of its tests, score units), ``mdd_test``
+    (which), ``observed_diff`` (that test's observed difference of means), ``mdd_note`` (why
+    ``mdd`` is NaN, or which parts have no test), ``welch_vs_poi`` (``agree`` / ``disagree``
+    over its two-group tests; empty without one) and ``disagreement`` (the pairs that do)."""
+    out = {"tests": len(rows), "mdd": math.nan, "mdd_test": "", "observed_diff": math.nan,
+           "mdd_note": "", "welch_vs_poi": "", "disagreement": ""}
+    finite = [r for r in rows if math.isfinite(r["mdd"])]
+    if finite:
+        worst = max(finite, key=lambda r: r["mdd"])
+        out.update(mdd=worst["mdd"], mdd_test=f"{worst['a']} vs {worst['b']}",
+                   observed_diff=worst["diff"])
+    notes = list(result.untested)
+    if not rows:
+        notes = (["claim missing: no test ran (too few seeds or no results)"]
+                 if result.status == "missing" else notes or ["no test"])
+    elif not finite:
+        notes = ["no spread in any group: t undefined", *notes]
+    out["mdd_note"] = "; ".join(notes)
+    paired = [r for r in rows if r["poi_says"]]
+    if paired:
+        against = [r for r in paired if not r["agree"]]
+        out["welch_vs_poi"] = "disagree" if against else "agree"
+        out["disagreement"] = " | ".join(disagreement_text(r) for r in against)
+    return out
+
+
+def check_claims_beside(claims: Sequence[Claim], data: ClaimData, n_resamples: int = 2000,
+                        seed: int = 0) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Run every check once; returns ``(claims, tests)``: the claims frame of
+    :func:`analysis.claims.check_claims` with :data:`CLAIM_COLUMNS` added, and one row per
+    test (:func:`test_rows`, ``claim_tests.csv``)."""
+    results = run_checks(claims, data)
+    frame = claims_frame(claims, results)
+    extra, all_rows = [], []
+    for claim, result in zip(claims, results, strict=True):
+        rows = test_rows(claim.id, result.tests, data.alpha, n_resamples, seed)
+        extra.append(claim_columns(result, rows))
+        all_rows += rows
+    frame = pd.concat([frame, pd.DataFrame(extra, columns=list(CLAIM_COLUMNS))], axis=1)
+    return frame, pd.DataFrame(all_rows)
+
+
+def tests_markdown(tests: pd.DataFrame) -> str:
+    """The claims' tests as a Markdown table: groups, n, mean, IQM [95 %], P(X > Y) [90 %],
+    what Welch and P(X > Y) say, and the MDD against the observed difference."""
+    if tests.empty:
+        return "No claim ran a test.\n"
+    lines = ["| claim | A | B | n (A/B) | mean (A/B) | IQM A [95%] | IQM B [95%] | "
+             "P(A>B) [90%] | Welch says | P(A>B) says | observed diff | MDD (0.05, 0.8) |",
+             "|" + "---|" * 12]
+    for _, r in tests.iterrows():
+        flag = " ⚠" if r["agree"] is False or r["agree"] == 0.0 else ""
+        iqm_b = ("-" if not math.isfinite(r["iqm_b"]) else
+                 f"{_number(r['iqm_b'])} [{_number(r['iqm_b_low'])}, {_number(r['iqm_b_high'])}]")
+        poi = ("-" if not math.isfinite(r["poi"]) else
+               f"{_number(r['poi'])} [{_number(r['poi_low'])}, {_number(r['poi_high'])}]")
+        lines.append(
+            f"| {r['claim']} | {r['a']} | {r['b']} | {r['n_a']}/{r['n_b']} | "
+            f"{_number(r['mean_a'])}/{_number(r['mean_b'])} | {_number(r['iqm_a'])} "
+            f"[{_number(r['iqm_a_low'])}, {_number(r['iqm_a_high'])}] | {iqm_b} | {poi} | "
+            f"{r['welch']} | {r['poi_says'] or '-'}{flag} | {_number(r['diff'])} | "
+            f"{_number(r['mdd'])} |")
+    return "\n".join(lines) + "\n"
