@@ -118,7 +118,7 @@ def interval_direction(low: float, high: float, null: float) -> str:
     return "neither"
 
 
-def test_direction(p: float, p_reverse: float, alpha: float) -> str:
+def p_direction(p: float, p_reverse: float, alpha: float) -> str:
     """:data:`DIRECTIONS` entry of a pair of one-sided p-values: ``"higher"`` if ``p <
     alpha``, ``"lower"`` if ``p_reverse < alpha``, else (or NaN) ``"neither"``."""
     if p < alpha:
@@ -126,9 +126,6 @@ def test_direction(p: float, p_reverse: float, alpha: float) -> str:
     if p_reverse < alpha:
         return "lower"
     return "neither"
-
-
-test_direction.__test__ = False  # a helper, not a pytest test
 
 
 def welch_df(sd_a: float, n_a: int, sd_b: float, n_b: int) -> float:

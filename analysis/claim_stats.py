@@ -1,8 +1,8 @@
 """The bimodal statistics beside each claim's rule: IQM, P(X > Y), detectable differences.
 
 A claim is decided by its check (:mod:`analysis.claims`: one-sided Welch at p < 0.05, etc.);
-nothing here changes a status. For every test a check ran (:class:`analysis.claims.Tested`)
-:func:`test_rows` gives one row of ``claim_tests.csv``: the groups' means, SDs and IQMs (95 %
+nothing here changes a status. For every test a check ran (:class:`analysis.claims.TTest`)
+:func:`ttest_rows` gives one row of ``claim_tests.csv``: the groups' means, SDs and IQMs (95 %
 bootstrap intervals), P(X > Y) with its stratified bootstrap interval at ``1 - 2 alpha`` (90 %:
 5 % on each side, the level of the one-sided Welch test), what each of Welch and P(X > Y) says
 (:data:`analysis.bimodal.DIRECTIONS`), and the minimum detectable difference (MDD) at ``alpha``
@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import bimodal
-from analysis.claims import Claim, ClaimData, ClaimResult, Tested, claims_frame, run_checks
+from analysis.claims import Claim, ClaimData, ClaimResult, TTest, claims_frame, run_checks
 
 CLAIM_COLUMNS = ("tests", "mdd", "mdd_test", "observed_diff", "mdd_note", "welch_vs_poi",
                  "disagreement")
@@ -31,7 +31,7 @@ def _sd(values: np.ndarray) -> float:
     return float(np.std(values, ddof=1)) if values.size >= 2 else math.nan
 
 
-def test_rows(claim_id: str, tests: Sequence[Tested], alpha: float = 0.05,
+def ttest_rows(claim_id: str, tests: Sequence[TTest], alpha: float = 0.05,
               n_resamples: int = 2000, seed: int = 0) -> list[dict]:
     """One row per test of a claim (columns in ``docs/analysis.md``, "Beside the rule"). Means,
     SDs, IQMs, differences and MDDs are in the units of the scores; P(X > Y) in [0, 1]."""
@@ -47,7 +47,7 @@ def test_rows(claim_id: str, tests: Sequence[Tested], alpha: float = 0.05,
                "sd_a": _sd(a), "sd_b": math.nan if b is None else _sd(b),
                "iqm_a": iqm_a[0], "iqm_a_low": iqm_a[1], "iqm_a_high": iqm_a[2],
                "p": test.p, "p_reverse": test.p_reverse,
-               "welch": bimodal.test_direction(test.p, test.p_reverse, alpha)}
+               "welch": bimodal.p_direction(test.p, test.p_reverse, alpha)}
         row["diff"] = row["mean_a"] - row["mean_b"]
         if b is None:
             row.update(iqm_b=math.nan, iqm_b_low=math.nan, iqm_b_high=math.nan, poi=math.nan,
@@ -81,7 +81,7 @@ def disagreement_text(row: dict) -> str:
 
 
 def claim_columns(result: ClaimResult, rows: Sequence[dict]) -> dict:
-    """The :data:`CLAIM_COLUMNS` of one claim from its check's result and :func:`test_rows`:
+    """The :data:`CLAIM_COLUMNS` of one claim from its check's result and :func:`ttest_rows`:
     ``tests`` (how many), ``mdd`` (the largest MDD of its tests, score units), ``mdd_test``
     (which), ``observed_diff`` (that test's observed difference of means), ``mdd_note`` (why
     ``mdd`` is NaN, or which parts have no test), ``welch_vs_poi`` (``agree`` / ``disagree``
@@ -112,12 +112,12 @@ def check_claims_beside(claims: Sequence[Claim], data: ClaimData, n_resamples: i
                         seed: int = 0) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Run every check once; returns ``(claims, tests)``: the claims frame of
     :func:`analysis.claims.check_claims` with :data:`CLAIM_COLUMNS` added, and one row per
-    test (:func:`test_rows`, ``claim_tests.csv``)."""
+    test (:func:`ttest_rows`, ``claim_tests.csv``)."""
     results = run_checks(claims, data)
     frame = claims_frame(claims, results)
     extra, all_rows = [], []
     for claim, result in zip(claims, results, strict=True):
-        rows = test_rows(claim.id, result.tests, data.alpha, n_resamples, seed)
+        rows = ttest_rows(claim.id, result.tests, data.alpha, n_resamples, seed)
         extra.append(claim_columns(result, rows))
         all_rows += rows
     frame = pd.concat([frame, pd.DataFrame(extra, columns=list(CLAIM_COLUMNS))], axis=1)

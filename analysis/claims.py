@@ -55,7 +55,7 @@ class ClaimData:
 
 
 @dataclass(frozen=True)
-class Tested:
+class TTest:
     """One test a check ran, kept so that :mod:`analysis.claim_stats` can set the bimodal
     statistics beside it: per-seed scores ``a`` (shape ``(n,)``) against ``b`` (``(m,)``,
     one-sided Welch), or ``b = None`` for a one-sample t-test of ``a`` against 0 (paired
@@ -80,7 +80,7 @@ class ClaimResult:
 
     status: str
     evidence: str
-    tests: tuple[Tested, ...] = ()
+    tests: tuple[TTest, ...] = ()
     untested: tuple[str, ...] = ()
 
 
@@ -146,7 +146,7 @@ def outperforms(better: dict, worse: Sequence[dict], kind: str = "final",
             ok &= bool(p < data.alpha)
             reversed_ |= bool(p_reverse < data.alpha)
             parts.append(f"vs {name} {_fmt(theirs)}: p={p:.3g}, reverse p={p_reverse:.3g}")
-            tests.append(Tested(f"{kind} {describe(better)}", ours, name, theirs, p, p_reverse,
+            tests.append(TTest(f"{kind} {describe(better)}", ours, name, theirs, p, p_reverse,
                                 metric))
         evidence = f"{kind} {describe(better)} {_fmt(ours)}; " + "; ".join(parts)
         return ClaimResult(_decide(ok, reversed_), evidence, tuple(tests))
@@ -207,7 +207,7 @@ def trend(cond: dict, direction: str, metric: str = PURE_RATIO
                            f"{metric} {describe(cond)}: early {_fmt(early)}, late {_fmt(late)}; "
                            f"change {change.mean():+.3g}, one-sided p={p:.3g} ({direction}), "
                            f"reverse p={p_reverse:.3g}",
-                           (Tested(f"late - early {metric} {describe(cond)}", change, p=p,
+                           (TTest(f"late - early {metric} {describe(cond)}", change, p=p,
                                    p_reverse=p_reverse, units=metric),))
 
     return check
@@ -232,7 +232,7 @@ def unlearns(cond: dict, min_drop: float) -> Callable[[ClaimData], ClaimResult]:
         return ClaimResult(status,
                            f"{describe(cond)}: best window {_fmt(best)}, final {_fmt(final)}; "
                            f"drop {drop.mean():.3g} (needs >= {min_drop:g}), p={p:.3g}",
-                           (Tested(f"best - final {describe(cond)}", drop, p=p,
+                           (TTest(f"best - final {describe(cond)}", drop, p=p,
                                    p_reverse=one_sample_p(drop, "less")),))
 
     return check

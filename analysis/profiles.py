@@ -124,9 +124,11 @@ def profile_table(finals: pd.DataFrame, n_resamples: int = 2000, seed: int = 0) 
 def plot_profiles(table: pd.DataFrame, note: str | None = None) -> tuple[MplFigure, np.ndarray]:
     """Draw :func:`profile_table`'s rows, one axis per fig:all_plot panel (its layout and
     titles): x = tau (final return), y = share of seeds with a final return above tau, one
-    step line per algorithm with its 95 % band; legend: name and ``n``. Returns ``(fig,
+    step line per algorithm with its 95 % band, a dashed line at the domain's success return
+    (Lunar Lander 200); legend: name and ``n``. Returns ``(fig,
     axes)``, ``axes`` flat, one per panel. ``note``: written across the figure (smoke runs)."""
     from analysis.figures import ALGORITHM_COLORS, ALGORITHM_LINESTYLES
+    from candere.domains import get_domain
 
     panels = FIGURES[LABEL].panels
     columns = min(3, len(panels))
@@ -152,6 +154,9 @@ def plot_profiles(table: pd.DataFrame, note: str | None = None) -> tuple[MplFigu
         if data.empty:
             ax.text(0.5, 0.5, "no results", transform=ax.transAxes, ha="center", va="center",
                     fontsize=14, color="0.45")
+        success = get_domain(panel.fixed["domain"]).success_return
+        if success is not None:
+            ax.axvline(success, color="0.35", linewidth=0.9, linestyle=(0, (4, 3)), zorder=0.5)
         ax.set_title("\n".join(textwrap.wrap(panel.title, 50)), fontsize=10)
         ax.set_xlabel("tau (final return)")
         ax.set_ylabel("share of seeds with final > tau")
