@@ -296,6 +296,11 @@ def test_command_writes_every_figure_table_and_report(messy_root: Path, tmp_path
     assert "\\checkmark" in (out / "summary.tex").read_text()
     claims = pd.read_csv(out / "claims.csv")
     assert len(claims) == len(paper_claims())
+    from analysis.claim_stats import CLAIM_COLUMNS
+
+    assert list(claims.columns) == ["id", "source", "text", "status", "evidence", *CLAIM_COLUMNS]
+    assert (out / "claim_tests.csv").exists() and (out / "fig_all_plot_profiles.png").exists()
+    assert "Beside the rule" in report and "fig_all_plot_profiles.png" in report
     coverage = pd.read_csv(out / "coverage.csv")
     nan_row = coverage[(coverage["algorithm"] == "deep_coach") & (coverage["noise"] == 0.1)]
     assert nan_row[["seeds_found", "seeds_expected"]].values.tolist() == [[1, 3]]
