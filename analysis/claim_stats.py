@@ -21,6 +21,7 @@ import pandas as pd
 
 from analysis import bimodal
 from analysis.claims import Claim, ClaimData, ClaimResult, TTest, claims_frame, run_checks
+from analysis.stats import welch_greater
 
 CLAIM_COLUMNS = ("tests", "mdd", "mdd_test", "observed_diff", "mdd_note", "welch_vs_poi",
                  "disagreement")
@@ -31,41 +32,102 @@ def _sd(values: np.ndarray) -> float:
     return float(np.std(values, ddof=1)) if values.size >= 2 else math.nan
 
 
-def ttest_rows(claim_id: str, tests: Sequence[TTest], alpha: float = 0.05,
-              n_resamples: int = 2000, seed: int = 0) -> list[dict]:
-    """One row per test of a claim (columns in ``docs/analysis.md``, "Beside the rule"). Means,
-    SDs, IQMs, differences and MDDs are in the units of the scores; P(X > Y) in [0, 1]."""
-    rows = []
+def pair_statistics(a: np.ndarray, b: np.ndarray | None, p: float, p_reverse: float,
+                    alpha: float = 0.05, n_resamples: int = 2000, seed: int = 0) -> dict:
+    """The statistics beside one test of per-seed scores ``a`` ``(n,)`` against ``b``
+    ``(m,)`` (``None``: a one-sample test of ``a`` against 0) whose one-sided p-values are
+    ``p`` and ``p_reverse``: the columns of ``claim_tests.csv`` after the names (``docs/
+    analysis.md``, "Beside the rule"). Means, SDs, IQMs, ``diff`` and MDDs are in the scores'
+    units, P(X > Y) in [0, 1]; a group of fewer than 2 seeds gives NaN intervals and MDD."""
+    a = np.asarray(a, dtype=float)
+    b = None if b is None else np.asarray(b, dtype=float)
     confidence = 1.0 - 2.0 * alpha
-    for test in tests:
-        a = np.asarray(test.a, dtype=float)
-        b = None if test.b is None else np.asarray(test.b, dtype=float)
-        iqm_a = bimodal.iqm_interval(a, 0.95, n_resamples, seed)
-        row = {"claim": claim_id, "a": test.a_name, "b": test.b_name or "0 (one-sample)",
-               "units": test.units, "n_a": int(a.size), "n_b": 0 if b is None else int(b.size),
-               "mean_a": float(a.mean()), "mean_b": 0.0 if b is None else float(b.mean()),
-               "sd_a": _sd(a), "sd_b": math.nan if b is None else _sd(b),
-               "iqm_a": iqm_a[0], "iqm_a_low": iqm_a[1], "iqm_a_high": iqm_a[2],
-               "p": test.p, "p_reverse": test.p_reverse,
-               "welch": bimodal.p_direction(test.p, test.p_reverse, alpha)}
-        row["diff"] = row["mean_a"] - row["mean_b"]
-        if b is None:
-            row.update(iqm_b=math.nan, iqm_b_low=math.nan, iqm_b_high=math.nan, poi=math.nan,
-                       poi_low=math.nan, poi_high=math.nan, poi_says="", agree=math.nan)
-        else:
-            iqm_b = bimodal.iqm_interval(b, 0.95, n_resamples, seed)
-            poi = bimodal.poi_interval(a, b, confidence, n_resamples, seed)
-            says = bimodal.interval_direction(poi[1], poi[2], 0.5)
-            row.update(iqm_b=iqm_b[0], iqm_b_low=iqm_b[1], iqm_b_high=iqm_b[2], poi=poi[0],
-                       poi_low=poi[1], poi_high=poi[2], poi_says=says,
-                       agree=says == row["welch"])
-        row["poi_confidence"] = confidence
-        sds = (row["sd_a"], row["n_a"]) + (() if b is None else (row["sd_b"], row["n_b"]))
-        row["mdd"] = bimodal.min_detectable_difference(*sds, alpha=alpha)
-        row["mdd_normal"] = bimodal.min_detectable_difference_normal(*sds, alpha=alpha)
-        row["mdd_note"] = "" if math.isfinite(row["mdd"]) else "no spread in any group: t undefined"
-        rows.append(row)
-    return rows
+    iqm_a = bimodal.iqm_interval(a, 0.95, n_resamples, seed)
+    row = {"n_a": int(a.size), "n_b": 0 if b is None else int(b.size),
+           "mean_a": float(a.mean()), "mean_b": 0.0 if b is None else float(b.mean()),
+           "sd_a": _sd(a), "sd_b": math.nan if b is None else _sd(b),
+           "iqm_a": iqm_a[0], "iqm_a_low": iqm_a[1], "iqm_a_high": iqm_a[2],
+           "p": p, "p_reverse": p_reverse, "welch": bimodal.p_direction(p, p_reverse, alpha)}
+    row["diff"] = row["mean_a"] - row["mean_b"]
+    if b is None:
+        row.update(iqm_b=math.nan, iqm_b_low=math.nan, iqm_b_high=math.nan, poi=math.nan,
+                   poi_low=math.nan, poi_high=math.nan, poi_says="", agree=math.nan)
+    else:
+        iqm_b = bimodal.iqm_interval(b, 0.95, n_resamples, seed)
+        poi = bimodal.poi_interval(a, b, confidence, n_resamples, seed)
+        says = bimodal.interval_direction(poi[1], poi[2], 0.5)
+        row.update(iqm_b=iqm_b[0], iqm_b_low=iqm_b[1], iqm_b_high=iqm_b[2], poi=poi[0],
+                   poi_low=poi[1], poi_high=poi[2], poi_says=says, agree=says == row["welch"])
+    row["poi_confidence"] = confidence
+    if a.size < 2 or (b is not None and b.size < 2):
+        row.update(mdd=math.nan, mdd_normal=math.nan, mdd_note="fewer than 2 seeds in a group")
+        return row
+    sds = (row["sd_a"], row["n_a"]) + (() if b is None else (row["sd_b"], row["n_b"]))
+    row["mdd"] = bimodal.min_detectable_difference(*sds, alpha=alpha)
+    row["mdd_normal"] = bimodal.min_detectable_difference_normal(*sds, alpha=alpha)
+    row["mdd_note"] = "" if math.isfinite(row["mdd"]) else "no spread in any group: t undefined"
+    return row
+
+
+def ttest_rows(claim_id: str, tests: Sequence[TTest], alpha: float = 0.05,
+               n_resamples: int = 2000, seed: int = 0) -> list[dict]:
+    """One row per test of a claim: ``claim``, ``a``, ``b`` (the groups' names; ``b`` =
+    ``"0 (one-sample)"`` for a one-sample test), ``units`` (the metric), then
+    :func:`pair_statistics`."""
+    return [{"claim": claim_id, "a": test.a_name, "b": test.b_name or "0 (one-sample)",
+             "units": test.units,
+             **pair_statistics(test.a, test.b, test.p, test.p_reverse, alpha, n_resamples, seed)}
+            for test in tests]
+
+
+SUMMARY_COLUMNS = ("iqm_variant", "iqm_baseline", "p_reverse", "poi", "poi_low", "poi_high",
+                   "welch", "poi_says", "agree", "mdd")
+"""Columns :func:`summary_beside` adds to ``summary_tests.csv``."""
+
+
+def summary_beside(comparisons: pd.DataFrame, finals: pd.DataFrame, alpha: float = 0.05,
+                   n_resamples: int = 2000, seed: int = 0) -> pd.DataFrame:
+    """``comparisons`` (:func:`analysis.summary.summary_comparisons`, one row per variant,
+    size and baseline) with :data:`SUMMARY_COLUMNS` from the same per-seed finals
+    (:func:`analysis.scores.final_performance`): the IQMs, P(variant > baseline) with its
+    ``1 - 2 alpha`` interval, what Welch and P say, whether they agree, and the MDD (return
+    units); ``p_reverse`` is the one-sided Welch p that the baseline is higher. Rows with a
+    group of fewer than 2 seeds get NaN (``agree`` NaN)."""
+    from analysis.load import select_condition
+    from tune_configs.figures import FIGURES
+
+    conditions = {(p.fixed["domain"], p.fixed["noise"], p.fixed["pretrain_size"]):
+                  {c["algorithm"]: c for c in p.conditions()} for p in FIGURES["tab:summary"].panels}
+    extra = []
+    for _, row in comparisons.iterrows():
+        by_algorithm = conditions[(row["domain"], row["noise"], row["pretrain_size"])]
+        groups = []
+        for algorithm in (row["variant"], row["baseline"]):
+            values = select_condition(finals, by_algorithm[algorithm])["final"].to_numpy(float)
+            groups.append(values[np.isfinite(values)])
+        if min(g.size for g in groups) < 2:
+            extra.append({k: math.nan for k in SUMMARY_COLUMNS})
+            continue
+        _, p_reverse = welch_greater(groups[1], groups[0])
+        stats_ = pair_statistics(groups[0], groups[1], row["p"], p_reverse, alpha, n_resamples, seed)
+        extra.append({"iqm_variant": stats_["iqm_a"], "iqm_baseline": stats_["iqm_b"],
+                      **{k: stats_[k] for k in SUMMARY_COLUMNS[2:]}})
+    frame = pd.DataFrame(extra, columns=list(SUMMARY_COLUMNS), index=comparisons.index)
+    return pd.concat([comparisons, frame], axis=1)
+
+
+def summary_disagreements(beside: pd.DataFrame) -> list[str]:
+    """One line per tab:summary test of :func:`summary_beside` where Welch and P(variant >
+    baseline) disagree: ``"doorkey 30% N=12 candere_coach vs deep_coach: Welch higher
+    (p=0.01), P neither (0.7 [0.45, 0.9])"``."""
+    if beside.empty or "agree" not in beside:
+        return []
+    rows = beside[beside["agree"].map(lambda v: v is False or v is np.False_)]
+    return [f"{r['domain']} {r['noise']:.0%} N={r['pretrain_size']} {r['variant']} vs "
+            f"{r['baseline']}: Welch {r['welch']} (p={_number(r['p'])}, reverse p="
+            f"{_number(r['p_reverse'])}), P(X>Y) {r['poi_says']} "
+            f"({_number(r['poi'])} [{_number(r['poi_low'])}, {_number(r['poi_high'])}])"
+            for _, r in rows.iterrows()]
 
 
 def _number(value: float) -> str:

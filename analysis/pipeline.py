@@ -10,7 +10,12 @@ from pathlib import Path
 import pandas as pd
 
 from analysis.aggregate import aggregate_curves, coverage
-from analysis.claim_stats import check_claims_beside, tests_markdown
+from analysis.claim_stats import (
+    check_claims_beside,
+    summary_beside,
+    summary_disagreements,
+    tests_markdown,
+)
 from analysis.claims import ClaimData
 from analysis.figures import ALGORITHM_COLORS, draw_all, labels_with_results, plot_figure, save_figure
 from analysis.information import write_information
@@ -213,7 +218,9 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
     results.long.to_csv(out_dir / "tidy.csv.gz", index=False)
     curves.to_csv(out_dir / "curves.csv", index=False)
     finals.to_csv(out_dir / "final_returns.csv", index=False)
-    comparisons.to_csv(out_dir / "summary_tests.csv", index=False)
+    summary_tests = summary_beside(comparisons, finals, settings.alpha, settings.n_resamples,
+                                   settings.seed)
+    summary_tests.to_csv(out_dir / "summary_tests.csv", index=False)
     claims.to_csv(out_dir / "claims.csv", index=False)
     claim_tests.to_csv(out_dir / "claim_tests.csv", index=False)
     found.to_csv(out_dir / "coverage.csv", index=False)
@@ -223,6 +230,7 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
         comparisons_markdown=comparisons_markdown(comparisons), figures=figures,
         warnings=results.warnings, settings=asdict(settings),
         claim_tests_markdown=tests_markdown(claim_tests), profiles=profiles,
+        summary_disagreements=summary_disagreements(summary_tests),
         seed_sensitivity_markdown=(sensitivity[1].read_text(encoding="utf-8")
                                    if sensitivity else ""),
         time_split_markdown=time_split_markdown(time_split(results.wide)),

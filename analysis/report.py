@@ -38,6 +38,9 @@ class ReportInputs:
     """:func:`analysis.claim_stats.tests_markdown` of the claims' tests (empty: no section)."""
     profiles: Sequence[Path] = ()
     """fig:all_plot's performance-profile files (:func:`analysis.profiles.write_profiles`)."""
+    summary_disagreements: Sequence[str] = ()
+    """tab:summary tests where Welch and P(X > Y) disagree
+    (:func:`analysis.claim_stats.summary_disagreements`)."""
     seed_sensitivity_markdown: str = ""
     """``seed_sensitivity.md``'s text (empty: ``--compare-seeds`` not given, no section)."""
 
@@ -160,6 +163,13 @@ def render_report(inputs: ReportInputs) -> str:
         "the smallest such N.",
         "",
         inputs.summary_markdown,
+        ("Beside the rule (summary_tests.csv: IQMs, P(variant > baseline) with its 90% "
+         "stratified bootstrap interval, MDD): Welch and P(X > Y) disagree on "
+         f"{len(inputs.summary_disagreements)} of the table's tests"
+         + (":" if inputs.summary_disagreements else ".")),
+        "",
+        *(f"- {_cell(line)}" for line in inputs.summary_disagreements),
+        *([""] if inputs.summary_disagreements else []),
         "<details><summary>Tests behind the table</summary>",
         "",
         inputs.comparisons_markdown,

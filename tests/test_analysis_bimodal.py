@@ -196,3 +196,29 @@ def test_claims_get_the_columns_beside_the_rule(tmp_path: Path) -> None:
     lunar = table.set_index("id").loc["ll30_success"]
     assert lunar["status"] == "missing" and math.isnan(lunar["mdd"])
     assert lunar["mdd_note"].startswith("claim missing")
+
+
+def test_summary_tests_get_the_columns_beside_the_rule(tmp_path: Path) -> None:
+    from analysis.claim_stats import SUMMARY_COLUMNS, summary_beside, summary_disagreements
+    from analysis.scores import final_performance
+    from analysis.summary import summary_comparisons
+    from tests.test_analysis import write_summary_experiment
+
+    # DoorKey 30 %: baselines end at 0.10 / 0.15 / 0.20, the variants 0.5 above.
+    finals = final_performance(load_results(str(write_summary_experiment(tmp_path, 0.5))).wide)
+    comparisons = summary_comparisons(finals)
+    beside = summary_beside(comparisons, finals, n_resamples=200)
+    assert list(beside.columns) == [*comparisons.columns, *SUMMARY_COLUMNS]
+    tested = beside[beside["n_variant"] >= 2]
+    assert len(tested) and (tested["poi"] == 1.0).all() and (tested["poi_low"] == 1.0).all()
+    assert (tested["welch"] == "higher").all() and tested["agree"].all()
+    assert tested["iqm_variant"].iloc[0] == pytest.approx(0.65)  # n = 3: the mean
+    sd = np.std([0.10, 0.15, 0.20], ddof=1)
+    assert tested["mdd"].iloc[0] == pytest.approx(bimodal.min_detectable_difference(sd, 3, sd, 3))
+    assert beside[beside["n_variant"] < 2]["poi"].isna().all()
+    assert summary_disagreements(beside) == []
+    flipped = tested.head(1).assign(welch="neither", agree=False, poi_says="higher")
+    assert summary_disagreements(flipped) == [
+        f"doorkey 30% N={flipped['pretrain_size'].iloc[0]} {flipped['variant'].iloc[0]} vs "
+        f"{flipped['baseline'].iloc[0]}: Welch neither (p={flipped['p'].iloc[0]:.3g}, reverse "
+        f"p={flipped['p_reverse'].iloc[0]:.3g}), P(X>Y) higher (1 [1, 1])"]
