@@ -10,8 +10,6 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-import pandas as pd
-
 from analysis.load import NoResultsError
 from analysis.pipeline import Settings, claims_overview, run_analysis
 from analysis.scores import FINAL_FRAC
@@ -131,8 +129,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if compared:
         print(f"tab:summary cells agreeing with the paper: {int(out['summary']['agrees'].sum())}"
               f"/{compared} compared")
-    if out["seed_sensitivity"]:
-        table = pd.read_csv(out["seed_sensitivity"][0])
+    table = out["seed_sensitivity_table"]
+    if table is not None:
         print(f"seed sensitivity: {int(table['changed'].sum()) if len(table) else 0} of "
               f"{len(table)} verdicts change ({out['seed_sensitivity'][1]})")
     if out["smoke"]:

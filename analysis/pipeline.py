@@ -185,9 +185,9 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
     profiles = (write_profiles(finals, out_dir, settings.formats, settings.dpi,
                                settings.n_resamples, settings.seed, SMOKE_NOTE if smoke else None)
                 if "fig:all_plot" in labels else [])
-    sensitivity = ([] if settings.compare_seeds is None else
-                   write_seed_sensitivity(wide, checked, settings.compare_seeds, out_dir,
-                                          settings.last_frac, settings.alpha)[0])
+    sensitivity, sensitivity_table = ([], None) if settings.compare_seeds is None else (
+        write_seed_sensitivity(wide, checked, settings.compare_seeds, out_dir,
+                               settings.last_frac, settings.alpha))
     figures = draw_all(curves, out_dir, settings.stat, settings.formats, labels=labels,
                        dpi=settings.dpi, y_range=settings.y_range,
                        note=SMOKE_NOTE if smoke else None)
@@ -255,7 +255,7 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
             "information": information, "beyond": beyond, "size_ladder": ladder,
             "size_ladder_tests": rung_tests, "size_ladder_claims": rung_claims,
             "overrides_present": present, "claim_tests": claim_tests, "profiles": profiles,
-            "seed_sensitivity": sensitivity}
+            "seed_sensitivity": sensitivity, "seed_sensitivity_table": sensitivity_table}
 
 
 def draw_beyond(curves: pd.DataFrame, out_dir: Path, settings: Settings,

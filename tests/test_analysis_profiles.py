@@ -152,3 +152,27 @@ def test_command_rejects_a_bad_seed_list(tmp_path: Path, capsys: pytest.CaptureF
     assert stop.value.code == 2
     assert "--compare-seeds: seeds '3-1': range 3-1 runs backwards" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_the_report_says_where_welch_and_poi_disagree(tmp_path: Path) -> None:
+    # One CANDERE-COACH seed balances, three end just above both baselines: every seed of it
+    # is above every baseline seed (P = 1) but Welch is not significant.
+    finals = {"candere_coach": [1000.0, 12, 11, 10], "candere_coach_no_ar": [5.0, 5, 5, 5],
+              "deep_coach": [9.0, 9.5, 8, 9], "deep_coach_preload": [9.0, 9.5, 8, 9]}
+    root = tmp_path / "results"
+    write_cartpole30(root, finals)
+    out = tmp_path / "out"
+    assert main([str(root), "--out", str(out), "--formats", "png", "--n-resamples", "100",
+                 "--labels", "fig:all_plot"]) == 0
+    claims = pd.read_csv(out / "claims.csv").set_index("id")
+    assert claims.loc["cp30_candere", "status"] == "inconclusive"  # the rule is unchanged
+    assert claims.loc["cp30_candere", "welch_vs_poi"] == "disagree"
+    assert claims.loc["cp30_no_ar", "welch_vs_poi"] == "disagree"  # via CANDERE vs w/o AR
+    report = (out / "report.md").read_text()
+    # and candere_always_best, missing (no other panel has results) but with the tests it ran
+    assert claims.loc["candere_always_best", "status"] == "missing"
+    assert claims.loc["candere_always_best", "welch_vs_poi"] == "disagree"
+    assert "**Welch and P(X > Y) disagree on 3 claim(s)** (the status stays Welch's):" in report
+    assert "- cp30_candere: final CANDERE-COACH [cartpole, noise 30%" in report
+    assert "Welch neither" in report and "P(X>Y) higher (1 [1, 1])" in report
+    assert "⚠ Welch and P(X>Y) disagree" in report
