@@ -74,8 +74,8 @@ class TTest:
 
 @dataclass(frozen=True)
 class ClaimResult:
-    """Outcome of one check: ``status`` in :data:`STATUSES`. ``tests``: the tests behind it
-    (none for a missing claim); ``untested``: why a part has no test (threshold checks, rank
+    """Outcome of one check: ``status`` in :data:`STATUSES`. ``tests``: the t-tests it ran
+    (none when no test could run; an :func:`all_of` keeps those of its parts that ran); ``untested``: why a part has no test (threshold checks, rank
     correlations), for :mod:`analysis.claim_stats`."""
 
     status: str
