@@ -28,6 +28,13 @@ CLAIM_COLUMNS = ("tests", "mdd", "mdd_test", "observed_diff", "mdd_note", "welch
 """Columns :func:`claim_columns` adds to ``claims.csv`` (``docs/analysis.md``)."""
 
 
+TEST_COLUMNS = ("claim", "a", "b", "units", "n_a", "n_b", "mean_a", "mean_b", "sd_a", "sd_b",
+                "iqm_a", "iqm_a_low", "iqm_a_high", "p", "p_reverse", "welch", "diff", "iqm_b",
+                "iqm_b_low", "iqm_b_high", "poi", "poi_low", "poi_high", "poi_says", "agree",
+                "poi_confidence", "mdd", "mdd_normal", "mdd_note")
+"""Columns of ``claim_tests.csv`` (:func:`ttest_rows`), also when no claim ran a test."""
+
+
 def _sd(values: np.ndarray) -> float:
     return float(np.std(values, ddof=1)) if values.size >= 2 else math.nan
 
@@ -183,7 +190,7 @@ def check_claims_beside(claims: Sequence[Claim], data: ClaimData, n_resamples: i
         extra.append(claim_columns(result, rows))
         all_rows += rows
     frame = pd.concat([frame, pd.DataFrame(extra, columns=list(CLAIM_COLUMNS))], axis=1)
-    return frame, pd.DataFrame(all_rows)
+    return frame, pd.DataFrame(all_rows, columns=list(TEST_COLUMNS))
 
 
 def tests_markdown(tests: pd.DataFrame) -> str:

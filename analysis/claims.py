@@ -75,8 +75,9 @@ class TTest:
 @dataclass(frozen=True)
 class ClaimResult:
     """Outcome of one check: ``status`` in :data:`STATUSES`. ``tests``: the t-tests it ran
-    (none when no test could run; an :func:`all_of` keeps those of its parts that ran); ``untested``: why a part has no test (threshold checks, rank
-    correlations), for :mod:`analysis.claim_stats`."""
+    (none when no test could run; an :func:`all_of` keeps those of its parts that ran);
+    ``untested``: why a part has no test (threshold checks, rank correlations), for
+    :mod:`analysis.claim_stats`."""
 
     status: str
     evidence: str

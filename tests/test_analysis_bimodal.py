@@ -222,3 +222,16 @@ def test_summary_tests_get_the_columns_beside_the_rule(tmp_path: Path) -> None:
         f"doorkey 30% N={flipped['pretrain_size'].iloc[0]} {flipped['variant'].iloc[0]} vs "
         f"{flipped['baseline'].iloc[0]}: Welch neither (p={flipped['p'].iloc[0]:.3g}, reverse "
         f"p={flipped['p_reverse'].iloc[0]:.3g}), P(X>Y) higher (1 [1, 1])"]
+
+
+def test_no_test_still_gives_the_columns(tmp_path: Path) -> None:
+    from analysis.claim_stats import TEST_COLUMNS
+
+    data = ClaimData(load_results(str(write_cartpole30(tmp_path, {
+        "candere_coach": [1.0], "candere_coach_no_ar": [1.0], "deep_coach": [1.0],
+        "deep_coach_preload": [1.0]}))).wide)
+    table, tests = check_claims_beside([c for c in paper_claims() if c.id == "cp30_candere"], data)
+    assert tests.empty and list(tests.columns) == list(TEST_COLUMNS)
+    assert table.loc[0, "status"] == "missing" and table.loc[0, "tests"] == 0
+    assert len(ttest_rows("c", [_tested(np.array([1.0, 2, 3]), np.array([0.0, 1, 1]))])[0]) == len(
+        TEST_COLUMNS)
