@@ -59,7 +59,12 @@ class LearnerInput:
     description: str
     """One line for docs and logs."""
     build_encoder: Callable[[], Encoder] | None = None
-    """Builds the frozen encoder; ``None``: the identity (the raw observation)."""
+    """Builds the frozen encoder; ``None``: the identity (the raw observation), unless
+    :attr:`feature_expert` names one."""
+    feature_expert: str | None = None
+    """The committed expert whose frozen CNN is the encoder (e.g. ``"doorkey"``), named here
+    and loaded by :func:`candere.teachers.features.learner_encoder`: a domain knows no expert
+    code."""
 
 
 @runtime_checkable
@@ -399,12 +404,7 @@ DOORKEY_GRID_SHAPE = (5, 5, 3)
 
 
 def _expert_features(expert: str, dim: int, description: str) -> LearnerInput:
-    def build() -> Encoder:
-        from candere.teachers.features import frozen_features
-
-        return frozen_features(expert)
-
-    return LearnerInput(dim, description, build)
+    return LearnerInput(dim, description, feature_expert=expert)
 
 
 @register_domain("doorkey")

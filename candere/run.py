@@ -127,10 +127,6 @@ def filter_metrics(noise_filter: NoiseFilter | PassThroughFilter, selection: Sel
     return metrics
 
 
-def _identity(obs: np.ndarray) -> np.ndarray:
-    return obs
-
-
 TIME_PARTS = ("env", "update", "filter", "eval")
 """The timed parts of a report window: ``time/<part>_seconds`` (:mod:`candere.metrics`)."""
 
@@ -182,6 +178,7 @@ class Run:
     def __init__(self, config: RunConfig, teacher: ScriptedTeacher | None = None,
                  source: FeedbackSource | None = None):
         from candere.teachers import Teacher
+        from candere.teachers.features import learner_encoder
 
         built = time.perf_counter()
         self.config = config = config.resolved()
@@ -192,7 +189,7 @@ class Run:
         learner_input = domain.learner_input(config.observation)
         # The frozen map from raw observations to the learner's (and classifier's) input; the
         # teacher and the environment keep the raw observation.
-        self.encode = learner_input.build_encoder() if learner_input.build_encoder else _identity
+        self.encode = learner_encoder(learner_input)
 
         torch_seed = int(rngs["torch"].integers(2**63 - 1))
         with torch.random.fork_rng():

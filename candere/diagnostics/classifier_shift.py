@@ -70,7 +70,9 @@ def evaluation_states(domain: Domain, teacher: Expert, n: int,
 def learner_encoder(config: RunConfig, domain: Domain) -> Encoder:
     """The frozen map from raw observations to what the run's classifier sees (its input)."""
     learner_input = domain.learner_input(config.observation)
-    return learner_input.build_encoder() if learner_input.build_encoder else (lambda obs: obs)
+    from candere.teachers.features import learner_encoder as build
+
+    return build(learner_input)
 
 
 def pair_accuracy(classifier: FeedbackClassifier, teacher: Expert, states: np.ndarray, n_actions: int,

@@ -10,12 +10,16 @@ and applied to observations before the learner and the classifier see them.
 from __future__ import annotations
 
 import functools
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 
 from candere.teachers.expert import Teacher, expert_path
 from candere.teachers.hyperparameters import expert_settings
+
+if TYPE_CHECKING:
+    from candere.domains import Encoder, LearnerInput
 
 
 class FrozenFeatures:
@@ -44,3 +48,18 @@ def frozen_features(expert: str) -> FrozenFeatures:
     domain, _ = expert_settings(expert)
     teacher = Teacher.load(domain, expert_path(expert))
     return FrozenFeatures(teacher.policy.features_extractor)
+
+
+def _identity(obs: np.ndarray) -> np.ndarray:
+    return obs
+
+
+def learner_encoder(learner_input: LearnerInput) -> Encoder:
+    """The frozen map from raw observations to ``learner_input``: the CNN of its
+    :attr:`~candere.domains.LearnerInput.feature_expert`, else its own ``build_encoder``,
+    else the identity."""
+    if learner_input.feature_expert is not None:
+        return frozen_features(learner_input.feature_expert)
+    if learner_input.build_encoder is not None:
+        return learner_input.build_encoder()
+    return _identity

@@ -35,7 +35,7 @@ from candere.tune.cluster import ClusterError, connect
 from candere.tune.cost import grid_cpu_hours
 from candere.tune.preflight import PreflightError, check_noise_models
 from candere.tune.storage import StorageError, check_writable, experiment_name, join
-from candere.tune.tracking import TrackingError, add_arguments, loggers_from_args
+from candere.tune.tracking import TrackingError, add_arguments
 from candere.tune.trial import condition_summary, split_config
 from tune_configs.overrides import SIZES, OverrideError, apply_overrides, overrides_suffix, parse_overrides
 
@@ -376,6 +376,8 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
               f"directory; pass an absolute path or a URI to keep the results", file=sys.stderr)
     try:
         check_writable(args.storage, name)
+        from candere.tune.loggers import loggers_from_args
+
         loggers = loggers_from_args(args, name, join(args.storage, name))
         where = connect(args.address, temp_dir=args.ray_temp_dir, quiet=not args.verbose)
     except (StorageError, ClusterError, TrackingError) as error:

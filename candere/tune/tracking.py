@@ -10,8 +10,9 @@ whatever the batching. A series is named and tagged by its condition keys
 config (with its own seed) as parameters; its identity (:attr:`Series.key`) is the
 experiment's path, condition and seed, so a resume, a retry and a trial that a resume
 starts afresh all continue the same series. The Tune callbacks that write the series are
-in :mod:`candere.tune.loggers`; this module imports neither Ray nor the tools' packages
-until a check needs them.
+in :mod:`candere.tune.loggers`, which also builds them from ``--logger``
+(:func:`candere.tune.loggers.loggers_from_args`); this module imports neither Ray nor the
+tools' packages until a check needs them.
 """
 
 from __future__ import annotations
@@ -142,41 +143,6 @@ def check_wandb() -> str:
     return mode
 
 
-def make_loggers(names: list[str], experiment_name: str, experiment_path: str,
-                 mlflow_uri_option: str | None = None) -> list:
-    """The Tune callbacks (:mod:`candere.tune.loggers`) of ``names``, each checked first;
-    :class:`TrackingError` for a missing package, an MLflow store that does not answer or
-    W&B online mode without a key."""
-    callbacks = []
-    for name in names:
-        _import(name)
-        if name == "mlflow":
-            uri = mlflow_uri(mlflow_uri_option)
-            check_mlflow(uri)
-            from candere.tune.loggers import MLflowLogger
-
-            callbacks.append(MLflowLogger(experiment_name, experiment_path, uri))
-        elif name == "wandb":
-            check_wandb()
-            from candere.tune.loggers import WandbLogger
-
-            callbacks.append(WandbLogger(experiment_name, experiment_path))
-        else:
-            from candere.tune.loggers import TensorBoardLogger
-
-            callbacks.append(TensorBoardLogger(experiment_name, experiment_path))
-    return callbacks
-
-
-def loggers_from_args(args: argparse.Namespace, experiment_name: str,
-                      experiment_path: str) -> list:
-    """:func:`make_loggers` for the parsed command line (``--logger``, ``--mlflow-uri``)."""
-    names = parse_loggers(args.logger)
-    if args.mlflow_uri and "mlflow" not in names:
-        raise TrackingError("--mlflow-uri: given without --logger mlflow")
-    return make_loggers(names, experiment_name, experiment_path, args.mlflow_uri)
-
-
 # --- series --------------------------------------------------------------------------------
 
 
@@ -303,3 +269,18 @@ def flat_params(params: dict) -> dict[str, str | int | float | bool]:
         else:
             out[key] = json.dumps(value, sort_keys=True, separators=(",", ":"), default=str)
     return out
+
+
+_MOVED = {"make_loggers": "candere.tune.loggers", "loggers_from_args": "candere.tune.loggers"}
+
+
+def __getattr__(name: str):
+    """The callback factories moved to :mod:`candere.tune.loggers` (deprecated here, one release)."""
+    if name in _MOVED:
+        import importlib
+        import warnings
+
+        warnings.warn(f"candere.tune.tracking.{name} moved to {_MOVED[name]}.{name}",
+                      DeprecationWarning, stacklevel=2)
+        return getattr(importlib.import_module(_MOVED[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
