@@ -52,8 +52,8 @@ from candere.tune.tracking import (
 )
 
 __all__ = ["FAILED", "FINISHED", "STOPPED", "MLflowLogger", "SeriesLogger", "TensorBoardLogger",
-           "WandbLogger", "event_file_iterations", "event_iterations", "loggers_from_args", "make_loggers", "offline_runs",
-           "tensorboard_folder", "wandb_history", "wandb_records"]
+           "WandbLogger", "event_file_iterations", "event_iterations", "loggers_from_args",
+           "make_loggers", "offline_runs", "tensorboard_folder", "wandb_history", "wandb_records"]
 
 
 def make_loggers(names: list[str], experiment_name: str, experiment_path: str,
