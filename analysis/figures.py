@@ -122,7 +122,7 @@ def return_range(domain: str | None) -> tuple[float | None, float | None, float 
     """``(low, high, success)`` of the return axis of ``domain``: 0 to the domain's maximum
     return where it has one (CartPole 1000, DoorKey 1); for a domain without one (Lunar
     Lander) no bounds but its success return (200), which the axis keeps in view."""
-    from candere.domains import domain_names, get_domain
+    from candere.environments.domains import domain_names, get_domain
 
     if domain not in domain_names():
         return None, None, None

@@ -55,7 +55,7 @@ from scipy.special import comb, entr
 from analysis.scores import FINAL_FRAC, area_score, final_score
 from analysis.stats import interval_columns
 from candere.algorithms import ALGORITHM_COLORS, ALGORITHM_LABELS, get_algorithm
-from candere.domains import get_domain
+from candere.environments.domains import get_domain
 from tune_configs.figures import CONDITION_KEYS, RETURN
 from tune_configs.variants import variant_settings
 
@@ -143,12 +143,14 @@ def pretraining_state_bits(n_actions: int, flip: float = 0.0) -> float:
 
 @functools.cache
 def state_dependent_reference(domain: str, mean_rate: float, seed: int = 0) -> float:
-    """Bits per label of ``candere.noise.StateDependentNoise`` at ``mean_rate`` in ``domain``,
-    calibrated as a run of ``seed`` calibrates it (``candere.run.build_noise_model``: 500 states
-    of the domain's pretraining sampler, its ``noise`` stream) and averaged over those states.
+    """Bits per label of ``candere.feedback.noise.StateDependentNoise`` at ``mean_rate`` in
+    ``domain``, calibrated as a run of ``seed`` calibrates it
+    (``candere.feedback.noise_setup.build_noise_model``: 500 states of the domain's
+    pretraining sampler, its ``noise`` stream) and averaged over those states.
     Loads the domain's teacher (torch); cached."""
-    from candere.noise import StateDependentNoise
-    from candere.run import reference_uncertainty, run_generators
+    from candere.feedback.noise import StateDependentNoise
+    from candere.feedback.noise_setup import reference_uncertainty
+    from candere.seeding import run_generators
     from candere.teachers import Teacher
 
     uncertainty = reference_uncertainty(get_domain(domain), Teacher.load(domain),
@@ -166,7 +168,7 @@ def condition_settings(condition: Mapping) -> dict:
     RunConfig's defaults, then the condition's variant (``tune_configs.variants``), then its
     ``overrides`` (a dict or the label of :func:`tune_configs.overrides.overrides_label`) where
     the condition has that key."""
-    from candere.tune.trial import RUN_DEFAULTS
+    from candere.trials.configs import RUN_DEFAULTS
 
     settings = {k: RUN_DEFAULTS[k] for k in ("noise_model", "noise_negative", "clean_start_unit",
                                              "clean_start_noise", "frequency", "steps")}

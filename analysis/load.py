@@ -41,7 +41,7 @@ from analysis.columns import ID_COLUMNS, LONG_COLUMNS, STEP
 from analysis.dedup import disagreeing_duplicate_warnings, mark_duplicates, mixed_commit_warnings
 from candere.metrics import METRICS
 from candere.provenance import COMMIT_KEY
-from candere.tune.batching import LANE_SEEDS, LANES
+from candere.trials.lanes import LANE_SEEDS, LANES
 from tune_configs.figures import CONDITION_KEYS, NO_OVERRIDES
 from tune_configs.variants import DEFAULT_VARIANT
 

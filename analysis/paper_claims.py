@@ -24,7 +24,7 @@ from analysis.claims import (
     trend,
     unlearns,
 )
-from candere.domains import get_domain
+from candere.environments.domains import get_domain
 from tune_configs.figures import FIGURES
 
 LL_SUCCESS = get_domain("lunarlander").success_return

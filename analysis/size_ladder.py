@@ -60,7 +60,7 @@ def actor_weights(actor_hidden: str, n_inputs: int, n_actions: int) -> int:
 
 
 def _cartpole_weights(actor_hidden: str) -> int:
-    from candere.domains import get_domain
+    from candere.environments.domains import get_domain
 
     cartpole = get_domain("cartpole")
     return actor_weights(actor_hidden, cartpole.obs_dim, cartpole.n_actions)

@@ -28,7 +28,7 @@ import pandas as pd
 
 from analysis.load import select_condition
 from analysis.stats import welch_greater
-from candere.domains import get_domain
+from candere.environments.domains import get_domain
 from tune_configs.figures import (
     ALGORITHM_LABELS,
     DOMAIN_LABELS,
@@ -43,7 +43,7 @@ SUMMARY_NOISES = (0.3, 0.4)
 
 
 def success_returns(domains: Sequence[str]) -> dict[str, float | None]:
-    """Each domain's success return (:attr:`candere.domains.Domain.success_return`, LunarLander
+    """Each domain's success return (:attr:`candere.environments.domains.Domain.success_return`, LunarLander
     200; ``None`` where the paper names none)."""
     return {domain: get_domain(domain).success_return for domain in domains}
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from candere.domains import get_domain
+from candere.environments.domains import get_domain
 from candere.metrics import METRICS
 from tune_configs.figures import domain_defaults
 

@@ -25,7 +25,7 @@ import time
 import torch
 
 from candere.config import RunConfig
-from candere.run import Run
+from candere.runs.run import Run
 
 
 def layer_shapes(obs_dim: int, hidden: tuple[int, ...], n_out: int) -> list[tuple[int, int]]:

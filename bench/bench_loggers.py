@@ -71,7 +71,7 @@ def stop(server: subprocess.Popen) -> None:
 
 def real_rows(iterations: int, seeds: list[int] | None) -> tuple[dict, list[dict]]:
     """A smoke CartPole trial config and ``iterations`` result rows with its real metrics."""
-    from candere.tune.batching import LANES
+    from candere.trials.lanes import LANES
     from candere.tune.trainable import CandereTrainable
     from tune_configs.grids import get_grid
     from tune_configs.presets import get_preset

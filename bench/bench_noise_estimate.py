@@ -48,7 +48,7 @@ def classifier_accuracy(noise: float, seed: int) -> float:
     import torch
 
     from candere.config import RunConfig
-    from candere.run import Run
+    from candere.runs.run import Run
 
     torch.set_num_threads(1)
 

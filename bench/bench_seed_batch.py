@@ -5,10 +5,10 @@
 One torch thread. For each setting (the local preset's CartPole CANDERE-COACH and Deep COACH,
 2x64 actor, batch 64; the paper width, 2x1024 and 1x1024, batch 256; the size ladder's 2x256,
 batch 256) and each S, a
-:class:`candere.batched.BatchedRun` of S seeds first fills its buffers until updates start,
+:class:`candere.runs.batched.BatchedRun` of S seeds first fills its buffers until updates start,
 then times ``--steps`` environment steps of every seed, each with one minibatch update
 (evaluation off). S = 1 is the batched code with one lane; the single-seed
-:class:`candere.run.Run` is timed beside it. Sizes are timed in alternating rounds (median
+:class:`candere.runs.run.Run` is timed beside it. Sizes are timed in alternating rounds (median
 of ``--rounds``) so that a change in the machine's load hits all of them alike.
 
 The floor is the FLOPs of one seed's actor update (forward and backward of the filtered
@@ -38,12 +38,12 @@ import torch
 sys.path.insert(0, os.path.dirname(__file__))
 from bench_coach_step import layer_shapes, matmul_rate, update_flops  # noqa: E402
 
-from candere.batched import BatchedRun  # noqa: E402
 from candere.config import RunConfig  # noqa: E402
-from candere.filter import selection_sizes  # noqa: E402
+from candere.filters.noise_filter import selection_sizes  # noqa: E402
 from candere.learners.base import build_optimizer  # noqa: E402
 from candere.networks import StackedMLP, actor_network  # noqa: E402
-from candere.run import Run  # noqa: E402
+from candere.runs.batched import BatchedRun  # noqa: E402
+from candere.runs.run import Run  # noqa: E402
 
 SETTINGS = {
     "local candere_coach": {"algorithm": "candere_coach", "actor_hidden": (64, 64), "batch_size": 64},

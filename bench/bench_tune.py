@@ -24,11 +24,11 @@ import torch
 from ray import tune
 
 from candere.config import RunConfig
-from candere.run import Run
+from candere.runs.run import Run
+from candere.trials.configs import split_config
 from candere.tune.cluster import connect
 from candere.tune.experiment import ExperimentSpec, run_experiment
 from candere.tune.trainable import cached_teacher
-from candere.tune.trial import split_config
 from tune_configs.grids import get_grid
 from tune_configs.presets import get_preset
 

@@ -137,9 +137,9 @@ def eval_only(repeats: int = 3) -> None:
     against the NumPy CartPole, for a single run and for batched runs of 1 and 10 seeds."""
     import torch
 
-    from candere.batched import BatchedRun
     from candere.config import RunConfig
-    from candere.run import Run
+    from candere.runs.batched import BatchedRun
+    from candere.runs.run import Run
 
     torch.set_num_threads(1)
     config = RunConfig.from_dict({"algorithm": "candere_coach", "actor_hidden": (64, 64),

@@ -1,7 +1,8 @@
 """The configuration of one run: a frozen dataclass, built from a plain dict (Tune's config).
 
 Fields left at ``None`` take the per-domain value of the paper's appendix tables (the domain's
-:class:`candere.domains.DomainDefaults`) when the run is built (:meth:`RunConfig.resolved`). A key
+:class:`candere.environments.domains.DomainDefaults`) when the run is built
+(:meth:`RunConfig.resolved`). A key
 that is not a field, or a value out of range, fails here with a clear message, before any
 work starts.
 """
@@ -12,9 +13,15 @@ import dataclasses
 from dataclasses import dataclass, fields
 
 from candere.algorithms import get_algorithm
-from candere.domains import APPENDIX_SAMPLER, DomainDefaults, check_sampler, domain_names, get_domain
-from candere.feedback import check_budget
-from candere.noise import NOISE_KINDS
+from candere.environments.domains import (
+    APPENDIX_SAMPLER,
+    DomainDefaults,
+    check_sampler,
+    domain_names,
+    get_domain,
+)
+from candere.feedback.channel import check_budget
+from candere.feedback.noise import NOISE_KINDS
 
 ACTOR_OPTIMIZERS = ("adam", "sgd")
 """``adam``: Adam (the CANDERE paper's 5e-5 learning rate works with it); ``sgd``: the plain
@@ -34,7 +41,7 @@ CLEAN_START_NOISE = ("none", "pretrain")
 """Deep COACH's clean-start labels: noise-free, or flipped at ``pretrain_noise`` as the
 pretraining pairs are."""
 PRETRAIN_LOSSES = ("cross_entropy", "focal")
-"""The classifier's pretraining loss (``candere.classifier.classifier_loss_per_sample``)."""
+"""The classifier's pretraining loss (``candere.filters.classifier.classifier_loss_per_sample``)."""
 FIELD_CHOICES: dict[str, tuple[str, ...]] = {
     "noise_model": NOISE_KINDS, "actor_optimizer": ACTOR_OPTIMIZERS,
     "entropy_placement": ENTROPY_PLACEMENTS, "eval_policy": EVAL_POLICIES, "batch_unit": BATCH_UNITS,
@@ -42,13 +49,13 @@ FIELD_CHOICES: dict[str, tuple[str, ...]] = {
     "clean_start_noise": CLEAN_START_NOISE, "pretrain_loss": PRETRAIN_LOSSES,
 }
 """The allowed values of the RunConfig fields with a fixed set of them (``domain`` and
-``algorithm`` are registries: ``candere.domains``, ``candere.algorithms``)."""
+``algorithm`` are registries: ``candere.environments.domains``, ``candere.algorithms``)."""
 
 DOMAIN_HYPERPARAMETERS: dict[str, dict] = {
     name: dataclasses.asdict(get_domain(name).defaults) for name in domain_names()
 }
 """``{domain: {field: value}}`` of the domains registered when this module is imported: a view
-of each :attr:`candere.domains.Domain.defaults` (their one home), e.g. for help texts."""
+of each :attr:`candere.environments.domains.Domain.defaults` (their one home), e.g. for help texts."""
 
 DOMAIN_DEFAULT = "default"
 """``budget`` value meaning the domain's budget of the appendix tables (``None`` is unlimited)."""
@@ -61,13 +68,13 @@ class RunConfig:
     """Everything that defines one run (one curve of one seed).
 
     Every field's default and docstring are the one statement of that setting: the command
-    line ``python -m candere.run`` is built from them (:mod:`candere.run_cli`). A RunConfig
+    line ``python -m candere.run`` is built from them (:mod:`candere.runs.cli`). A RunConfig
     is valid by construction (:meth:`validate` runs in ``__post_init__``), so code holding one
     never checks it again; :meth:`from_dict` is the way from a plain dict.
     """
 
     domain: str = "cartpole"
-    """Registered domain name (``candere.domains.domain_names()``)."""
+    """Registered domain name (``candere.environments.domains.domain_names()``)."""
     algorithm: str = "candere_coach"
     """One of ``candere.algorithms.ALGORITHMS``."""
     noise: float = 0.3
@@ -78,7 +85,7 @@ class RunConfig:
     """Asymmetric noise only: flip rate of -1 labels (``noise`` is then the +1 rate)."""
     assumed_noise: float | str | None = None
     """Noise rate the filter assumes (remember rate 1 - p); default: the true mean rate;
-    ``"estimate"``: estimated online (``candere.noise_estimate``, ``filter/estimated_noise``)."""
+    ``"estimate"``: estimated online (``candere.filters.noise_estimate``, ``filter/estimated_noise``)."""
     budget: int | str | None = DOMAIN_DEFAULT
     """Maximum number of labels; ``None`` (``unlimited`` on the command line): unlimited;
     ``"default"``: the domain's budget."""
@@ -90,7 +97,7 @@ class RunConfig:
     """Label-noise rate of the pretraining dataset (paper's noisy-pretraining study)."""
     pretrain_sampler: str = "appendix"
     """Pretraining-state distribution: ``appendix`` (the paper's, per domain) or a name of
-    ``candere.domains.STATE_SAMPLERS`` (``mixed_policy``, ``uniform_box``). An algorithm that
+    ``candere.environments.domains.STATE_SAMPLERS`` (``mixed_policy``, ``uniform_box``). An algorithm that
     names a sampler of its own (``AlgorithmSpec.pretrain_sampler``) takes it instead of
     ``appendix``; CartPole's appendix box is also ``uniform_box``."""
     seed: int = 0

@@ -19,7 +19,7 @@ the previous report and are NaN when nothing happened in that window (e.g. no up
 The posterior filter (``posterior_coach``) gives its labels real weights in [-1, 1]: its
 pure ratios and positive share count each pair with weight ``|label|`` by the label's sign,
 and its flipped pairs are those whose weight's sign opposes the stored label
-(``candere.filter.selection_metrics``).
+(``candere.filters.noise_filter.selection_metrics``).
 
 Metrics computed from the ground-truth label (``feedback/wrong_share``, ``filter/pure_ratio``,
 ``filter/raw_pure_ratio``, ``filter/flip_*``, ``filter/classifier_accuracy``) are for
@@ -92,7 +92,7 @@ METRICS: dict[str, str] = {
     "is loaded before), on the first report after it was built or restored, else 0" + _SHARE,
     "filter/estimated_noise": "the noise rate p the filter used, estimated online from the "
     "classifier's disagreement with incoming labels (assumed_noise='estimate'; "
-    "candere.noise_estimate), averaged over this window's updates; NaN when p is assumed known",
+    "candere.filters.noise_estimate), averaged over this window's updates; NaN when p is assumed known",
     "feedback/record_mismatches": "replayed labels (teacher_record) whose step showed the run "
     "another state or action than the recorded one (cumulative); NaN without a record",
 }
@@ -110,7 +110,7 @@ TRUTH_BASED = (
 """The posterior filter (``posterior_coach``) gives its labels real weights in [-1, 1]: its
 pure ratios and positive share count each pair with weight ``|label|`` by the label's sign,
 and its flipped pairs are those whose weight's sign opposes the stored label
-(``candere.filter.selection_metrics``).
+(``candere.filters.noise_filter.selection_metrics``).
 
 Metrics computed from the ground-truth label: for evaluation only."""
 

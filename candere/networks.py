@@ -3,7 +3,7 @@
 :func:`mlp` builds every network a run trains: the COACH actor and the TAMER H-model
 (:func:`actor_network`, observations to one output per action) and the feedback classifier
 (:func:`classifier_network`, observation and one-hot action to two logits). A seed-batched
-run (:mod:`candere.batched`) holds S such MLPs as one :class:`StackedMLP`.
+run (:mod:`candere.runs.batched`) holds S such MLPs as one :class:`StackedMLP`.
 """
 
 from __future__ import annotations

@@ -56,7 +56,7 @@ def _choices(name: str) -> tuple[str, ...] | None:
     if name in FIELD_CHOICES:
         return FIELD_CHOICES[name]
     if name == "domain":
-        from candere.domains import domain_names
+        from candere.environments.domains import domain_names
 
         return tuple(domain_names())
     if name == "algorithm":

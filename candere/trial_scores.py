@@ -64,7 +64,7 @@ class TrialScores:
         seeds: the trial's seeds (its ``lane_seeds``, or its one seed).
         steps: the run's planned environment steps.
         report_every: environment steps per report.
-        solved_return: the domain's :attr:`candere.domains.Domain.solved_return`.
+        solved_return: the domain's :attr:`candere.environments.domains.Domain.solved_return`.
         last_frac: the final window's share of the steps.
     """
 

@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 import torch
 
-from candere.batched import BatchedRun, resolve_device
-from candere.buffer import FeedbackBatch, FeedbackBuffer, LanesStorage
-from candere.classifier import FeedbackClassifier
 from candere.config import RunConfig
-from candere.filter import NoiseFilter
+from candere.feedback.buffer import FeedbackBatch, FeedbackBuffer, LanesStorage
+from candere.filters.classifier import FeedbackClassifier
+from candere.filters.noise_filter import NoiseFilter
 from candere.learners import CoachLearner, TamerLearner
 from candere.learners.stacked import StackedClassifier, StackedCoach, StackedTamer, stack_batches
 from candere.metrics import METRICS, without_time
-from candere.run import Run
+from candere.runs.batched import BatchedRun, resolve_device
+from candere.runs.run import Run
 
 SMALL = {"actor_hidden": (32,), "batch_size": 16, "eval_every": 200, "eval_episodes": 2,
          "classifier_pretrain_epochs": 5, "pretrain_size": 10, "noise": 0.3}
@@ -256,7 +256,12 @@ def test_seeds_must_be_distinct():
 
 @pytest.mark.parametrize("n_flip", [0, 3])
 def test_lane_metrics_equal_the_single_seed_metrics_exactly(n_flip):
-    from candere.filter import PassThroughFilter, Selection, lanes_selection_metrics, selection_metrics
+    from candere.filters.noise_filter import (
+        PassThroughFilter,
+        Selection,
+        lanes_selection_metrics,
+        selection_metrics,
+    )
 
     rng = np.random.default_rng(5)
     s, m, n_clean = 4, 12, 7
@@ -274,7 +279,7 @@ def test_lane_metrics_equal_the_single_seed_metrics_exactly(n_flip):
         selection = Selection(clean[k], flipped[k], labels[k], predicted[k], np.zeros(m))
         expected = selection_metrics(selection, stored[k], truth[k])
         assert json.dumps(got[k], sort_keys=True) == json.dumps(expected, sort_keys=True)
-    # the pass-through filter of the algorithms without one, batched as BatchedRun._select does
+    # the pass-through filter of the algorithms without one, batched as filters.lanes.lanes_select does
     unfiltered = lanes_selection_metrics(np.tile(np.arange(m), (s, 1)), np.zeros((s, 0), dtype=int),
                                          stored, None, stored, truth)
     for k in range(s):
@@ -288,7 +293,7 @@ def test_batched_online_training_on_b_c_only_matches_single_seed_runs():
     update: the 8th label arrives at step 79)."""
     import dataclasses as _dc
 
-    from candere.run import Run
+    from candere.runs.run import Run
 
     config = RunConfig.from_dict({"algorithm": "candere_coach", "noise": 0.3, "actor_hidden": (16,),
                                   "batch_size": 8, "eval_every": 10_000, "eval_episodes": 1,

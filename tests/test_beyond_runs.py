@@ -11,12 +11,12 @@ import pytest
 import torch
 
 from candere.algorithms import get_algorithm
-from candere.batched import BatchedRun
 from candere.config import RunConfig
 from candere.metrics import METRICS
-from candere.run import Run
-from candere.run_cli import main as run_main
-from candere.tune.batching import LANES
+from candere.runs.batched import BatchedRun
+from candere.runs.cli import main as run_main
+from candere.runs.run import Run
+from candere.trials.lanes import LANES
 from candere.tune.trainable import CandereTrainable
 from tune_configs.figures import BEYOND_LEARNERS, BEYOND_REFERENCES, FOLLOW_UP_LEARNER
 from tune_configs.grids import get_grid

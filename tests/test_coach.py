@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from candere.buffer import FeedbackBatch, FeedbackBuffer
+from candere.feedback.buffer import FeedbackBatch, FeedbackBuffer
 from candere.learners import CoachLearner
 
 

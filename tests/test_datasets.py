@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from candere.classifier import FeedbackClassifier, predicted_labels, pretrain_classifier
-from candere.datasets import build_pretraining_dataset
-from candere.domains import get_domain
+from candere.environments.domains import get_domain
+from candere.feedback.datasets import build_pretraining_dataset
+from candere.filters.classifier import FeedbackClassifier, predicted_labels, pretrain_classifier
 
 
 def test_each_state_gives_one_positive_and_the_rest_negative(rng, threshold_teacher):

@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from candere.domains import (
+from candere.environments.domains import (
     CARTPOLE_STATE_HIGH,
     CARTPOLE_STATE_LOW,
     Domain,
@@ -55,8 +55,8 @@ def test_doorkey_without_the_agent_view_is_the_same_environment():
     """The blank agent view (FlatFullyObservableGrid's skip_agent_view) changes no observation,
     reward or ending: episodes of a half-expert, half-random policy (keys picked up, doors
     opened, goals reached, time limits hit) compared step by step with MiniGrid's own view."""
-    from candere.domains import gym_make
-    from candere.grid_observation import FlatFullyObservableGrid
+    from candere.environments.domains import gym_make
+    from candere.environments.grid_observation import FlatFullyObservableGrid
     from candere.teachers import Teacher
 
     teacher = Teacher.load("doorkey")

@@ -1,4 +1,4 @@
-"""Evaluation in lockstep (candere.evaluation, candere.cartpole_vector) against the
+"""Evaluation in lockstep (candere.runs.evaluation, candere.environments.cartpole_vector) against the
 per-environment evaluation it replaced: every return identical, not within a tolerance.
 
 The references are the evaluation loops as they were before (copied here verbatim from
@@ -12,13 +12,14 @@ import numpy as np
 import pytest
 import torch
 
-from candere import cartpole_vector
-from candere.batched import BatchedRun
-from candere.cartpole_vector import CartPoleEpisodes, trig_matches_scalar
 from candere.config import EVAL_POLICIES, RunConfig
-from candere.domains import CARTPOLE_MAX_STEPS, get_domain
-from candere.evaluation import GymEpisodes, lockstep_returns
-from candere.run import Run
+from candere.environments import cartpole_vector
+from candere.environments.cartpole_vector import CartPoleEpisodes, trig_matches_scalar
+from candere.environments.domains import CARTPOLE_MAX_STEPS, get_domain
+from candere.environments.episodes import GymEpisodes
+from candere.runs.batched import BatchedRun
+from candere.runs.evaluation import lockstep_returns
+from candere.runs.run import Run
 
 SMALL = {"actor_hidden": (16, 16), "classifier_hidden": (16, 16), "batch_size": 8,
          "classifier_pretrain_epochs": 3, "buffer_capacity": 500, "eval_every": 10**6,
@@ -27,7 +28,7 @@ GAINS = np.array([0.1, 0.5, 10.0, 2.0])
 """A linear controller (push right when ``obs @ GAINS > 0``) that balances 1000 steps."""
 
 
-# --- the references: the evaluation loops before candere.evaluation --------------------------
+# --- the references: the evaluation loops before candere.runs.evaluation --------------------------
 
 
 def reference_returns(run: Run, policy: str) -> np.ndarray:

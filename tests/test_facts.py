@@ -1,7 +1,7 @@
 """One home for every fact: algorithms and domains are described once and read everywhere.
 
 The algorithm records (label, colour) live in ``candere.algorithms``; the domain records
-(label, returns, run defaults) in ``candere.domains``. These tests check that every record is
+(label, returns, run defaults) in ``candere.environments.domains``. These tests check that every record is
 complete, that the figures, runs and analysis read those records instead of keeping copies,
 and that no module starts a new per-domain or per-algorithm table unnoticed.
 """
@@ -18,10 +18,11 @@ import pytest
 
 from analysis import figures as analysis_figures
 from analysis import summary, synthetic
-from candere import config, domains
+from candere import config
 from candere.algorithms import ALGORITHM_COLORS, ALGORITHM_LABELS, ALGORITHMS
 from candere.config import RunConfig
-from candere.domains import (
+from candere.environments import domains
+from candere.environments.domains import (
     Domain,
     DomainDefaults,
     Expert,
@@ -132,8 +133,8 @@ def test_samplers_take_any_expert(threshold_teacher, rng):
 
 def test_reading_facts_imports_no_environment_library_and_no_teacher():
     # The analysis of stored results reads labels and success returns from the domain records
-    # without gymnasium, and candere.domains does not import the teachers (torch).
-    _, loaded = run_fresh("import candere.domains, candere.config, tune_configs.figures, "
+    # without gymnasium, and candere.environments.domains does not import the teachers (torch).
+    _, loaded = run_fresh("import candere.environments.domains, candere.config, tune_configs.figures, "
                           "analysis.summary, analysis.figures",
                           ("gymnasium", "torch", "candere.teachers"))
     assert loaded == []
@@ -142,7 +143,7 @@ def test_reading_facts_imports_no_environment_library_and_no_teacher():
 # --- no second tables -------------------------------------------------------------------------
 
 OTHER_PER_DOMAIN_TABLES = {
-    "candere/domains.py": "the domain records themselves",
+    "candere/environments/domains.py": "the domain records themselves",
     "candere/tune/cost.py": "seconds per step measured on this machine, not paper facts",
     "candere/teachers/hyperparameters.py": "the PPO recipe that trains each expert teacher",
     "tune_configs/presets.py": "each preset's horizon per domain (a fact of the preset)",

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from candere.feedback import FeedbackChannel
-from candere.noise import SymmetricNoise
+from candere.feedback.channel import FeedbackChannel
+from candere.feedback.noise import SymmetricNoise
 
 
 def run_channel(channel, n_steps, rng):

@@ -7,8 +7,8 @@ import pytest
 import torch
 from torch import nn
 
-from candere.classifier import cross_entropy_per_sample, focal_loss_per_sample
-from candere.filter import NoiseFilter, PassThroughFilter, selection_metrics, selection_sizes
+from candere.filters.classifier import cross_entropy_per_sample, focal_loss_per_sample
+from candere.filters.noise_filter import NoiseFilter, PassThroughFilter, selection_metrics, selection_sizes
 
 
 class FixedLogitClassifier(nn.Module):

@@ -10,12 +10,12 @@ import pytest
 import torch
 from torch import nn
 
-from candere.buffer import FeedbackBatch
-from candere.classwise import ClassWiseFilter, class_wise_sizes
-from candere.coteaching import CoTeachingFilter, remember_rate, remembered
-from candere.filter import NoiseFilter, selection_metrics
+from candere.feedback.buffer import FeedbackBatch
+from candere.filters.classwise import ClassWiseFilter, class_wise_sizes
+from candere.filters.coteaching import CoTeachingFilter, remember_rate, remembered
+from candere.filters.noise_filter import NoiseFilter, selection_metrics
+from candere.filters.posterior import PosteriorFilter, correct_probability, expected_labels
 from candere.learners import CoachLearner
-from candere.posterior import PosteriorFilter, correct_probability, expected_labels
 
 
 class FixedLogitClassifier(nn.Module):

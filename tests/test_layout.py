@@ -43,9 +43,9 @@ def test_no_module_outside_candere_tune_imports_ray():
 
 
 def test_the_library_the_analysis_and_the_trial_checks_load_without_ray():
-    modules = ["candere.run", "candere.batched", "analysis.pipeline", "analysis.load",
-               "tune_configs.grids", "candere.tune.batching", "candere.tune.cost",
-               "candere.tune.trial"]
+    modules = ["candere.runs.run", "candere.runs.batched", "analysis.pipeline", "analysis.load",
+               "tune_configs.grids", "candere.trials.lanes", "candere.tune.cost",
+               "candere.trials.configs"]
     _, loaded = run_fresh("import " + ", ".join(modules), ("ray",))
     assert loaded == []
 

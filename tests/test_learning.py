@@ -9,7 +9,7 @@ from __future__ import annotations
 import pytest
 
 from candere.config import RunConfig
-from candere.run import Run
+from candere.runs.run import Run
 
 
 def steps_to_reach(config: RunConfig, target: float, max_steps: int, every: int = 500) -> int | None:

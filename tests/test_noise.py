@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.stats import binom
 
-from candere.noise import AsymmetricNoise, StateDependentNoise, SymmetricNoise, margin_uncertainty
+from candere.feedback.noise import AsymmetricNoise, StateDependentNoise, SymmetricNoise, margin_uncertainty
 
 N_DRAWS = 20_000
 

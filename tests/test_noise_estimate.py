@@ -7,16 +7,16 @@ import math
 import numpy as np
 import pytest
 
-from candere.classifier import FeedbackClassifier
 from candere.config import RunConfig
-from candere.filter import NoiseFilter
-from candere.noise_estimate import (
+from candere.filters.classifier import FeedbackClassifier
+from candere.filters.noise_estimate import (
     MAX_ESTIMATE,
     NoiseRateEstimator,
     cross_validated_accuracy,
     noise_rate_from_disagreement,
 )
-from candere.run import Run
+from candere.filters.noise_filter import NoiseFilter
+from candere.runs.run import Run
 from tests.test_run import SMALL, assert_restore_continues_exactly
 
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from candere.run import Run
+from candere.runs.run import Run
+from candere.trials.configs import split_config
 from candere.tune import cli
 from candere.tune.preflight import PreflightError, check_noise_models
-from candere.tune.trial import split_config
 
 
 def cartpole_trial(noise: float, noise_model: str, seed: int = 0) -> dict:

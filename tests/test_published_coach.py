@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 import torch
 
-from candere.buffer import FeedbackBatch
 from candere.config import RunConfig
-from candere.domains import LearnerInput, get_domain
+from candere.environments.domains import LearnerInput, get_domain
+from candere.feedback.buffer import FeedbackBatch
 from candere.learners import CoachLearner
-from candere.run import Run
+from candere.runs.run import Run
 from tests.test_coach import linear_softmax_grad_log_pi
 from tests.test_run import SMALL, assert_restore_continues_exactly
 
@@ -160,7 +160,7 @@ def test_sampled_evaluation_and_entropy_survive_save_restore_bit_for_bit(tmp_pat
 
 
 def test_no_gradient_reaches_the_frozen_feature_extractor(monkeypatch):
-    import candere.run as run_module
+    import candere.runs.run as run_module
     from candere.teachers.features import FrozenFeatures
 
     torch.manual_seed(0)

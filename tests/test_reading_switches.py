@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from candere.config import RunConfig
-from candere.run import Run
+from candere.runs.run import Run
 from tests.test_run import SMALL
 
 

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from candere.trials.lanes import trial_seeds
 from candere.tune import cli
-from candere.tune.batching import trial_seeds
 from tune_configs.grids import get_grid, grids
 from tune_configs.presets import presets
 

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from candere.config import RunConfig
-from candere.domains import get_domain
-from candere.feedback import FeedbackChannel
+from candere.environments.domains import get_domain
+from candere.feedback.channel import FeedbackChannel
+from candere.feedback.noise import SymmetricNoise
 from candere.metrics import without_time
-from candere.noise import SymmetricNoise
-from candere.run import Run
-from candere.run_cli import parse_config
+from candere.runs.cli import parse_config
+from candere.runs.run import Run
 from candere.teachers.record import (
     EVENTS_FILE,
     HEADER_FILE,

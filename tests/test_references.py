@@ -12,7 +12,7 @@ from torch import nn
 from candere.config import RunConfig
 from candere.learners.references import ClassifierPolicy, behaviour_clone
 from candere.networks import actor_network
-from candere.run import Run
+from candere.runs.run import Run
 
 
 class LinearPositive(nn.Module):

@@ -11,10 +11,10 @@ import pytest
 import torch
 
 from candere.config import RunConfig
-from candere.feedback import Feedback, FeedbackChannel
-from candere.filter import NoiseFilter
+from candere.feedback.channel import Feedback, FeedbackChannel
+from candere.filters.noise_filter import NoiseFilter
 from candere.metrics import METRICS, without_time
-from candere.run import Run
+from candere.runs.run import Run
 
 SMALL = {"actor_hidden": (32,), "batch_size": 16, "eval_every": 200, "eval_episodes": 2,
          "classifier_pretrain_epochs": 5, "pretrain_size": 10, "noise": 0.3}

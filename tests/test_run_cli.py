@@ -13,9 +13,9 @@ from pathlib import Path
 import pytest
 
 from analysis.run_logs import summarise
-from candere import run_cli
 from candere.config import RunConfig
-from candere.run import Run
+from candere.runs import cli as run_cli
+from candere.runs.run import Run
 from candere.teachers.expert import expert_path
 from tests.pty_helper import run_in_pty, screen_lines
 

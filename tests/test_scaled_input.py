@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 
 from candere.config import RunConfig
-from candere.domains import (
+from candere.environments.domains import (
     CARTPOLE_STATE_HIGH,
     LUNARLANDER_HALF_WIDTHS,
     SCALED_INPUT,
     ScaledObservation,
     get_domain,
 )
-from candere.run import Run
+from candere.runs.run import Run
 
 
 def test_scaled_observation_by_hand():

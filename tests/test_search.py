@@ -17,9 +17,9 @@ from pathlib import Path
 import pytest
 
 from analysis.search_study import best_by_algorithm, plot_knobs, search_table
+from candere.trials.configs import split_config
 from candere.tune import cli
 from candere.tune.equal_budget import SEARCH_KEY, EqualBudgetSearcher
-from candere.tune.trial import split_config
 from tests.test_tune_ray import ROOT, _start_and_await_results, kill_sessions
 from tune_configs.grids import get_grid
 from tune_configs.presets import get_preset

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import torch
 
-from candere.buffer import FeedbackBatch
 from candere.config import RunConfig
-from candere.filter import NoiseFilter, PassThroughFilter
+from candere.feedback.buffer import FeedbackBatch
+from candere.filters.noise_filter import NoiseFilter, PassThroughFilter
 from candere.learners import TamerLearner
-from candere.run import Run
+from candere.runs.run import Run
 from tests.test_learning import steps_to_reach
 from tests.test_run import SMALL, assert_restore_continues_exactly
 

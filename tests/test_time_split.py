@@ -7,10 +7,10 @@ import time
 
 import pytest
 
-from candere.batched import BatchedRun
 from candere.config import RunConfig
 from candere.metrics import METRICS, TIME_METRICS, TIME_PARTS
-from candere.run import Run
+from candere.runs.batched import BatchedRun
+from candere.runs.run import Run
 
 SMALL = {"actor_hidden": (16, 16), "classifier_hidden": (16, 16), "batch_size": 8,
          "classifier_pretrain_epochs": 3, "buffer_capacity": 500, "eval_every": 100,

@@ -10,8 +10,8 @@ from dataclasses import fields
 import pytest
 
 from candere.config import RunConfig
+from candere.trials.configs import RUN_DEFAULTS, complete_trial, planned_steps, split_config
 from candere.tune.cost import trial_seconds
-from candere.tune.trial import RUN_DEFAULTS, complete_trial, planned_steps, split_config
 from tests.import_probe import run_fresh
 from tune_configs.grids import get_grid
 from tune_configs.presets import presets
@@ -19,7 +19,7 @@ from tune_configs.presets import presets
 
 def test_validating_a_trial_dict_imports_neither_ray_nor_torch():
     code = (
-        "from candere.tune.trial import split_config\n"
+        "from candere.trials.configs import split_config\n"
         "from candere.tune.cli import resolve_trials\n"
         "split_config({'domain': 'doorkey', 'algorithm': 'candere_tamer', 'noise': 0.2})\n"
         "resolve_trials('fig:exp1', 'smoke')\n"

@@ -10,13 +10,13 @@ import yaml
 
 from candere.metrics import without_time
 from candere.provenance import COMMIT_KEY, source_commit
+from candere.trials.configs import split_config
 from candere.tune import cli
 from candere.tune.cost import grid_cpu_hours, ms_per_step
 from candere.tune.results import clean_result_lines
 from candere.tune.searcher import TrialListSearcher
 from candere.tune.storage import trial_folder_name, trial_id_of_folder
 from candere.tune.trainable import CandereTrainable
-from candere.tune.trial import split_config
 from tune_configs.figures import CONDITION_KEYS, FIGURES, paper_figures_conditions
 from tune_configs.grids import (
     BEYOND_GRID,

@@ -17,12 +17,12 @@ import pytest
 
 from analysis.load import load_results
 from candere.metrics import without_time
+from candere.trials.configs import split_config
+from candere.trials.lanes import LANES, condition_key, group_seeds, trial_seeds
 from candere.tune import cli
-from candere.tune.batching import LANES, condition_key, group_seeds, trial_seeds
 from candere.tune.cost import batch_factor, trial_seconds
 from candere.tune.storage import trial_folder_name
 from candere.tune.trainable import CandereTrainable
-from candere.tune.trial import split_config
 from tune_configs.figures import CONDITION_KEYS
 from tune_configs.grids import get_grid
 from tune_configs.presets import get_preset

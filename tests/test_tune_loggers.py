@@ -20,8 +20,8 @@ from pathlib import Path
 
 import pytest
 
+from candere.trials.lanes import LANES
 from candere.tune import cli, tracking
-from candere.tune.batching import LANES
 from candere.tune.tracking import (
     SERIES_KEYS,
     TrackingError,

@@ -11,7 +11,7 @@ Where the paper leaves a setting unstated, the choice is named here and in
 ``docs/reading.md`` (e.g. the pretraining size of fig:all_plot).
 
 Per-domain and per-algorithm facts (budgets, default pretraining sizes, display names) are not
-kept here: they are read from :mod:`candere.domains` and :mod:`candere.algorithms`.
+kept here: they are read from :mod:`candere.environments.domains` and :mod:`candere.algorithms`.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from candere.algorithms import ALGORITHM_LABELS as ALGORITHM_LABELS  # re-exported for the analysis
-from candere.domains import domain_names, get_domain
+from candere.environments.domains import domain_names, get_domain
 from tune_configs.variants import DEFAULT_VARIANT
 
 CONDITION_KEYS = ("domain", "algorithm", "noise", "budget", "pretrain_size", "pretrain_noise", "variant",
@@ -34,12 +34,12 @@ NO_OVERRIDES = ""
 """The ``overrides`` of a trial run without ``--set`` or ``--size``."""
 
 DOMAIN_LABELS: dict[str, str] = {name: get_domain(name).label for name in domain_names()}
-"""``{domain: the paper's name}``, a view of :attr:`candere.domains.Domain.label`."""
+"""``{domain: the paper's name}``, a view of :attr:`candere.environments.domains.Domain.label`."""
 
 
 def domain_defaults(domain: str) -> dict:
     """The condition keys a panel takes from ``domain`` unless it fixes them: ``budget`` and
-    ``pretrain_size`` of :attr:`candere.domains.Domain.defaults` (the runs' defaults too)."""
+    ``pretrain_size`` of :attr:`candere.environments.domains.Domain.defaults` (the runs' defaults too)."""
     defaults = get_domain(domain).defaults
     return {"budget": defaults.budget, "pretrain_size": defaults.pretrain_size}
 

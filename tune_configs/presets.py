@@ -21,7 +21,7 @@ import dataclasses
 import functools
 from dataclasses import dataclass, field
 
-from candere.tune.trial import complete_trial
+from candere.trials.configs import complete_trial
 from tune_configs.variants import DEFAULT_VARIANT, variant_settings
 
 
@@ -71,7 +71,7 @@ class Preset:
         """The complete flat Tune config of one trial: condition, seed, run settings, the
         settings of the condition's variant (on top of the preset's), ``report_every``, then
         every other RunConfig field at its default
-        (:func:`candere.tune.trial.complete_trial`)."""
+        (:func:`candere.trials.configs.complete_trial`)."""
         config = {**condition, "seed": int(seed), **self.run_settings(condition["domain"])}
         config.update(variant_settings(condition.get("variant", DEFAULT_VARIANT)))
         if self.report_every is not None:

@@ -31,7 +31,7 @@ import math
 from dataclasses import dataclass, replace
 
 from candere.algorithms import get_algorithm
-from candere.domains import get_domain
+from candere.environments.domains import get_domain
 
 KINDS = ("log", "uniform", "choice")
 """``log``: log-uniform on ``[low, high]``; ``uniform``: uniform on ``[low, high]``; ``choice``:

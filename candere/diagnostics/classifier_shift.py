@@ -24,11 +24,11 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
-from candere.classifier import FeedbackClassifier, predicted_labels, pretrain_classifier
 from candere.cli import HelpFormatter, OneLineParser, plain
 from candere.config import RunConfig
-from candere.datasets import build_pretraining_dataset, label_every_action
-from candere.domains import APPENDIX_SAMPLER, Domain, Encoder, Expert, get_domain
+from candere.environments.domains import APPENDIX_SAMPLER, Domain, Encoder, Expert, get_domain
+from candere.feedback.datasets import build_pretraining_dataset, label_every_action
+from candere.filters.classifier import FeedbackClassifier, predicted_labels, pretrain_classifier
 
 Policy = Callable[[np.ndarray, np.random.Generator], int]
 

@@ -9,8 +9,8 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from candere.buffer import FeedbackBatch
 from candere.config import ACTOR_OPTIMIZERS
+from candere.feedback.buffer import FeedbackBatch
 from candere.networks import actor_network
 
 

@@ -10,7 +10,7 @@ whose gradient is ``-f * sum_k lambda^k * ratio_k * grad log pi(a_k | s_k)``, wi
 ``ratio_k`` the importance ratio against the behaviour probability stored when ``a_k`` was
 taken (the trace of Arumugam et al.). A minibatch loss is the mean over its events.
 Preloaded pairs, never acted on, carry the uniform policy's probability 1/|A| as their
-behaviour probability (see ``candere.buffer``).
+behaviour probability (see ``candere.feedback.buffer``).
 
 Entropy regularisation (Algorithm 1 of Arumugam et al.: ``e_bar <- e_bar / m + beta * grad
 H(pi(.|s_t))``, then ``theta <- theta + alpha * e_bar``) subtracts ``beta * H`` from the loss,
@@ -25,8 +25,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from candere.buffer import FeedbackBatch
 from candere.config import ENTROPY_PLACEMENTS, RunConfig
+from candere.feedback.buffer import FeedbackBatch
 from candere.learners.base import UpdateResult, WindowLearner
 
 

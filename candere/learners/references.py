@@ -12,15 +12,31 @@ evaluated like every learner (greedy and sampled, ``Run.evaluate``):
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from candere.buffer import FeedbackBatch
-from candere.classifier import FeedbackClassifier
+from candere.feedback.buffer import FeedbackBatch
 from candere.learners.base import UpdateResult
 from candere.learners.coach import act_rows
+
+
+class PairClassifier(Protocol):
+    """What :class:`ClassifierPolicy` needs of a feedback classifier
+    (:class:`candere.filters.classifier.FeedbackClassifier` is one): logits ``(n, 2)`` of the
+    labels -1 / +1 for ``(states (n, obs_dim), actions (n,))``, its action count and weights.
+    Declared here so that a learner imports no filter module."""
+
+    n_actions: int
+
+    def __call__(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor: ...
+
+    def state_dict(self) -> dict: ...
+
+    def load_state_dict(self, state: dict) -> object: ...
 
 
 class ClassifierPolicy:
@@ -30,7 +46,7 @@ class ClassifierPolicy:
     ``sample``, ``action_probabilities``, ``state_dict``); it never updates.
     """
 
-    def __init__(self, classifier: FeedbackClassifier):
+    def __init__(self, classifier: PairClassifier):
         self.classifier = classifier
         self.n_actions = classifier.n_actions
 

@@ -30,7 +30,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from candere.buffer import FeedbackBatch, LanesBatch
+from candere.feedback.buffer import FeedbackBatch, LanesBatch
 from candere.learners.base import build_optimizer
 from candere.networks import StackedMLP
 
@@ -149,7 +149,7 @@ class _StackedWindowLearner(_StackedNetwork):
 
     def batch_tensors(self, batches: list | LanesBatch) -> dict[str, torch.Tensor]:
         """Stacked ``(S, m * W, ...)`` tensors of S batches of ``m`` events each (a list of S
-        :class:`candere.buffer.FeedbackBatch`, or their stacked :class:`LanesBatch`), and
+        :class:`candere.feedback.buffer.FeedbackBatch`, or their stacked :class:`LanesBatch`), and
         ``events``: each seed's count of real events (a scalar ``m`` when every seed has
         ``m``; events whose mask is all False are padding)."""
         batch = stack_batches(batches) if isinstance(batches, list) else batches
@@ -254,8 +254,8 @@ class StackedTamer(_StackedWindowLearner):
 
 
 class StackedClassifier(_StackedNetwork):
-    """S noise filters' classifiers (:class:`candere.classifier.FeedbackClassifier`) with
-    their online Adam (:meth:`candere.filter.NoiseFilter.train_online`), stacked."""
+    """S noise filters' classifiers (:class:`candere.filters.classifier.FeedbackClassifier`) with
+    their online Adam (:meth:`candere.filters.noise_filter.NoiseFilter.train_online`), stacked."""
 
     def __init__(self, filters: list, device: torch.device | str = "cpu"):
         first = filters[0]

@@ -18,8 +18,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from candere.buffer import FeedbackBatch
 from candere.config import RunConfig
+from candere.feedback.buffer import FeedbackBatch
 from candere.learners.base import UpdateResult, WindowLearner
 
 

@@ -1,4 +1,4 @@
-"""The person as teacher: a :class:`candere.feedback.FeedbackSource` fed by key presses.
+"""The person as teacher: a :class:`candere.feedback.channel.FeedbackSource` fed by key presses.
 
 The run's thread calls :meth:`HumanTeacher.label` at every environment step. The call shows
 the step (the observation the agent acted on and its action) and waits for the step's share
@@ -31,7 +31,7 @@ import numpy as np
 from candere.teachers.record import RecordWriter
 
 if TYPE_CHECKING:
-    from candere.domains import Expert
+    from candere.environments.domains import Expert
 
 MIN_SPEED, MAX_SPEED = 0.25, 60.0
 """Allowed speeds, in environment steps per second."""

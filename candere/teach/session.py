@@ -1,7 +1,7 @@
-"""A teaching session: one :class:`candere.run.Run` with a person as its teacher, in a thread.
+"""A teaching session: one :class:`candere.runs.run.Run` with a person as its teacher, in a thread.
 
 The run is the same as a scripted one (same channel, eligibility window, buffer, budget,
-filter and learner); only its :class:`candere.feedback.FeedbackSource` is the
+filter and learner); only its :class:`candere.feedback.channel.FeedbackSource` is the
 :class:`HumanTeacher`. The thread advances the run one report window (``eval_every``
 steps) at a time and appends each report to ``DIR/reports.jsonl``, the JSON lines that
 ``python -m candere.run --out`` writes, so a replay of the record can be compared with it
@@ -42,8 +42,8 @@ class TeachingSession:
 
     def __init__(self, config: RunConfig, out: str | Path, speed: float = 4.0,
                  heartbeat_timeout: float = 3.0):
-        from candere.domains import get_domain
-        from candere.run import Run
+        from candere.environments.domains import get_domain
+        from candere.runs.run import Run
         from candere.teachers import Teacher
 
         config = config.resolved()

@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from candere.cli import OneLineParser, bad_input, plain
-from candere.domains import domain_names
+from candere.environments.domains import domain_names
 from candere.teachers.hyperparameters import FEATURE_EXPERTS
 
 

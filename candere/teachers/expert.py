@@ -46,8 +46,8 @@ class Teacher:
     """Deterministic PPO expert of one domain; gives the optimal action for observations.
 
     Build it with :meth:`load`. ``act`` and ``action_probabilities`` take one observation of
-    shape ``(obs_dim,)`` or a batch ``(n, obs_dim)``. It is a :class:`candere.domains.Expert`,
-    the protocol the pretraining-state samplers roll out (so ``candere.domains`` needs no
+    shape ``(obs_dim,)`` or a batch ``(n, obs_dim)``. It is a :class:`candere.environments.domains.Expert`,
+    the protocol the pretraining-state samplers roll out (so ``candere.environments.domains`` needs no
     import of this module).
     """
 
@@ -68,7 +68,7 @@ class Teacher:
         """
         from stable_baselines3 import PPO
 
-        from candere.domains import get_domain
+        from candere.environments.domains import get_domain
 
         get_domain(domain)  # unknown names fail here with the list of known ones
         path = Path(path) if path is not None else expert_path(domain)

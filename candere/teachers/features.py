@@ -19,7 +19,7 @@ from candere.teachers.expert import Teacher, expert_path
 from candere.teachers.hyperparameters import expert_settings
 
 if TYPE_CHECKING:
-    from candere.domains import Encoder, LearnerInput
+    from candere.environments.domains import Encoder, LearnerInput
 
 
 class FrozenFeatures:
@@ -56,7 +56,7 @@ def _identity(obs: np.ndarray) -> np.ndarray:
 
 def learner_encoder(learner_input: LearnerInput) -> Encoder:
     """The frozen map from raw observations to ``learner_input``: the CNN of its
-    :attr:`~candere.domains.LearnerInput.feature_expert`, else its own ``build_encoder``,
+    :attr:`~candere.environments.domains.LearnerInput.feature_expert`, else its own ``build_encoder``,
     else the identity."""
     if learner_input.feature_expert is not None:
         return frozen_features(learner_input.feature_expert)

@@ -18,7 +18,8 @@ class GridCNN(BaseFeaturesExtractor):
     """CNN over the fully observable MiniGrid encoding, read from its flat float vector.
 
     The observation is the flattened ``(height, width, 3)`` grid of
-    :class:`candere.grid_observation.FlatFullyObservableGrid`; it is reshaped to channels-first and
+    :class:`candere.environments.grid_observation.FlatFullyObservableGrid`; it is reshaped to
+    channels-first and
     passed through three 2x2 convolutions with 16, 32 and 64 channels (the appendix table,
     as in the MiniGrid PPO starter code). The starter code's 2x2 max-pool is left out: on a
     5x5 grid it would shrink the map below the third kernel. Output: ``features_dim`` floats.

@@ -13,7 +13,7 @@ A record is a directory:
   ``label`` (the person's, in {-1, +1}) and ``expert_label`` (the domain expert's, for
   metrics only: the replay never reads it).
 
-:class:`RecordedTeacher` is a :class:`candere.feedback.FeedbackSource`: at each recorded step
+:class:`RecordedTeacher` is a :class:`candere.feedback.channel.FeedbackSource`: at each recorded step
 it gives the recorded label. With the record's config and seed the run is the teaching run
 again, report for report; with another config (e.g. another algorithm in a Tune grid) the
 agent visits other states and the labels are given at the same steps regardless, and
@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from candere.domains import Domain
+    from candere.environments.domains import Domain
 
 RECORD_FORMAT = "candere-teaching-record"
 RECORD_VERSION = 1
@@ -164,7 +164,8 @@ class RecordedTeacher:
 
     @classmethod
     def load(cls, directory: str | Path, domain: Domain) -> RecordedTeacher:
-        """The record in ``directory``, checked against ``domain`` (a :class:`candere.domains.Domain`)."""
+        """The record in ``directory``, checked against ``domain``
+        (a :class:`candere.environments.domains.Domain`)."""
         header = read_header(directory)
         expected = (("domain", domain.name), ("obs_dim", domain.obs_dim), ("n_actions", domain.n_actions))
         for key, want in expected:

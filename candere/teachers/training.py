@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
-from candere.domains import get_domain
+from candere.environments.domains import get_domain
 from candere.teachers.expert import MANIFEST_PATH, Teacher, expert_path, read_manifest, sha256_of
 from candere.teachers.hyperparameters import expert_settings
 

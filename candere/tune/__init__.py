@@ -1,15 +1,15 @@
 """Everything behind ``python -m candere.tune``: the only package of candere that imports Ray.
 
 - :mod:`candere.tune.cli`: the command line (grids, presets, ``--only``/``--seeds``, ``list``).
-- :mod:`candere.tune.trial`: completes and validates a trial's config dict (no Ray, no torch).
-- :mod:`candere.tune.batching`: seed groups (``lane_seeds``); read by ``analysis.load``.
+- :mod:`candere.trials.configs`: completes and validates a trial's config dict (no Ray, no torch).
+- :mod:`candere.trials.lanes`: seed groups (``lane_seeds``); read by ``analysis.load``.
 - :mod:`candere.tune.cost`: the measured cost model (CPU-hours of a grid).
-- :mod:`candere.tune.trainable`: the Ray Tune adapter around :class:`candere.run.Run`.
+- :mod:`candere.tune.trainable`: the Ray Tune adapter around :class:`candere.runs.run.Run`.
 - :mod:`candere.tune.experiment`, ``searcher``, ``results``, ``progress``, ``storage``,
   ``cluster``: the experiment runner, its trial list, result logging, progress line, storage
   checks and Ray connection.
 
 Nothing outside this package imports Ray (``tests/test_layout.py`` checks it), so the library
-(:mod:`candere.run` and its parts) and ``analysis`` run without it. This ``__init__`` imports
-nothing, so ``import candere.tune.batching`` does not import Ray either.
+(:mod:`candere.runs.run` and its parts) and ``analysis`` run without it. This ``__init__`` imports
+nothing, so ``import candere.trials.lanes`` does not import Ray either.
 """

@@ -30,13 +30,13 @@ import sys
 from typing import TextIO
 
 from candere.cli import OneLineParser, plain
-from candere.tune.batching import group_seeds
+from candere.trials.configs import condition_summary, split_config
+from candere.trials.lanes import group_seeds
 from candere.tune.cluster import ClusterError, connect
 from candere.tune.cost import grid_cpu_hours
 from candere.tune.preflight import PreflightError, check_noise_models
 from candere.tune.storage import StorageError, check_writable, experiment_name, join
 from candere.tune.tracking import TrackingError, add_arguments
-from candere.tune.trial import condition_summary, split_config
 from tune_configs.overrides import SIZES, OverrideError, apply_overrides, overrides_suffix, parse_overrides
 
 EXIT_OK, EXIT_TRIALS_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -186,7 +186,7 @@ batching stops paying")."""
 
 def unbatchable_setting(trials: list[dict]) -> str | None:
     """The first setting of ``trials`` that a seed-batched run refuses
-    (:class:`candere.batched.BatchedRun`: an estimated noise rate, a recorded teacher), as
+    (:class:`candere.runs.batched.BatchedRun`: an estimated noise rate, a recorded teacher), as
     ``key=value``; ``None`` if every trial can be batched."""
     for config in trials:
         if config.get("assumed_noise") == "estimate":

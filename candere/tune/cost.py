@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import math
 
-from candere.tune.batching import trial_seeds
-from candere.tune.trial import complete_trial
+from candere.trials.configs import complete_trial
+from candere.trials.lanes import trial_seeds
 
 MS_PER_STEP: dict[str, dict[int, float]] = {
     # domain: {actor width: ms per env step}; widths 16 / 64 / 256 / 1024 with batch
@@ -119,7 +119,7 @@ def ms_per_step(domain: str, width: int, layers: int = 2, batch: int | None = No
 
 def trial_seconds(config: dict) -> float:
     """Estimated CPU-seconds of one trial config (flat Tune config, completed as
-    :func:`candere.tune.trial.complete_trial`; a seed-batched trial at
+    :func:`candere.trials.configs.complete_trial`; a seed-batched trial at
     :func:`batch_factor` times a single seed's step cost)."""
     config = complete_trial(config)
     width = int(max(config["actor_hidden"]))

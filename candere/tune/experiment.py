@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from ray import tune
 from ray.tune.experiment import Trial
 
+from candere.trials.configs import planned_steps, reached_last_step
 from candere.tune.progress import ProgressLine
 from candere.tune.results import DedupJsonLoggerCallback
 from candere.tune.searcher import TrialListSearcher, repair_state
@@ -29,7 +30,6 @@ from candere.tune.storage import (
     trial_folder_name,
 )
 from candere.tune.trainable import CandereTrainable
-from candere.tune.trial import planned_steps, reached_last_step
 
 
 @dataclass

@@ -25,7 +25,7 @@ import tarfile
 from pathlib import Path
 
 from candere.cli import OneLineParser, bad_input, plain
-from candere.tune.trial import reached_last_step, result_rows
+from candere.trials.configs import reached_last_step, result_rows
 
 CHECKPOINT = re.compile(r"checkpoint_(\d+)$")
 

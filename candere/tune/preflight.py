@@ -1,6 +1,6 @@
 """Checks a grid's trials must pass in the driver, before Ray starts a trial.
 
-:func:`candere.tune.trial.split_config` validates each setting on its own. Some settings can
+:func:`candere.trials.configs.split_config` validates each setting on its own. Some settings can
 only be judged against the domain and its teacher: a state-dependent noise model solves its
 exponent on the expert's uncertainty at states it draws, and a mean flip rate above what those
 states allow is refused. A run would raise that in every trial, inside Ray; this module builds
@@ -25,7 +25,7 @@ def _state_dependent_trials(trials: list[dict]) -> list[dict]:
 def check_noise_models(trials: list[dict], load_teacher: Callable | None = None) -> int:
     """Build each state-dependent trial's noise model as its run would; returns how many were
     checked. ``trials``: per-seed configs (before seed grouping), already validated by
-    :func:`candere.tune.trial.split_config`. ``load_teacher(domain_name)`` defaults to
+    :func:`candere.trials.configs.split_config`. ``load_teacher(domain_name)`` defaults to
     :meth:`candere.teachers.Teacher.load` (called once per domain).
 
     Raises :class:`PreflightError` naming the first trial whose mean rate is not attainable.
@@ -33,9 +33,10 @@ def check_noise_models(trials: list[dict], load_teacher: Callable | None = None)
     checked = _state_dependent_trials(trials)
     if not checked:
         return 0
-    from candere.domains import get_domain
-    from candere.run import build_noise_model, run_generators
-    from candere.tune.trial import condition_summary, split_config
+    from candere.environments.domains import get_domain
+    from candere.feedback.noise_setup import build_noise_model
+    from candere.seeding import run_generators
+    from candere.trials.configs import condition_summary, split_config
 
     if load_teacher is None:
         from candere.teachers import Teacher

@@ -21,7 +21,7 @@ from typing import TextIO
 from ray import tune
 from ray.tune.experiment import Trial
 
-from candere.tune.trial import planned_steps, reached_last_step
+from candere.trials.configs import planned_steps, reached_last_step
 
 RATE_WINDOW = 300.0
 """Seconds of recent progress the ETA's rate is measured over."""

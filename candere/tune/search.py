@@ -42,7 +42,8 @@ import sys
 from dataclasses import dataclass
 
 from candere.cli import OneLineParser, plain
-from candere.tune.batching import condition_key, group_seeds
+from candere.trials.configs import condition_summary, split_config
+from candere.trials.lanes import condition_key, group_seeds
 from candere.tune.cli import (
     EXIT_BAD_INPUT,
     EXIT_OK,
@@ -56,7 +57,6 @@ from candere.tune.cli import (
     subset_suffix,
 )
 from candere.tune.cost import trial_seconds
-from candere.tune.trial import condition_summary, split_config
 from tune_configs.search_spaces import Knob, SpaceError, knob_settings, narrow, search_space
 
 OBJECTIVE = "trial/final_return_mean"
@@ -254,13 +254,13 @@ def asha_grace_period(plan: SearchPlan) -> int:
 def _tuner(plan: SearchPlan, storage: str, max_concurrent: int | None, search_seed: int):
     from ray import tune
 
+    from candere.trials.configs import planned_steps
     from candere.tune.equal_budget import EqualBudgetSearcher
     from candere.tune.experiment import trial_dirname
     from candere.tune.progress import ProgressLine
     from candere.tune.results import DedupJsonLoggerCallback
     from candere.tune.storage import join, known_trial_ids, move_orphans, normalise_storage
     from candere.tune.trainable import CandereTrainable
-    from candere.tune.trial import planned_steps
 
     path = join(storage, plan.name)
     trainable = tune.with_resources(CandereTrainable, {"cpu": 1})

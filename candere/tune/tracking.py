@@ -4,7 +4,7 @@ start-up checks, and each trial's split into one series per seed.
 A *series* is one condition and seed of one experiment: one TensorBoard run folder, one
 MLflow run, one W&B run. A single-seed trial is one series; a seed-batched trial (its
 config lists ``lane_seeds``, its results hold each seed's metrics under ``lanes/<seed>``,
-:mod:`candere.tune.batching`) is one series per seed, so the tools show per-seed runs
+:mod:`candere.trials.lanes`) is one series per seed, so the tools show per-seed runs
 whatever the batching. A series is named and tagged by its condition keys
 (:data:`SERIES_KEYS`, plus ``overrides`` when the config has it) and carries the trial's
 config (with its own seed) as parameters; its identity (:attr:`Series.key`) is the
@@ -26,7 +26,7 @@ import os
 import re
 from dataclasses import dataclass, field
 
-from candere.tune.batching import LANE_SEEDS, LANES, trial_seeds
+from candere.trials.lanes import LANE_SEEDS, LANES, trial_seeds
 
 TOOLS = ("tensorboard", "mlflow", "wandb")
 """The ``--logger`` choices."""

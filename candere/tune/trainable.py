@@ -1,4 +1,4 @@
-"""The Ray Tune adapter: one trainable around :class:`candere.run.Run`.
+"""The Ray Tune adapter: one trainable around :class:`candere.runs.run.Run`.
 
 A class trainable (``tune.Trainable``), not a function trainable, because the run object
 already has the shape Tune's class API asks for: ``setup`` builds it, ``step`` advances it
@@ -6,10 +6,10 @@ by a fixed number of environment steps and returns its metrics, ``save_checkpoin
 ``load_checkpoint`` wrap ``Run.save`` / ``Run.restore`` (which continue bit-for-bit), and
 ``reset_config`` lets Tune reuse the worker process for the next trial (``reuse_actors``)
 without paying for process start, imports and teacher loading again. All learning logic
-stays in :mod:`candere.run`, which runs and is tested without Ray.
+stays in :mod:`candere.runs.run`, which runs and is tested without Ray.
 
 The Tune config is a flat dict of :class:`candere.config.RunConfig` fields plus the
-orchestration keys, split and validated by :func:`candere.tune.trial.split_config`
+orchestration keys, split and validated by :func:`candere.trials.configs.split_config`
 (pure Python, also the driver's check).
 """
 
@@ -25,10 +25,10 @@ from typing import TYPE_CHECKING
 import torch
 from ray import tune
 
-from candere.domains import get_domain
+from candere.environments.domains import get_domain
 from candere.provenance import COMMIT_KEY, source_commit
 from candere.trial_scores import TrialScores
-from candere.tune.trial import DONE, split_config
+from candere.trials.configs import DONE, split_config
 
 if TYPE_CHECKING:
     from candere.teachers import Teacher
@@ -68,8 +68,8 @@ class CandereTrainable(tune.Trainable):
         self._build(config)
 
     def _build(self, config: dict) -> None:
-        from candere.batched import BatchedRun
-        from candere.run import Run
+        from candere.runs.batched import BatchedRun
+        from candere.runs.run import Run
 
         self.run_config, orchestration = split_config(config)
         self.report_every = int(orchestration["report_every"])
@@ -89,13 +89,13 @@ class CandereTrainable(tune.Trainable):
         """Advance by ``report_every`` steps (less at the end); metrics plus ``done``.
 
         A batched trial reports ``env/steps``, ``done`` and each seed's metrics under
-        ``lanes/<seed>`` (:data:`candere.tune.batching.LANES`); every trial also reports the
+        ``lanes/<seed>`` (:data:`candere.trials.lanes.LANES`); every trial also reports the
         trial-level ``trial/*`` keys (:data:`candere.metrics.TRIAL_METRICS`) at the top level.
         ``time/report_seconds`` also counts the trial's time outside ``step`` since the
         previous one returned (Tune's result handling and checkpoints; a batched trial's seeds
         each count their share)."""
-        from candere.batched import BatchedRun
-        from candere.tune.batching import LANES
+        from candere.runs.batched import BatchedRun
+        from candere.trials.lanes import LANES
 
         outside = time.perf_counter() - self._returned
         n = self.run.next_report(self.report_every)

@@ -11,8 +11,8 @@ import sys
 from ray.tune.experiment import Trial
 from ray.tune.logger import LoggerCallback
 
+from candere.trials.configs import reached_last_step, result_rows
 from candere.tune.tracking import ITERATION, Series, one_line, seed_metrics, trial_series
-from candere.tune.trial import reached_last_step, result_rows
 
 logger = logging.getLogger(__name__)
 

@@ -27,7 +27,7 @@ Tune iteration (default: the run's ``eval_every``); ``variant`` = the name of th
 whose settings the config already holds (``tune_configs.variants``), a label for analysis;
 ``overrides`` = the label of the grid's ``--set`` / ``--size`` settings, also already in the
 config (``tune_configs.overrides``; ``""`` for none), a label for analysis as well;
-``lane_seeds`` = the seeds of a batched trial (:mod:`candere.tune.batching`; the
+``lane_seeds`` = the seeds of a batched trial (:mod:`candere.trials.lanes`; the
 first equals ``seed``); ``device`` = where the (stacked) networks live, ``cpu`` (default),
 ``cuda`` or ``auto``; ``search`` = the sampled point ``{knob: value}`` of a searched trial
 (:mod:`candere.tune.equal_budget`), whose settings the config already holds, a label for

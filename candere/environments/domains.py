@@ -31,7 +31,7 @@ import numpy as np
 if TYPE_CHECKING:
     import gymnasium as gym
 
-    from candere.evaluation import Episodes
+    from candere.environments.episodes import Episodes
 
 
 APPENDIX_SAMPLER = "appendix"
@@ -153,7 +153,7 @@ class Domain:
     """The learner input a run uses unless ``RunConfig.observation`` names another."""
     make_episodes: Callable[[int], Episodes] | None = None
     """Builds ``n`` evaluation episodes advanced together in NumPy, each bit for bit a
-    :attr:`make_env` environment (:class:`candere.evaluation.Episodes`); ``None``: evaluation
+    :attr:`make_env` environment (:class:`candere.environments.episodes.Episodes`); ``None``: evaluation
     steps ``make_env`` environments one by one."""
 
     def input_names(self) -> list[str]:
@@ -337,7 +337,7 @@ def scaled_input(half_widths: tuple[float, ...], source: str) -> LearnerInput:
 
 
 def _cartpole_episodes(n: int) -> Episodes:
-    from candere.cartpole_vector import CartPoleEpisodes
+    from candere.environments.cartpole_vector import CartPoleEpisodes
 
     return CartPoleEpisodes(n, CARTPOLE_MAX_STEPS)
 
@@ -395,7 +395,7 @@ def _lunarlander() -> Domain:
 def _make_doorkey() -> gym.Env:
     import minigrid  # noqa: F401  (registers the MiniGrid environments)
 
-    from candere.grid_observation import FlatFullyObservableGrid
+    from candere.environments.grid_observation import FlatFullyObservableGrid
 
     return FlatFullyObservableGrid(gym_make("MiniGrid-DoorKey-5x5-v0"))
 

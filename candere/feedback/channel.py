@@ -24,7 +24,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from candere.noise import NoiseModel, margin_uncertainty
+from candere.feedback.noise import NoiseModel, margin_uncertainty
 
 
 @dataclass(frozen=True)
@@ -43,7 +43,7 @@ class ScriptedTeacher(Protocol):
     """What the channel and the state-dependent noise model need of a scripted teacher: its
     action and its action distribution. :class:`candere.teachers.Teacher` (the PPO expert)
     is one; so is any scripted policy with both methods (it is then a
-    :class:`candere.domains.Expert` too)."""
+    :class:`candere.environments.domains.Expert` too)."""
 
     def act(self, obs: np.ndarray) -> np.ndarray | int:
         """An ``int`` for one observation ``(obs_dim,)``, ``(n,)`` ints for a batch."""
