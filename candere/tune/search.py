@@ -44,7 +44,8 @@ from dataclasses import dataclass
 from candere.cli import OneLineParser, plain
 from candere.trials.configs import condition_summary, split_config
 from candere.trials.lanes import condition_key, group_seeds
-from candere.tune.cli import (
+from candere.tune.cost import trial_seconds
+from candere.tune.selection import (
     EXIT_BAD_INPUT,
     EXIT_OK,
     EXIT_TRIALS_FAILED,
@@ -56,7 +57,6 @@ from candere.tune.cli import (
     select_trials,
     subset_suffix,
 )
-from candere.tune.cost import trial_seconds
 from tune_configs.search_spaces import Knob, SpaceError, knob_settings, narrow, search_space
 
 OBJECTIVE = "trial/final_return_mean"
