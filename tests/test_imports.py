@@ -152,6 +152,28 @@ def test_the_grids_and_the_analysis_import_nothing_from_the_ray_package():
     assert found == []
 
 
+STAGES = ("environments", "teachers", "feedback", "filters", "learners", "runs", "trials", "tune")
+"""The stage folders of ``candere/`` in the order a label passes them (docs/package_map.md)."""
+UPWARD = {("candere.filters.lanes", "candere.learners.stacked", TYPE_CHECKING):
+          "the lanes' selection names the stacked classifier's type only"}
+"""Imports against the stage order, each with its reason."""
+
+
+def _stage(module: str) -> int | None:
+    parts = module.split(".")
+    return STAGES.index(parts[1]) if len(parts) > 2 and parts[1] in STAGES else None
+
+
+def test_the_stages_import_down_the_flow_only():
+    """A stage folder imports from the stages before it (and the shared root modules), never
+    from a later one: the run drives the learner, not the other way round."""
+    found = sorted(f"{e.path}:{e.line} ({e.kind}) imports {e.target}" for e in EDGES
+                   if e.source not in SHIMS and _stage(e.source) is not None
+                   and _stage(e.target) is not None and _stage(e.target) > _stage(e.source)
+                   and (e.source, e.target, e.kind) not in UPWARD)
+    assert found == []
+
+
 def test_the_layer_check_sees_a_function_level_import():
     edge = Edge("candere.learners.x", "candere.filters.y", FUNCTION, "candere/learners/x.py", 3)
     EDGES.append(edge)
