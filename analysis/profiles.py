@@ -39,7 +39,7 @@ def tau_grid(domain: str, finals: np.ndarray, points: int = TAU_POINTS) -> np.nd
     """``points`` thresholds (return units), ascending: 0 to the domain's maximum return where
     it has one (CartPole 1000, DoorKey 1), else from the lowest to the highest of ``finals``
     (shape ``(n,)``), widened to hold the success return (Lunar Lander 200)."""
-    from candere.domains import get_domain
+    from candere.environments.domains import get_domain
 
     if points < 2:
         raise ValueError(f"points {points!r}: expected an integer >= 2")
@@ -128,7 +128,7 @@ def plot_profiles(table: pd.DataFrame, note: str | None = None) -> tuple[MplFigu
     (Lunar Lander 200); legend: name and ``n``. Returns ``(fig,
     axes)``, ``axes`` flat, one per panel. ``note``: written across the figure (smoke runs)."""
     from analysis.figures import ALGORITHM_COLORS, ALGORITHM_LINESTYLES
-    from candere.domains import get_domain
+    from candere.environments.domains import get_domain
 
     panels = FIGURES[LABEL].panels
     columns = min(3, len(panels))
