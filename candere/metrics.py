@@ -144,6 +144,6 @@ TRIAL_METRICS: dict[str, str] = {
     "domain's solved_return; NaN without one",
 }
 """The trial-level keys every Tune trial reports at the top level of each result, beside a
-batched trial's ``lanes/<seed>`` (``candere.trial_scores``): what ``tune.TuneConfig(metric=...,
+batched trial's ``lanes/<seed>`` (``candere.trials.scores``): what ``tune.TuneConfig(metric=...,
 mode="max")``, a scheduler and ``ExperimentAnalysis.get_best_trial`` read. Not per-seed
 metrics: ``analysis/`` reads the seeds' own keys (:data:`METRICS`), not these."""

@@ -11,8 +11,8 @@ import pytest
 
 from analysis.scores import final_score, final_window
 from candere.metrics import TRIAL_METRICS
-from candere.trial_scores import TrialScores, final_window_reports, report_steps, summarise
 from candere.trials.lanes import LANES
+from candere.trials.scores import TrialScores, final_window_reports, report_steps, summarise
 from candere.tune.trainable import CandereTrainable
 from tune_configs.grids import get_grid
 from tune_configs.presets import get_preset

@@ -141,7 +141,7 @@ class Domain:
     """Largest episode return the domain allows, if bounded (CartPole: 1000)."""
     solved_return: float | None = None
     """A seed whose final return reaches this counts as *solved* in the trial-level scores
-    (``trial/*_solved``, :mod:`candere.trial_scores`): the success return where the paper names
+    (``trial/*_solved``, :mod:`candere.trials.scores`): the success return where the paper names
     one, else a level only a balancing / goal-reaching policy attains; ``None``: not defined."""
     sampler_description: str = ""
     """One line on how ``state_sampler`` draws states, for docs and logs."""

@@ -27,8 +27,8 @@ from ray import tune
 
 from candere.environments.domains import get_domain
 from candere.provenance import COMMIT_KEY, source_commit
-from candere.trial_scores import TrialScores
 from candere.trials.configs import DONE, split_config
+from candere.trials.scores import TrialScores
 
 if TYPE_CHECKING:
     from candere.teachers import Teacher
