@@ -114,8 +114,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                         formats=args.formats, labels=args.labels, y_range=args.y_range,
                         overrides=args.overrides, preset=args.preset,
                         compare_seeds=args.compare_seeds)
+    from analysis.search_study import is_search, write_search_report
+
+    searches = [path for path in args.paths if is_search(path)]
+    for path in searches:  # a stored search: its table and knob figure, not a figure's curves
+        folder = Path(args.out) / Path(path).name
+        table = write_search_report(path, folder)
+        print(f"search {Path(path).name}: {len(table)} trials ({int(table['finished'].sum())} "
+              f"finished) -> {folder}/search_knobs.png, search_trials.csv, search_best.csv")
+    paths = [path for path in args.paths if path not in searches]
+    if searches and not paths:
+        return 0
     try:
-        out = run_analysis(args.paths, args.out, settings)
+        out = run_analysis(paths, args.out, settings)
     except NoResultsError as error:
         print(f"analysis: {error}", file=sys.stderr)
         return 2

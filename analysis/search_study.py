@@ -79,6 +79,21 @@ def _settings_keys(params: dict) -> list[str]:
     return sorted(parse_label(params.get("overrides", "")))
 
 
+def is_search(folder: str | os.PathLike) -> bool:
+    """Whether ``folder`` is the experiment folder of a stored search (a local folder whose
+    trials carry a sampled point: ``params.json`` with a ``search`` key)."""
+    path = Path(folder)
+    if not path.is_dir():
+        return False
+    for params in path.glob("*/params.json"):
+        try:
+            if "search" in json.loads(params.read_text()):
+                return True
+        except (json.JSONDecodeError, OSError):
+            continue
+    return False
+
+
 def best_by_algorithm(table: pd.DataFrame) -> dict[str, pd.Series]:
     """Each algorithm's finished trial of the highest score (ties: the first); algorithms
     without a finished, scored trial are left out."""

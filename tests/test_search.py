@@ -220,3 +220,14 @@ def test_the_search_report_writes_its_files_and_refuses_a_folder_without_a_searc
         "search_trials.csv", "search_best.csv", "search_knobs.png"}
     assert main([str(tmp_path / "out"), "--out", str(tmp_path / "x")]) == 2
     assert "holds no searched trial" in capsys.readouterr().err
+
+
+def test_python_m_analysis_draws_a_stored_search_beside_the_figures(tmp_path, capsys):
+    from analysis.__main__ import main
+    from analysis.search_study import is_search
+
+    _fake_trial(tmp_path / "search-x", "a1", "deep_coach", {"actor_lr": 0.001}, 100.0)
+    assert is_search(tmp_path / "search-x") and not is_search(tmp_path)
+    assert main([str(tmp_path / "search-x"), "--out", str(tmp_path / "out")]) == 0
+    assert (tmp_path / "out" / "search-x" / "search_knobs.png").is_file()
+    assert "search search-x: 1 trials (1 finished)" in capsys.readouterr().out
