@@ -78,6 +78,22 @@ def test_refused_overrides_exit_2_in_one_line_before_ray_starts(monkeypatch, cap
     assert list(tmp_path.iterdir()) == []
 
 
+def test_overrides_are_checked_against_the_trials_only_selects(monkeypatch, capsys):
+    """``observation=cnn5`` exists for DoorKey only: taken for fig:all_plot's DoorKey trials,
+    refused for a selection that keeps CartPole trials, naming a CartPole trial."""
+    trials, _ = _dry_run(capsys, ["fig:all_plot", "--preset", "smoke", "--only", "domain=doorkey",
+                                  "--set", "observation=cnn5"])
+    assert trials and {t["domain"] for t in trials} == {"doorkey"}
+    assert {t["observation"] for t in trials} == {"cnn5"}
+
+    monkeypatch.setattr(cli, "connect", lambda *a, **k: pytest.fail("Ray must not start"))
+    assert cli.main(["fig:all_plot", "--preset", "smoke", "--only", "domain=doorkey,cartpole",
+                     "--set", "observation=cnn5", "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert "'domain': 'cartpole'" in err and "unknown observation 'cnn5' for domain cartpole" in err
+
+
 def _rows(experiment: Path) -> dict[str, list[int]]:
     out = {}
     for result in experiment.glob("*/result.json"):

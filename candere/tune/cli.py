@@ -43,7 +43,7 @@ from candere.tune.selection import (
     parse_seeds,
     resolve_trials,
     seeds_suffix,
-    select_trials,
+    select_trials,  # noqa: F401 - cli.select_trials, as before the selection module
     subset_suffix,
 )
 from candere.tune.storage import StorageError, check_writable, experiment_name, join
@@ -233,13 +233,8 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
         overrides = parse_overrides(args.set, args.size)
     except OverrideError as error:
         raise InputError(str(error)) from None
-    grid, preset, trials = resolve_trials(args.name, args.preset, seeds, overrides)
     only = parse_only(args.only)
-    if only:
-        trials = select_trials(trials, only)
-        if not trials:
-            raise InputError(f"--only {' '.join(args.only)} leaves none of the "
-                             f"{grid.name} trials")
+    grid, preset, trials = resolve_trials(args.name, args.preset, seeds, overrides, only)
     try:
         check_noise_models(trials)
     except PreflightError as error:

@@ -44,10 +44,14 @@ def seeds_suffix(seeds: tuple[int, ...] | None) -> str:
 
 
 def resolve_trials(name: str, preset_name: str, seeds: tuple[int, ...] | None = None,
-                   overrides: dict | None = None) -> tuple[object, object, list[dict]]:
+                   overrides: dict | None = None, only: dict[str, list[str]] | None = None,
+                   ) -> tuple[object, object, list[dict]]:
     """The grid, the preset (with ``seeds`` instead of its own, if given) and the validated
-    trial configs, with ``overrides`` (:func:`tune_configs.overrides.parse_overrides`) on top;
-    :class:`InputError` if bad."""
+    trial configs: those ``only`` (:func:`parse_only`) selects, with ``overrides``
+    (:func:`tune_configs.overrides.parse_overrides`) on top. The overrides are validated
+    against the selected trials only, so a setting valid for each of them is taken even
+    where the rest of the grid could not take it. :class:`InputError` if bad, naming the
+    first trial that refuses a setting."""
     import dataclasses
 
     from tune_configs.grids import get_grid
@@ -61,6 +65,11 @@ def resolve_trials(name: str, preset_name: str, seeds: tuple[int, ...] | None = 
     preset = dataclasses.replace(preset, seeds=seeds if seeds is not None else grid.seeds_at(preset))
     # Explicitly: a grid with seeds of its own (reading_study) would otherwise run those.
     trials = grid.trials(preset, preset.seeds)
+    if only:
+        trials = select_trials(trials, only)
+        if not trials:
+            shown = " ".join(f"{key}={','.join(values)}" for key, values in only.items())
+            raise InputError(f"--only {shown} leaves none of the {grid.name} trials")
     if overrides:
         trials = apply_overrides(trials, overrides)
     for number, config in enumerate(trials):
