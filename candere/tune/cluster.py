@@ -14,10 +14,14 @@ address that does not answer is a :class:`ClusterError` raised quickly, before a
 from __future__ import annotations
 
 import contextlib
+import importlib
+import inspect
 import logging
 import os
 import socket
+import sys
 from collections.abc import Iterator
+from typing import TextIO
 
 LEAN_SYSTEM_CONFIG = {"enable_metrics_collection": False, "enable_worker_prestart": False,
                       "prestart_worker_first_driver": False}
@@ -53,23 +57,57 @@ def check_reachable(address: str, timeout: float = 3.0) -> None:
                            f"--address out to run on this machine") from None
 
 
+LEAN_HOOKS = ("ray._private.parameter.RayParams(no_monitor=, include_log_monitor=)",
+              "ray._private.utils.get_dashboard_dependency_error")
+"""The private Ray functions :func:`lean_ray` patches (both Ray 2.40-2.61)."""
+
+
+def _module(name: str) -> object | None:
+    try:
+        return importlib.import_module(name)
+    except ImportError:
+        return None
+
+
+def _lean_hooks() -> tuple[type | None, object | None, list[str]]:
+    """Ray's ``RayParams`` class, its ``ray._private.utils`` module, and the names of
+    :data:`LEAN_HOOKS` this Ray lacks (``[]`` when the lean start can be applied)."""
+    missing = []
+    parameter, utils = (_module("ray._private.parameter"), _module("ray._private.utils"))
+    params = getattr(parameter, "RayParams", None)
+    try:
+        names = inspect.signature(params.__init__).parameters if params is not None else {}
+    except (TypeError, ValueError):
+        names = {}
+    if not {"no_monitor", "include_log_monitor"} <= set(names):
+        missing.append(LEAN_HOOKS[0])
+    if not callable(getattr(utils, "get_dashboard_dependency_error", None)):
+        missing.append(LEAN_HOOKS[1])
+    return params, utils, missing
+
+
 @contextlib.contextmanager
-def lean_ray(quiet: bool = True) -> Iterator[None]:
+def lean_ray(quiet: bool = True, warn: TextIO | None = None) -> Iterator[None]:
     """While active, a local ``ray.init`` starts no autoscaler monitor, no log monitor (if
     ``quiet``: worker output is not shown anyway) and the dashboard processes in minimal mode.
 
     ``ray.init`` has no options for these, so the parameters it builds
     (``ray._private.parameter.RayParams``) get ``no_monitor`` / ``include_log_monitor``
     defaults, and Ray's check for the dashboard's optional dependencies answers "missing" as
-    in a minimal install. Both are private Ray APIs: if they are not there (another Ray
-    version), Ray starts as it would without this."""
-    try:
-        from ray._private import parameter, utils
-    except ImportError:  # pragma: no cover - other Ray layouts
+    in a minimal install. Both are private Ray APIs (:data:`LEAN_HOOKS`): if either is not
+    there (another Ray version), one warning line goes to ``warn`` (default stderr), nothing is
+    patched and Ray starts as it would without this."""
+    params, utils, missing = _lean_hooks()
+    if missing:
+        import ray
+
+        print(f"warning: Ray {ray.__version__} lacks {' and '.join(missing)}: the local Ray "
+              "starts with its default processes (autoscaler monitor, log monitor, full "
+              "dashboard agent; docs/performance.md)", file=warn or sys.stderr)
         yield
         return
-    original_init = parameter.RayParams.__init__
-    original_check = getattr(utils, "get_dashboard_dependency_error", None)
+    original_init = params.__init__
+    original_check = utils.get_dashboard_dependency_error
 
     def init(self, *args, **kwargs):
         kwargs.setdefault("no_monitor", True)
@@ -77,15 +115,13 @@ def lean_ray(quiet: bool = True) -> Iterator[None]:
             kwargs.setdefault("include_log_monitor", False)
         original_init(self, *args, **kwargs)
 
-    parameter.RayParams.__init__ = init
-    if original_check is not None:
-        utils.get_dashboard_dependency_error = lambda: ImportError("candere: lean local Ray")
+    params.__init__ = init
+    utils.get_dashboard_dependency_error = lambda: ImportError("candere: lean local Ray")
     try:
         yield
     finally:
-        parameter.RayParams.__init__ = original_init
-        if original_check is not None:
-            utils.get_dashboard_dependency_error = original_check
+        params.__init__ = original_init
+        utils.get_dashboard_dependency_error = original_check
 
 
 def connect(address: str | None, temp_dir: str | None = None, quiet: bool = True,
