@@ -417,6 +417,45 @@ def test_an_mlflow_server_that_does_not_answer_is_exit_2_before_any_trial(tmp_pa
     assert "Connection refused" in lines[0]
 
 
+@pytest.mark.parametrize("store", ["file:{tmp}/mlruns", "{tmp}/mlruns"])
+def test_a_file_store_mlflow_refuses_is_exit_2_naming_a_sqlite_store(tmp_path, capsys, no_ray,
+                                                                    monkeypatch, store):
+    pytest.importorskip("mlflow", reason="the mlflow package (the track extra) is not installed")
+    import mlflow
+
+    major, minor = (int(part) for part in mlflow.__version__.split(".")[:2])
+    if (major, minor) < (3, 18):
+        pytest.skip(f"MLflow {mlflow.__version__} still takes a file store")
+    monkeypatch.delenv("MLFLOW_ALLOW_FILE_STORE", raising=False)
+    uri = store.format(tmp=tmp_path)
+    lines = _main_error(capsys, "--storage", str(tmp_path / "results"), "--logger", "mlflow",
+                        "--mlflow-uri", uri)
+    assert len(lines) == 1 and lines[0].startswith(f"error: --logger mlflow: the file store {uri} "
+                                                   "cannot be used (")
+    assert lines[0].endswith(f"; use {tracking.SQLITE_HINT}") and "sqlite:///mlflow.db" in lines[0]
+
+
+def test_a_sqlite_store_takes_each_iteration_once_after_a_new_driver(tmp_path, monkeypatch):
+    """The store docs/orchestration.md gives for the pinned MLflow: a SQLite file, no server."""
+    pytest.importorskip("mlflow", reason="the mlflow package (the track extra) is not installed")
+    import mlflow
+
+    from candere.tune.loggers import MLflowLogger
+
+    monkeypatch.delenv("MLFLOW_EXPERIMENT_NAME", raising=False)
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    tracking.check_mlflow(uri)
+    config = _smoke_trial(lane_seeds=[0, 1])
+    _two_drivers(lambda: MLflowLogger("exp-sqlite", str(tmp_path / "exp"), uri), tmp_path, config)
+    runs = _mlflow_runs(uri, "exp-sqlite")
+    assert sorted(r.info.run_name for r in runs) == [s.name for s in trial_series(config, "e", "/")]
+    client = mlflow.MlflowClient(uri)
+    for run in runs:
+        history = client.get_metric_history(run.info.run_id, "training_iteration")
+        assert sorted((m.step, m.value) for m in history) == [(100, 1.0), (200, 2.0), (300, 3.0)]
+        assert run.info.status == "FINISHED"
+
+
 @pytest.mark.parametrize("tool,package", [("mlflow", "mlflow"), ("wandb", "wandb"),
                                           ("tensorboard", "tensorboardX")])
 def test_a_missing_package_is_exit_2_with_how_to_install_it(tool, package, tmp_path, capsys,

@@ -24,6 +24,7 @@ import json
 import math
 import os
 import re
+import urllib.parse
 from dataclasses import dataclass, field
 
 from candere.trials.lanes import LANE_SEEDS, LANES, trial_seeds
@@ -113,14 +114,30 @@ def mlflow_uri(option: str | None) -> str:
     return option or os.environ.get("MLFLOW_TRACKING_URI") or mlflow.get_tracking_uri()
 
 
+SQLITE_HINT = ("a SQLite file (--mlflow-uri sqlite:///mlflow.db) or a server (`mlflow server "
+               "--port 5000`, then --mlflow-uri http://127.0.0.1:5000)")
+"""The stores that work with every MLflow of the tested stack (3.18 refuses a file store)."""
+
+
+def is_file_store(uri: str) -> bool:
+    """Whether ``uri`` names MLflow's file store: a ``file:`` URI or a plain path (``mlruns``)."""
+    scheme = urllib.parse.urlparse(uri).scheme
+    return scheme in ("", "file") or (len(scheme) == 1 and uri[1:2] == ":")  # C:\mlruns
+
+
 def check_mlflow(uri: str) -> None:
-    """:class:`TrackingError` unless the tracking server or store at ``uri`` answers."""
+    """:class:`TrackingError` unless the tracking server or store at ``uri`` answers; for a
+    file store MLflow refuses (3.18 does unless ``MLFLOW_ALLOW_FILE_STORE=true``), the message
+    names :data:`SQLITE_HINT`."""
     quick_mlflow_requests()
     from mlflow import MlflowClient
 
     try:
         MlflowClient(tracking_uri=uri).search_experiments(max_results=1)
     except Exception as error:  # noqa: BLE001 - any failure means the store is unusable
+        if is_file_store(uri):
+            raise TrackingError(f"--logger mlflow: the file store {uri} cannot be used "
+                                f"({one_line(error)}); use {SQLITE_HINT}") from None
         raise TrackingError(f"--logger mlflow: the tracking server {uri} does not answer "
                             f"({one_line(error)})") from None
 
