@@ -106,7 +106,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="set a run setting (any RunConfig field but the condition keys and "
                         "seed; the same value text as python -m candere.run's options, e.g. "
-                        "actor_hidden=1024) on every trial, on top of the preset and variant "
+                        "actor_hidden=1024) on every trial that runs (those --only selects), on "
+                        "top of the preset and variant "
                         "(repeatable); the overrides name their own experiment "
                         "(<grid>-<preset>-set-actor_hidden=1024)")
     parser.add_argument("--size", default=None, choices=list(SIZES),
@@ -151,6 +152,30 @@ def default_seeds_per_trial(preset_value: int, trials: list[dict]) -> int:
     (:func:`unbatchable_setting`)."""
     widest = max((max(t.get("actor_hidden") or [0]) for t in trials), default=0)
     return 1 if widest >= UNBATCHED_WIDTH or unbatchable_setting(trials) else preset_value
+
+
+def full_experiment_name(alias: str, preset: str, overrides: dict, seeds: tuple[int, ...] | None,
+                         only: dict[str, list[str]]) -> str:
+    """The experiment folder a command runs: ``<grid>-<preset>[-set-...][-seeds...][-only-...]``
+    (``fig_all_plot-local-seeds0-9-only-domain=cartpole``)."""
+    return (experiment_name(alias, preset) + overrides_suffix(overrides) + seeds_suffix(seeds)
+            + subset_suffix(only))
+
+
+def experiment_of(argv: list[str]) -> str:
+    """The experiment folder name ``python -m candere.tune ARGV`` runs or resumes, without
+    resolving its trials (``scripts/main.sh`` hands it to ``python -m analysis``);
+    :class:`InputError` for a bad grid, preset, ``--set``, ``--seeds`` or ``--only``."""
+    from tune_configs.grids import get_grid
+
+    args = build_parser().parse_args(argv)
+    try:
+        overrides = parse_overrides(args.set, args.size)
+        alias = get_grid(args.name).alias
+    except ValueError as error:
+        raise InputError(str(error)) from None
+    seeds = parse_seeds(args.seeds) if args.seeds else None
+    return full_experiment_name(alias, args.preset, overrides, seeds, parse_only(args.only))
 
 
 def list_grids(out: TextIO | None = None, size: str | None = None) -> None:
@@ -265,8 +290,7 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
             raise InputError(f"--{option.replace('_', '-')} must be >= 1, got {value}")
     if args.max_failures < 0:
         raise InputError(f"--max-failures must be >= 0, got {args.max_failures}")
-    name = (experiment_name(grid.alias, preset.name) + overrides_suffix(overrides)
-            + seeds_suffix(seeds) + subset_suffix(only))
+    name = full_experiment_name(grid.alias, preset.name, overrides, seeds, only)
     if "://" not in args.storage and not os.path.isabs(args.storage) and (
             "runtime_resources" in os.getcwd()):
         print(f"warning: --storage {args.storage} is relative to a Ray job's temporary working "
