@@ -19,33 +19,45 @@ ROOT = Path(__file__).resolve().parent.parent
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 
 
-def main_job() -> tuple[str, str]:
-    """The grid and preset `scripts/main.sh` runs by default."""
+def main_job() -> list[str]:
+    """The ``python -m candere.tune`` arguments `scripts/main.sh` runs by default: its grid and
+    preset, and the ``--only`` filters and ``--seeds`` it adds to its default grid."""
     script = (ROOT / "scripts" / "main.sh").read_text(encoding="utf-8")
     grid = re.search(r"^grid=\$\{GRID:-([^}]+)\}", script, re.M).group(1)
     preset = re.search(r"^preset=\$\{PRESET:-([^}]+)\}", script, re.M).group(1)
-    return grid, preset
+    only = re.search(r"^\s+only=\$\{ONLY-([^}]*)\}", script, re.M).group(1)
+    seeds = re.search(r"^\s+seeds=\$\{SEEDS-([^}]*)\}", script, re.M).group(1)
+    argv = [grid, "--preset", preset]
+    for item in only.split():
+        argv += ["--only", item]
+    return argv + (["--seeds", seeds] if seeds else [])
 
 
 def test_the_readme_is_short():
     assert len(README.splitlines()) <= 150
 
 
-def test_the_main_job_is_what_the_readme_says(capsys):
-    grid, preset = main_job()
-    said = README.split("**`scripts/main.sh`**", 1)[1].split("\n- ", 1)[0]
+def test_the_main_job_is_the_main_comparison_the_readme_describes(capsys):
+    argv = main_job()
+    grid, preset = argv[0], argv[2]
+    said = " ".join(README.split("**`scripts/main.sh`**", 1)[1].split("\n- ", 1)[0].split())
     assert f"`{grid}`" in said and f"`{preset}` preset" in said
-    assert cli.main([grid, "--preset", preset, "--dry-run"]) == 0
+    assert cli.main([*argv, "--dry-run"]) == 0
     captured = capsys.readouterr()
     trials = [json.loads(line) for line in captured.out.splitlines()]
-    seeds = {seed for config in trials for seed in trial_seeds(config)}
-    conditions, n_seeds = map(int, re.search(r"(\d+) conditions x (\d+) seeds", said).groups())
-    assert conditions == len(get_grid(grid).conditions)
-    assert n_seeds == len(seeds)
+    seeds = sorted({seed for config in trials for seed in trial_seeds(config)})
+    conditions = {tuple(config[key] for key in ("domain", "algorithm", "noise")) for config in trials}
+    said_conditions, said_seeds = map(int, re.search(r"(\d+) conditions x (\d+) seeds", said).groups())
+    assert said_conditions == len(conditions) and said_seeds == len(seeds)
+    assert f"seeds {seeds[0]}-{seeds[-1]}" in said
     assert int(re.search(r"as (\d+) seed-batched trials", said).group(1)) == len(trials)
     cpu_hours = re.search(r"([\d.]+) CPU-hours", said).group(1)
     assert f"about {cpu_hours} CPU-hours" in captured.err
-    folder = f"{grid.replace(':', '_')}-{preset}"
+    # The paper's main comparison: CANDERE-COACH, its ablation and both baselines, CartPole.
+    assert {c[1] for c in conditions} == {"candere_coach", "candere_coach_no_ar", "deep_coach",
+                                          "deep_coach_preload"}
+    assert {c[0] for c in conditions} == {"cartpole"} and {c[2] for c in conditions} == {0.3, 0.4}
+    folder = cli.experiment_of(argv)
     assert f"results/{folder}/" in said and f"figures/{folder}/" in said
 
 
