@@ -57,6 +57,10 @@ def build_parser() -> OneLineParser:
                         help="report on the trials at this preset's horizons (CartPole 15k "
                         "steps at local, 30k at paper); default: every horizon, refused if "
                         "one condition has trials of two (the size ladder always uses all)")
+    parser.add_argument("--tuned", default=None, metavar="SEARCH[,SEARCH]",
+                        help="report on each algorithm at its tuned configuration: the best "
+                        "finished trial of these stored searches (python -m candere.tune "
+                        "search), whose reruns are among the paths; default: off")
     parser.add_argument("--compare-seeds", default=None, metavar="SEEDS",
                         help="also decide every claim and tab:summary cell on these seeds only "
                         "(e.g. 0-9, or 0-4,7) and write seed_sensitivity.md / .csv: the "
@@ -92,6 +96,13 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
             args.compare_seeds = parse_seeds(args.compare_seeds)
         except ValueError as error:
             parser.error(f"--compare-seeds: {error}")
+    if args.tuned is not None:
+        from analysis.search_study import tuned_labels
+
+        try:
+            args.tuned = tuned_labels([f for f in args.tuned.split(",") if f])
+        except (ValueError, FileNotFoundError) as error:
+            parser.error(f"--tuned: {error}")
     if args.labels is not None:
         try:
             args.labels = tuple(resolve_labels([n for n in args.labels.split(",") if n]))
@@ -112,7 +123,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     settings = Settings(smooth=args.smooth, stat=args.stat, last_frac=args.last_frac,
                         alpha=args.alpha, n_resamples=args.n_resamples, seed=args.seed,
                         formats=args.formats, labels=args.labels, y_range=args.y_range,
-                        overrides=args.overrides, preset=args.preset,
+                        overrides=args.overrides, preset=args.preset, tuned=args.tuned,
                         compare_seeds=args.compare_seeds)
     from analysis.search_study import is_search, write_search_report
 

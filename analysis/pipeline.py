@@ -80,6 +80,10 @@ class Settings:
     domain. ``None``: every horizon, refused if one condition holds trials of two horizons
     (their curves and final windows cannot be pooled). The size ladder always uses every
     trial (the horizon is part of a rung)."""
+    tuned: dict | None = None
+    """``{(algorithm, domain, noise): overrides label}`` of tuned configurations
+    (:func:`analysis.search_study.tuned_labels`, ``--tuned``): the figures, claims and summary
+    are then of those conditions' trials at those labels only (instead of ``overrides``)."""
     compare_seeds: tuple[int, ...] | None = None
     """Seeds whose verdicts are set against every stored seed's (``--compare-seeds 0-9``:
     ``seed_sensitivity.md`` / ``.csv``, :mod:`analysis.seed_sensitivity`); ``None``: not
@@ -162,11 +166,20 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
     out_dir = Path(out_dir)
     results = load_results(list(paths))  # NoResultsError before anything is created
     present = sorted(set(results.wide["overrides"]))
-    if settings.overrides not in present:
+    if settings.tuned is not None:
+        from analysis.search_study import tuned_view
+
+        chosen = tuned_view(results.wide, settings.tuned)
+        if chosen.empty:
+            raise NoResultsError("--tuned: no trial was run at a tuned configuration (rerun "
+                                 "each search's best with the command it printed)")
+        wide = horizon_view(chosen, results.trials, settings.preset)
+    elif settings.overrides not in present:
         raise NoResultsError(f"--overrides {settings.overrides!r}: no trials were run with these "
                              f"overrides; present: {', '.join(repr(o) for o in present)}")
-    wide = horizon_view(overrides_view(results.wide, settings.overrides), results.trials,
-                        settings.preset)
+    else:
+        wide = horizon_view(overrides_view(results.wide, settings.overrides), results.trials,
+                            settings.preset)
     out_dir.mkdir(parents=True, exist_ok=True)
     curves = aggregate_curves(wide, (RETURN, PURE_RATIO), smooth=settings.smooth,
                               n_resamples=settings.n_resamples, seed=settings.seed)

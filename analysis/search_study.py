@@ -58,6 +58,8 @@ def search_table(folder: str | os.PathLike) -> pd.DataFrame:
         record = {
             "trial_id": str(last.get("trial_id", trial.name.split("_")[0])),
             "algorithm": params["algorithm"],
+            "domain": params.get("domain"),
+            "noise": params.get("noise"),
             "score": float(last.get(SCORE, math.nan)),
             "iqm": float(last.get("trial/final_return_iqm", math.nan)),
             "solved": float(last.get("trial/final_return_solved", math.nan)),
@@ -68,7 +70,8 @@ def search_table(folder: str | os.PathLike) -> pd.DataFrame:
         for knob, value in params["search"].items():
             record[KNOB_PREFIX + knob] = value
         records.append(record)
-    columns = ["trial_id", "algorithm", "score", "iqm", "solved", "steps", "finished", "settings"]
+    columns = ["trial_id", "algorithm", "domain", "noise", "score", "iqm", "solved", "steps",
+               "finished", "settings"]
     return pd.DataFrame.from_records(records, columns=None if records else columns)
 
 
@@ -77,6 +80,39 @@ def _settings_keys(params: dict) -> list[str]:
     from tune_configs.overrides import parse_label
 
     return sorted(parse_label(params.get("overrides", "")))
+
+
+def tuned_labels(folders: list[str | os.PathLike]) -> dict[tuple[str, str, float], str]:
+    """``{(algorithm, domain, noise): overrides label}`` of each algorithm's best finished
+    trial in the stored searches ``folders`` (:func:`best_by_algorithm`): the label its rerun
+    (``python -m candere.tune ... --set``) carries. ``ValueError`` if a folder holds no
+    search or two searches name the same algorithm and panel."""
+    from tune_configs.overrides import overrides_label
+
+    labels: dict[tuple[str, str, float], str] = {}
+    for folder in folders:
+        table = search_table(folder)
+        if table.empty:
+            raise ValueError(f"{folder} holds no searched trial (no params.json with a 'search' key)")
+        for algorithm, row in best_by_algorithm(table).items():
+            key = (algorithm, str(row["domain"]), float(row["noise"]))
+            if key in labels:
+                raise ValueError(f"two searches tune {algorithm} at {row['domain']} "
+                                 f"{row['noise']}: {folder} and an earlier one")
+            labels[key] = overrides_label(json.loads(row["settings"]))
+    return labels
+
+
+def tuned_view(wide: pd.DataFrame, labels: dict[tuple[str, str, float], str]) -> pd.DataFrame:
+    """The rows of ``wide`` (the analysis's wide frame) run at each condition's tuned
+    configuration: for every ``(algorithm, domain, noise)`` of ``labels``, its rows whose
+    ``overrides`` is that label, relabelled as run without overrides so that the figures'
+    conditions select them; every other row is left out."""
+    keep = np.zeros(len(wide), dtype=bool)
+    for (algorithm, domain, noise), label in labels.items():
+        keep |= ((wide["algorithm"] == algorithm) & (wide["domain"] == domain)
+                 & np.isclose(wide["noise"].astype(float), noise) & (wide["overrides"] == label)).to_numpy()
+    return wide[keep].assign(overrides="")
 
 
 def is_search(folder: str | os.PathLike) -> bool:

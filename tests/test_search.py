@@ -147,7 +147,8 @@ def _fake_trial(folder: Path, trial_id: str, algorithm: str, knobs: dict, score:
     trial.mkdir(parents=True)
     label = "+".join(f"{k}={v}" for k, v in sorted(knobs.items()))
     (trial / "params.json").write_text(json.dumps({"algorithm": algorithm, "search": knobs,
-                                                   "overrides": label, **knobs}))
+                                                   "overrides": label, "domain": "cartpole",
+                                                   "noise": 0.4, **knobs}))
     (trial / "result.json").write_text(json.dumps({
         "trial_id": trial_id, "env/steps": 300 if done else 100, "done": done,
         "trial/final_return_mean": score, "trial/final_return_iqm": score / 2,
@@ -231,3 +232,36 @@ def test_python_m_analysis_draws_a_stored_search_beside_the_figures(tmp_path, ca
     assert main([str(tmp_path / "search-x"), "--out", str(tmp_path / "out")]) == 0
     assert (tmp_path / "out" / "search-x" / "search_knobs.png").is_file()
     assert "search search-x: 1 trials (1 finished)" in capsys.readouterr().out
+
+
+def test_the_tuned_view_keeps_each_condition_at_its_best_label(tmp_path):
+    import pandas as pd
+
+    from analysis.search_study import tuned_labels, tuned_view
+
+    _fake_trial(tmp_path / "s", "a1", "deep_coach", {"actor_lr": 0.001}, 100.0)
+    _fake_trial(tmp_path / "s", "a2", "deep_coach", {"actor_lr": 0.0001}, 300.0)
+    _fake_trial(tmp_path / "s", "b1", "candere_coach", {"actor_lr": 0.001}, 50.0)
+    labels = tuned_labels([tmp_path / "s"])
+    assert labels == {("deep_coach", "cartpole", 0.4): "actor_lr=0.0001",
+                      ("candere_coach", "cartpole", 0.4): "actor_lr=0.001"}
+    wide = pd.DataFrame({
+        "algorithm": ["deep_coach", "deep_coach", "candere_coach", "candere_coach", "deep_coach"],
+        "domain": ["cartpole"] * 5, "noise": [0.4, 0.4, 0.4, 0.4, 0.3],
+        "overrides": ["actor_lr=0.0001", "", "actor_lr=0.001", "actor_lr=0.0001", "actor_lr=0.0001"],
+        "seed": [400, 400, 400, 400, 400]})
+    view = tuned_view(wide, labels)
+    assert list(view.index) == [0, 2] and set(view["overrides"]) == {""}
+    with pytest.raises(ValueError, match="two searches tune deep_coach"):
+        tuned_labels([tmp_path / "s", tmp_path / "s"])
+    with pytest.raises(ValueError, match="holds no searched trial"):
+        tuned_labels([tmp_path / "nothing"])
+
+
+def test_tuned_without_a_search_is_exit_2(tmp_path, capsys):
+    from analysis.__main__ import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main([str(tmp_path), "--tuned", str(tmp_path / "nothing")])
+    assert exit_.value.code == 2
+    assert "--tuned: " in capsys.readouterr().err and not (tmp_path / "analysis_out").exists()
