@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from candere.diagnostics.classifier_shift import pair_accuracy, shift_table
@@ -36,3 +37,15 @@ def test_box_pretraining_is_worse_on_visited_states(threshold_teacher):
     assert row["sampler"] == "appendix" and row["pretrain_size"] == 40
     assert row["own sampler"] > 0.9
     assert row["random policy"] < row["own sampler"] - 0.1
+
+
+def test_the_shift_table_scores_the_classifier_on_the_input_a_run_gives_it(cartpole_teacher):
+    raw = shift_table("cartpole", ["appendix"], [10], 1, n_states=200, teacher=cartpole_teacher,
+                      observation="raw")
+    scaled = shift_table("cartpole", ["appendix"], [10], 1, n_states=200,
+                         teacher=cartpole_teacher, observation="scaled")
+    assert raw[0].keys() == scaled[0].keys()
+    assert raw[0]["expert"] != scaled[0]["expert"]  # another input, another classifier
+    with pytest.raises(ValueError, match="unknown observation 'nope' for domain cartpole"):
+        shift_table("cartpole", ["appendix"], [10], 1, n_states=50, teacher=cartpole_teacher,
+                    observation="nope")

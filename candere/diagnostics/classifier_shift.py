@@ -104,9 +104,12 @@ def pretrained_classifier(config: RunConfig, domain: Domain, teacher: Expert,
 
 
 def shift_table(domain_name: str, samplers: list[str], sizes: list[int], seeds: int,
-                n_states: int = 3000, teacher: Expert | None = None) -> list[dict]:
+                n_states: int = 3000, teacher: Expert | None = None,
+                observation: str | None = None) -> list[dict]:
     """Rows ``{"sampler", "pretrain_size", <distribution>: mean accuracy}``, one per
-    (sampler, size); accuracy in [0, 1] averaged over ``seeds`` pretraining seeds."""
+    (sampler, size); accuracy in [0, 1] averaged over ``seeds`` pretraining seeds.
+    ``observation``: the classifier's learner input (``RunConfig.observation``; ``None``: the
+    domain's default), e.g. ``scaled``."""
     from candere.teachers import Teacher
 
     domain = get_domain(domain_name)
@@ -118,7 +121,8 @@ def shift_table(domain_name: str, samplers: list[str], sizes: list[int], seeds: 
         own = domain.sample_pretrain_states(n_states, rng, teacher, sampler)
         for size in sizes:
             config = RunConfig.from_dict({"domain": domain_name, "pretrain_size": size,
-                                          "pretrain_sampler": sampler}).resolved()
+                                          "pretrain_sampler": sampler,
+                                          "observation": observation}).resolved()
             scores: dict[str, list[float]] = {"own sampler": []}
             encode = learner_encoder(config, domain)
             for seed in range(seeds):
@@ -143,9 +147,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sizes", nargs="+", type=int, default=[20, 30, 40],
                         help="pretraining sizes (default: 20 30 40)")
     parser.add_argument("--seeds", type=int, default=5, help="seeds per cell (default: 5)")
+    parser.add_argument("--observation", default=None,
+                        help="the classifier's input (RunConfig.observation, e.g. scaled; "
+                        "default: the domain's)")
     args = parser.parse_args(argv)
     try:
-        rows = shift_table(args.domain, args.sampler, args.sizes, args.seeds)
+        rows = shift_table(args.domain, args.sampler, args.sizes, args.seeds,
+                           observation=args.observation)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
