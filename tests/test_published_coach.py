@@ -9,7 +9,8 @@ import pytest
 import torch
 
 from candere.config import RunConfig
-from candere.environments.domains import LearnerInput, get_domain
+from candere.environments.domains import get_domain
+from candere.environments.inputs import LearnerInput
 from candere.feedback.buffer import FeedbackBatch
 from candere.learners import CoachLearner
 from candere.runs.run import Run

@@ -7,13 +7,8 @@ import numpy as np
 import pytest
 
 from candere.config import RunConfig
-from candere.environments.domains import (
-    CARTPOLE_STATE_HIGH,
-    LUNARLANDER_HALF_WIDTHS,
-    SCALED_INPUT,
-    ScaledObservation,
-    get_domain,
-)
+from candere.environments.domains import CARTPOLE_STATE_HIGH, LUNARLANDER_HALF_WIDTHS, get_domain
+from candere.environments.inputs import SCALED_INPUT, ScaledObservation
 from candere.runs.run import Run
 
 

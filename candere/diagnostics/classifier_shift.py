@@ -26,7 +26,8 @@ import torch
 
 from candere.cli import HelpFormatter, OneLineParser, plain
 from candere.config import RunConfig
-from candere.environments.domains import APPENDIX_SAMPLER, Domain, Encoder, Expert, get_domain
+from candere.environments.domains import APPENDIX_SAMPLER, Domain, Expert, get_domain
+from candere.environments.inputs import Encoder
 from candere.feedback.datasets import build_pretraining_dataset, label_every_action
 from candere.filters.classifier import FeedbackClassifier, predicted_labels, pretrain_classifier
 

@@ -19,7 +19,7 @@ from candere.teachers.expert import Teacher, expert_path
 from candere.teachers.hyperparameters import expert_settings
 
 if TYPE_CHECKING:
-    from candere.environments.domains import Encoder, LearnerInput
+    from candere.environments.inputs import Encoder, LearnerInput
 
 
 class FrozenFeatures:
