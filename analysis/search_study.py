@@ -20,23 +20,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from candere.trials.configs import result_rows
+
 SCORE = "trial/final_return_mean"
 """The search objective (``candere.tune.search.OBJECTIVE``)."""
 KNOB_PREFIX = "knob/"
-
-
-def _rows(path: Path) -> list[dict]:
-    rows = []
-    if not path.is_file():
-        return rows
-    for line in path.read_text().splitlines():
-        try:
-            row = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        if isinstance(row, dict):
-            rows.append(row)
-    return rows
 
 
 def search_table(folder: str | os.PathLike) -> pd.DataFrame:
@@ -52,7 +40,7 @@ def search_table(folder: str | os.PathLike) -> pd.DataFrame:
         params = json.loads(params_file.read_text())
         if "search" not in params:
             continue
-        rows = _rows(trial / "result.json")
+        rows = result_rows(trial)
         last = rows[-1] if rows else {}
         settings = {key: params[key] for key in _settings_keys(params)}
         record = {

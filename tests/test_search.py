@@ -265,3 +265,36 @@ def test_tuned_without_a_search_is_exit_2(tmp_path, capsys):
         main([str(tmp_path), "--tuned", str(tmp_path / "nothing")])
     assert exit_.value.code == 2
     assert "--tuned: " in capsys.readouterr().err and not (tmp_path / "analysis_out").exists()
+
+
+class _FakeTrial:
+    """What ASHA reads of a trial: its id and config."""
+
+    def __init__(self, trial_id: str, algorithm: str):
+        self.trial_id, self.config = trial_id, {"algorithm": algorithm}
+
+
+def test_per_algorithm_asha_ranks_a_trial_only_among_its_own_algorithms_trials():
+    """At the first rung two strong trials of one algorithm set a cutoff that a weak trial of
+    the other algorithm is below: one ASHA over both stops it, the per-algorithm ASHA keeps it
+    (it is the first of its own algorithm there), and still stops a weaker trial of the first."""
+    from ray.tune.schedulers import ASHAScheduler, TrialScheduler
+
+    from candere.tune.per_algorithm_asha import PerAlgorithmASHA
+
+    def run(scheduler) -> list[str]:
+        trials = [_FakeTrial("a1", "deep_coach"), _FakeTrial("a2", "deep_coach"),
+                  _FakeTrial("a3", "deep_coach"), _FakeTrial("b1", "candere_coach")]
+        scores = {"a1": 900.0, "a2": 800.0, "a3": 100.0, "b1": 50.0}
+        for trial in trials:
+            scheduler.on_trial_add(None, trial)
+        return [scheduler.on_trial_result(None, t, {"env/steps": 10, "score": scores[t.trial_id]})
+                for t in trials]
+
+    shared = run(ASHAScheduler(time_attr="env/steps", metric="score", mode="max", max_t=30,
+                               grace_period=10, reduction_factor=3))
+    split = run(PerAlgorithmASHA(["deep_coach", "candere_coach"], "score", "max", "env/steps",
+                                 max_t=30, grace_period=10, reduction_factor=3))
+    assert shared[3] == TrialScheduler.STOP
+    assert split[3] == TrialScheduler.CONTINUE
+    assert split[2] == shared[2] == TrialScheduler.STOP  # a3: below its own algorithm's cutoff

@@ -57,7 +57,7 @@ from candere.tune.selection import (
     select_trials,
     subset_suffix,
 )
-from tune_configs.search_spaces import Knob, SpaceError, knob_settings, narrow, search_space
+from tune_configs.search_spaces import Knob, SpaceError, narrow, search_space
 
 OBJECTIVE = "trial/final_return_mean"
 """The search objective (maximised)."""
@@ -300,10 +300,11 @@ def _tuner(plan: SearchPlan, storage: str, max_concurrent: int | None, search_se
     return tuner, False
 
 
-def report(plan: SearchPlan, folder: str, out=None) -> dict:
+def report(plan: SearchPlan, folder: str, out=None) -> tuple[dict, object]:
     """Write ``search_trials.csv`` and ``search_best.json`` into the experiment ``folder``
     and print each algorithm's best trial with its rerun command; returns the best table
-    ``{algorithm: {"score": ..., "settings": ..., "command": ...}}``."""
+    ``{algorithm: {"score": ..., "settings": ..., "command": ...}}`` and the trial table
+    (:func:`analysis.search_study.search_table`) it was read from."""
     from analysis.search_study import best_by_algorithm, search_table
 
     out = out or sys.stdout
@@ -320,7 +321,7 @@ def report(plan: SearchPlan, folder: str, out=None) -> dict:
               f"fresh seeds)\n  {best[algorithm]['command']}", file=out)
     with open(os.path.join(folder, BEST_FILE), "w") as handle:
         json.dump(best, handle, indent=1)
-    return best
+    return best, table
 
 
 def run_search(args: argparse.Namespace) -> int:
@@ -348,10 +349,8 @@ def run_search(args: argparse.Namespace) -> int:
     results = tuner.fit()
     errors = [r for r in results if r.error is not None]
     folder = join(args.storage, plan.name)
-    best = report(plan, folder)
-    from analysis.search_study import search_table
-
-    finished = int(search_table(folder)["finished"].sum())
+    best, table = report(plan, folder)
+    finished = int(table["finished"].sum())
     print(f"{'resumed' if resumed else 'ran'} {folder}: {finished} of {total} trials finished, "
           f"{len(errors)} errored", file=sys.stderr)
     for error in errors:
@@ -373,5 +372,5 @@ def search_command(argv: list[str]) -> int:
         return EXIT_BAD_INPUT
 
 
-__all__ = ["OBJECTIVE", "SearchPlan", "build_parser", "knob_settings", "plan_search",
+__all__ = ["OBJECTIVE", "SearchPlan", "build_parser", "plan_search",
            "report", "rerun_command", "search_command"]
