@@ -7,6 +7,7 @@ import glob
 import importlib.util
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -45,8 +46,6 @@ def test_bad_input_is_one_line_and_exit_2_before_ray(capsys, extra, message):
     assert cli.main(["search", *PANEL, *extra]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("error: ")
-    import re
-
     assert re.search(message, err), err
     assert not ray.is_initialized()
 

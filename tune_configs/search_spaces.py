@@ -101,20 +101,12 @@ class Knob:
         return replace(self, low=low, high=high)
 
 
-_COACH = (
-    Knob("actor_lr", "log", 1e-5, 1e-3),
-    Knob("entropy_coef", "uniform", 0.0, 1.5),
-    Knob("trace_decay", "uniform", 0.0, 0.9),
-    Knob("window", "choice", choices=(5, 10, 20)),
-    Knob("batch_size", "choice", choices=(32, 64, 128)),
-)
-_TAMER = (
-    Knob("actor_lr", "log", 1e-5, 1e-3),
-    Knob("tamer_epsilon", "uniform", 0.0, 0.3),
-    Knob("trace_decay", "uniform", 0.0, 0.9),
-    Knob("window", "choice", choices=(5, 10, 20)),
-    Knob("batch_size", "choice", choices=(32, 64, 128)),
-)
+_ACTOR_LR = Knob("actor_lr", "log", 1e-5, 1e-3)
+_TRACE_DECAY = Knob("trace_decay", "uniform", 0.0, 0.9)
+_WINDOW = Knob("window", "choice", choices=(5, 10, 20))
+_BATCH = Knob("batch_size", "choice", choices=(32, 64, 128))
+_COACH = (_ACTOR_LR, Knob("entropy_coef", "uniform", 0.0, 1.5), _TRACE_DECAY, _WINDOW, _BATCH)
+_TAMER = (_ACTOR_LR, Knob("tamer_epsilon", "uniform", 0.0, 0.3), _TRACE_DECAY, _WINDOW, _BATCH)
 _RELABEL = Knob("relabel_rate", "uniform", 0.0, 1.0)
 _ONLINE = Knob("classifier_online_lr", "log", 1e-4, 1e-1)
 _MARGIN = Knob("remember_margin", "uniform", -0.1, 0.1, setting="assumed_noise")
