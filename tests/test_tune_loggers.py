@@ -266,6 +266,30 @@ def test_a_restored_tuner_logs_with_this_runs_loggers():
     assert Tuner._local_tuner.run_config.callbacks == ["json writer", "progress", new]
 
 
+def test_mlflow_waits_for_every_request_in_flight_and_raises_a_failed_one():
+    """``wait_for_writes`` settles each run's background ``log_batch`` (MLflow's
+    ``synchronous=False`` answer has ``wait()``), and a request that failed raises there."""
+    from candere.tune.loggers import MLflowLogger
+
+    class Request:
+        def __init__(self, error: Exception | None = None):
+            self.error, self.waited = error, False
+
+        def wait(self):
+            self.waited = True
+            if self.error:
+                raise self.error
+
+    logger = MLflowLogger("exp", "/r/exp", "sqlite:///unused.db")
+    landed, also = Request(), Request()
+    logger._pending.update({"run-a": landed, "run-b": also})
+    logger.wait_for_writes()
+    assert landed.waited and also.waited and logger._pending == {}
+    logger._pending["run-c"] = Request(ConnectionError("store gone"))
+    with pytest.raises(ConnectionError, match="store gone"):
+        logger.wait_for_writes()
+
+
 # --- each tool through a new driver (a new callback object), read back by the tool ----------
 
 
@@ -282,6 +306,9 @@ def _two_drivers(callback_factory, tmp_path: Path, config: dict,
     for row in rows[:2]:
         _write_results(Path(trial.local_path), rows[:row["training_iteration"]])
         first.log_trial_result(row["training_iteration"], trial, row)
+    # the kill comes after the first driver's writes landed (MLflow sends them in the
+    # background): otherwise the second driver may read the store before iteration 2 is in it
+    first.wait_for_writes()
     if close_first:
         first.on_experiment_end([])
         time.sleep(1.1)  # W&B names an offline run's folder by the second it starts in

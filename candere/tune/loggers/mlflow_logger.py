@@ -111,6 +111,11 @@ class MLflowLogger(SeriesLogger):
         if pending is not None:
             pending.wait()
 
+    def wait_for_writes(self) -> None:
+        """Wait for the request in flight of every run; raises if one failed."""
+        for run_id in list(self._pending):
+            self._settle(run_id)
+
     def abandon(self, handle: object) -> None:
         """Forget the run: the tracking server failed, another request would wait for it."""
         self._pending.pop(handle, None)

@@ -77,6 +77,10 @@ class SeriesLogger(LoggerCallback):
     def flush(self, handles: list[object]) -> None:
         """Make the iterations written so far durable (default: nothing to do)."""
 
+    def wait_for_writes(self) -> None:
+        """Block until every write sent so far has reached the tool (default: writes are
+        synchronous); raises if one failed."""
+
     def close_series(self, handle: object, series: Series, status: str) -> None:
         """End the series' run in this driver (``status``: finished, failed or stopped)."""
 
