@@ -1,6 +1,6 @@
 """Packing an experiment folder: Tune's files and every trial's results, and only the
-checkpoints a resume needs (the newest of each unfinished trial, its older ones as empty
-folders for Tune's cleanup to delete)."""
+checkpoints a resume needs (the newest that Tune's state registers for each unfinished trial,
+its older registered ones as empty folders for Tune's cleanup to delete)."""
 
 from __future__ import annotations
 
@@ -81,3 +81,64 @@ def test_a_folder_that_is_not_an_experiment_is_refused(tmp_path, capsys):
     assert main([str(tmp_path), str(tmp_path / "out.tar.gz")]) == 2
     assert "not a Tune experiment folder" in capsys.readouterr().err
     assert not (tmp_path / "out.tar.gz").exists()
+
+
+def tune_state(trials: dict[str, list[str]], keep: int = 4) -> str:
+    """An ``experiment_state`` JSON as Tune writes it: per trial, its folder name and its
+    checkpoint manager (Ray's own class, cloudpickled by Ray's encoder) with ``trials[name]``
+    registered in order."""
+    from ray.train import Checkpoint, CheckpointConfig
+    from ray.train._internal.checkpoint_manager import _CheckpointManager
+    from ray.train._internal.session import _TrainingResult
+    from ray.tune.utils.serialization import TuneFunctionEncoder
+
+    trial_data = []
+    for name, paths in trials.items():
+        manager = _CheckpointManager(CheckpointConfig(num_to_keep=keep))
+        for path in paths:
+            manager.register_checkpoint(_TrainingResult(Checkpoint(path), {}))
+        trial_data.append([json.dumps({"relative_logdir": name}),
+                           json.dumps({"checkpoint_manager": manager}, cls=TuneFunctionEncoder)])
+    return json.dumps({"trial_data": trial_data, "runner_data": {}, "stats": {}})
+
+
+def test_a_checkpoint_the_state_does_not_register_is_left_out(tmp_path):
+    # A driver stopped while a trial saved checkpoint 3 leaves that folder, half written and
+    # newer than checkpoint 2, the one Tune's state registers and a resume restores.
+    root = tmp_path / "grid-local"
+    root.mkdir()
+    write_trial(root, "b_running", [{"training_iteration": 2, "done": False}], [1, 2, 3])
+    (root / "b_running" / "checkpoint_000003" / "run.pt").write_bytes(b"")
+    write_trial(root, "z_unlisted", [{"training_iteration": 1, "done": False}], [4, 5])
+    trial = root / "b_running"
+    (root / "experiment_state-2026-12-15_01-00-00.json").write_text("{}")  # older, ignored
+    (root / "experiment_state-2026-12-15_02-00-00.json").write_text(tune_state(
+        {"b_running": [str(trial / "checkpoint_000001"), str(trial / "checkpoint_000002")]}))
+    archive = tmp_path / "out.tar.gz"
+    counts = pack_experiment(root, archive)
+    with tarfile.open(archive) as tar:
+        files = {m.name for m in tar.getmembers() if m.isfile() and "checkpoint" in m.name}
+        folders = sorted(m.name for m in tar.getmembers() if m.isdir())
+    assert files == {"grid-local/b_running/checkpoint_000002/run.pt",
+                     "grid-local/z_unlisted/checkpoint_000005/run.pt"}
+    assert folders == ["grid-local/b_running/checkpoint_000001",
+                       "grid-local/z_unlisted/checkpoint_000004"]
+    assert counts["checkpoints"] == 2
+
+
+def test_checkpoints_that_tune_deleted_stay_out(tmp_path):
+    # With num_to_keep=2, Tune drops checkpoint 1 from its bookkeeping at the third save; a
+    # folder left on disk for it is not listed and is not packed.
+    root = tmp_path / "grid-local"
+    root.mkdir()
+    write_trial(root, "b_running", [{"training_iteration": 3, "done": False}], [1, 2, 3])
+    trial = root / "b_running"
+    (root / "experiment_state-2026-12-15_02-00-00.json").write_text(tune_state(
+        {"b_running": [str(trial / f"checkpoint_00000{n}") for n in (1, 2, 3)]}, keep=2))
+    (trial / "checkpoint_000001").mkdir(exist_ok=True)  # Ray deletes it; a copy may bring it back
+    archive = tmp_path / "out.tar.gz"
+    pack_experiment(root, archive)
+    with tarfile.open(archive) as tar:
+        names = sorted(m.name for m in tar.getmembers() if "checkpoint" in m.name)
+    assert names == ["grid-local/b_running/checkpoint_000002",
+                     "grid-local/b_running/checkpoint_000003/run.pt"]

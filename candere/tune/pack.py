@@ -7,11 +7,14 @@ every trial folder's ``params.json`` / ``params.pkl`` / ``result.json``, so ``py
 analysis`` reads it unpacked exactly as the original, and rerunning the grid's command on
 the unpacked folder resumes the experiment. Checkpoints are what make a folder large (a
 DoorKey trial keeps about 70 MB); the archive keeps only the ones a resume needs: the
-newest checkpoint of each trial that has not run every planned step. A finished trial is
-never restarted by a resume, so its checkpoints are dropped. The older checkpoints of an
-unfinished trial go in as empty folders: Tune's bookkeeping still lists them and deletes
-them at the trial's next save, and a missing folder there logs a traceback on every
-resumed trial (the resume itself reads only the newest).
+newest checkpoint that Tune's experiment state registers for each trial that has not run
+every planned step. A finished trial is never restarted by a resume, so its checkpoints are
+dropped. The older registered checkpoints of an unfinished trial go in as empty folders:
+Tune's bookkeeping still lists them and deletes them at the trial's next save, and a missing
+folder there logs a traceback on every resumed trial (the resume itself reads only the
+newest). A checkpoint folder that the state does not register is left out: a driver stopped
+while a trial was saving leaves such a folder, possibly half written, newer than the one a
+resume restores.
 
 Unpack with ``tar -xzf ARCHIVE -C <storage root>`` (the archive's top folder is the
 experiment's name). No Ray here.
@@ -19,6 +22,7 @@ experiment's name). No Ray here.
 
 from __future__ import annotations
 
+import json
 import re
 import sys
 import tarfile
@@ -37,6 +41,29 @@ def trial_finished(trial_dir: Path) -> bool:
     return reached_last_step(rows[-1] if rows else None)
 
 
+def registered_checkpoints(experiment: Path) -> dict[str, set[int]]:
+    """Trial folder name -> numbers of the checkpoints that the newest
+    ``experiment_state-*.json`` of ``experiment`` registers for that trial.
+
+    Tune stores each trial's checkpoint manager there as a hex-encoded cloudpickle; the
+    checkpoint folder names are plain strings inside it, so they are read without unpickling
+    (and without Ray). A state that cannot be read gives ``{}``."""
+    states = sorted(experiment.glob("experiment_state-*.json"))
+    try:
+        trial_data = json.loads(states[-1].read_text())["trial_data"]
+    except (IndexError, OSError, ValueError, KeyError, TypeError):
+        return {}
+    registered: dict[str, set[int]] = {}
+    for trial_json, run_json in trial_data:
+        try:
+            folder = json.loads(trial_json)["relative_logdir"]
+            manager = bytes.fromhex(json.loads(run_json)["checkpoint_manager"]["value"])
+        except (ValueError, KeyError, TypeError):
+            continue
+        registered[folder] = {int(number) for number in re.findall(rb"checkpoint_(\d+)", manager)}
+    return registered
+
+
 def checkpoints(trial_dir: Path) -> list[Path]:
     """The ``checkpoint_*`` folders of ``trial_dir``, oldest (lowest number) first."""
     found = sorted((int(m.group(1)), p) for p in trial_dir.iterdir()
@@ -44,10 +71,20 @@ def checkpoints(trial_dir: Path) -> list[Path]:
     return [path for _, path in found]
 
 
+def restorable_checkpoints(trial_dir: Path, registered: set[int] | None) -> list[Path]:
+    """The checkpoint folders of ``trial_dir`` that a resume needs, oldest first: those in
+    ``registered`` (all of them when ``registered`` is ``None``, a trial the state does not
+    list). The last is the one Tune restores."""
+    return [path for path in checkpoints(trial_dir)
+            if registered is None or int(CHECKPOINT.match(path.name).group(1)) in registered]
+
+
 def pack_experiment(experiment: str | Path, archive: str | Path) -> dict[str, int]:
     """Write ``archive`` (gzip tar) from the experiment folder ``experiment``: its own files,
-    every trial folder's files, the newest checkpoint of each unfinished trial and that
-    trial's older checkpoints as empty folders (each trial's ``result.json`` is read once).
+    every trial folder's files, the newest registered checkpoint of each unfinished trial and
+    that trial's older registered checkpoints as empty folders (each trial's ``result.json``
+    is read once). A trial that the experiment state does not list keeps its newest
+    checkpoint folder and its older ones as empty folders.
 
     Returns ``{"trials", "finished", "checkpoints", "files", "bytes"}``: trial folders,
     finished trials, checkpoints kept with their files, files written (empty folders are
@@ -58,6 +95,7 @@ def pack_experiment(experiment: str | Path, archive: str | Path) -> dict[str, in
     members: list[Path] = []
     empty_folders: list[Path] = []
     trials = finished = kept = 0
+    registered = registered_checkpoints(experiment)
     for path in sorted(experiment.iterdir()):
         if path.is_file():
             members.append(path)
@@ -68,7 +106,7 @@ def pack_experiment(experiment: str | Path, archive: str | Path) -> dict[str, in
         members.extend(sorted(p for p in path.iterdir() if p.is_file()))
         if trial_finished(path):
             finished += 1
-        elif found := checkpoints(path):
+        elif found := restorable_checkpoints(path, registered.get(path.name)):
             kept += 1
             members.extend(sorted(p for p in found[-1].rglob("*") if p.is_file()))
             empty_folders.extend(found[:-1])
