@@ -64,19 +64,12 @@ def registered_checkpoints(experiment: Path) -> dict[str, set[int]]:
     return registered
 
 
-def checkpoints(trial_dir: Path) -> list[Path]:
-    """The ``checkpoint_*`` folders of ``trial_dir``, oldest (lowest number) first."""
+def checkpoints(trial_dir: Path, registered: set[int] | None = None) -> list[Path]:
+    """The ``checkpoint_*`` folders of ``trial_dir``, oldest (lowest number) first; with
+    ``registered``, only those whose numbers it holds (the last is the one Tune restores)."""
     found = sorted((int(m.group(1)), p) for p in trial_dir.iterdir()
                    if p.is_dir() and (m := CHECKPOINT.match(p.name)))
-    return [path for _, path in found]
-
-
-def restorable_checkpoints(trial_dir: Path, registered: set[int] | None) -> list[Path]:
-    """The checkpoint folders of ``trial_dir`` that a resume needs, oldest first: those in
-    ``registered`` (all of them when ``registered`` is ``None``, a trial the state does not
-    list). The last is the one Tune restores."""
-    return [path for path in checkpoints(trial_dir)
-            if registered is None or int(CHECKPOINT.match(path.name).group(1)) in registered]
+    return [path for number, path in found if registered is None or number in registered]
 
 
 def pack_experiment(experiment: str | Path, archive: str | Path) -> dict[str, int]:
@@ -106,7 +99,7 @@ def pack_experiment(experiment: str | Path, archive: str | Path) -> dict[str, in
         members.extend(sorted(p for p in path.iterdir() if p.is_file()))
         if trial_finished(path):
             finished += 1
-        elif found := restorable_checkpoints(path, registered.get(path.name)):
+        elif found := checkpoints(path, registered.get(path.name)):
             kept += 1
             members.extend(sorted(p for p in found[-1].rglob("*") if p.is_file()))
             empty_folders.extend(found[:-1])
