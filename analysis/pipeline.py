@@ -43,6 +43,7 @@ from analysis.summary import (
     summary_table,
 )
 from analysis.time_split import time_split, time_split_markdown
+from analysis.tuning_changes import write_tuning_changes
 from tune_configs.figures import BEYOND, NO_OVERRIDES, PURE_RATIO, RETURN
 
 
@@ -198,6 +199,9 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
     profiles = (write_profiles(finals, out_dir, settings.formats, settings.dpi,
                                settings.n_resamples, settings.seed, SMOKE_NOTE if smoke else None)
                 if "fig:all_plot" in labels else [])
+    tuning = [] if settings.tuned is None else write_tuning_changes(
+        _defaults_view(results, settings.preset), wide, list(settings.tuned), checked, out_dir,
+        settings.last_frac, settings.alpha)
     sensitivity, sensitivity_table = ([], None) if settings.compare_seeds is None else (
         write_seed_sensitivity(wide, checked, settings.compare_seeds, out_dir,
                                settings.last_frac, settings.alpha))
@@ -256,6 +260,8 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
         + ([f"Grid overrides in the results: {', '.join(repr(o) for o in present)}; this report "
             f"is of {settings.overrides!r} (python -m analysis --overrides ...); the size ladder "
             f"(size_ladder.md) compares them all"] if present != [NO_OVERRIDES] else [])
+        + ([f"Defaults against the tuned configurations, on the same seeds: {tuning[2].name}"]
+           if tuning else [])
         + ([f"Seed sensitivity (verdicts on seeds {seeds_text(settings.compare_seeds)} against "
             f"all stored seeds): seed_sensitivity.md"] if sensitivity else [])
         + (["Size ladder: size_ladder.md"] if ladder_files else [])
@@ -268,7 +274,15 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
             "information": information, "beyond": beyond, "size_ladder": ladder,
             "size_ladder_tests": rung_tests, "size_ladder_claims": rung_claims,
             "overrides_present": present, "claim_tests": claim_tests, "profiles": profiles,
-            "seed_sensitivity": sensitivity, "seed_sensitivity_table": sensitivity_table}
+            "seed_sensitivity": sensitivity, "seed_sensitivity_table": sensitivity_table,
+            "tuning_changes": tuning}
+
+
+def _defaults_view(results: Results, preset: str | None) -> pd.DataFrame:
+    """The trials without overrides at ``preset``'s horizons (:func:`horizon_view`); empty
+    when there are none."""
+    defaults = overrides_view(results.wide, NO_OVERRIDES)
+    return defaults if defaults.empty else horizon_view(defaults, results.trials, preset)
 
 
 def draw_beyond(curves: pd.DataFrame, out_dir: Path, settings: Settings,

@@ -1,0 +1,167 @@
+"""Defaults against tuned configurations, on the same fresh seeds: what tuning changes.
+
+``python -m analysis <reruns> --tuned <searches>`` reports on each algorithm at its tuned
+configuration (:func:`analysis.search_study.tuned_view`). Beside that report it writes two
+comparisons with the default configuration of the same algorithms, panels and seeds (the
+reruns' trials without overrides, left to those seeds the tuned trials were run on):
+
+- ``tuned_vs_default.csv`` / ``.md``: one row per tuned ``(algorithm, domain, noise)``: each
+  configuration's seeds, mean, interquartile mean and solved seeds of its final returns
+  (:func:`analysis.scores.final_performance`), the one-sided Welch p that tuning raised and
+  that it lowered the mean, and P(tuned > default);
+- ``tuning_changes.csv`` / ``.md``: every claim decided by the package's rule
+  (:mod:`analysis.claims`) at the defaults and at the tuned configurations, and whether the
+  verdict changes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis.bimodal import probability_of_improvement
+from analysis.claims import Claim, ClaimData, check_claims
+from analysis.scores import final_performance
+from analysis.stats import iqm, welch_greater
+from candere.environments.domains import get_domain
+from tune_configs.figures import ALGORITHM_LABELS, DOMAIN_LABELS, RETURN
+
+Key = tuple[str, str, float]
+"""``(algorithm, domain, noise)`` of a tuned condition."""
+
+TABLE_COLUMNS = ("algorithm", "domain", "noise", "n_default", "mean_default", "iqm_default",
+                 "solved_default", "n_tuned", "mean_tuned", "iqm_tuned", "solved_tuned",
+                 "p_raised", "p_lowered", "p_tuned_above")
+"""Columns of ``tuned_vs_default.csv``; ``solved_*`` counts seeds at or above the domain's
+``solved_return`` (NaN for a domain without one)."""
+
+CHANGE_COLUMNS = ("id", "text", "verdict_default", "verdict_tuned", "changed",
+                  "evidence_default", "evidence_tuned")
+"""Columns of ``tuning_changes.csv``."""
+
+
+def _rows_of(wide: pd.DataFrame, keys: Sequence[Key]) -> np.ndarray:
+    keep = np.zeros(len(wide), dtype=bool)
+    for algorithm, domain, noise in keys:
+        keep |= ((wide["algorithm"] == algorithm) & (wide["domain"] == domain)
+                 & np.isclose(wide["noise"].astype(float), noise)).to_numpy()
+    return keep
+
+
+def default_view(defaults: pd.DataFrame, tuned: pd.DataFrame, keys: Sequence[Key]) -> pd.DataFrame:
+    """The rows of ``defaults`` (the wide frame of the trials without overrides) of the
+    tuned conditions ``keys``, on the seeds that ``tuned`` (the tuned view) holds for each."""
+    keep = np.zeros(len(defaults), dtype=bool)
+    for key in keys:
+        seeds = tuned.loc[_rows_of(tuned, [key]), "seed"].unique()
+        keep |= _rows_of(defaults, [key]) & defaults["seed"].isin(seeds).to_numpy()
+    return defaults[keep]
+
+
+def _finals_by_key(wide: pd.DataFrame, last_frac: float) -> dict[Key, np.ndarray]:
+    finals = final_performance(wide, RETURN, last_frac)
+    out: dict[Key, np.ndarray] = {}
+    if finals.empty:
+        return out
+    for (algorithm, domain, noise), rows in finals.groupby(["algorithm", "domain", "noise"]):
+        values = rows["final"].to_numpy(dtype=float)
+        out[(str(algorithm), str(domain), float(noise))] = values[np.isfinite(values)]
+    return out
+
+
+def _solved(values: np.ndarray, domain: str) -> float:
+    threshold = get_domain(domain).solved_return
+    return float("nan") if threshold is None else float((values >= threshold).sum())
+
+
+def tuned_vs_default(defaults: pd.DataFrame, tuned: pd.DataFrame, keys: Sequence[Key],
+                     last_frac: float = 0.1) -> pd.DataFrame:
+    """One row per key of ``keys`` (:data:`TABLE_COLUMNS`): the final returns of ``defaults``
+    and ``tuned`` (wide frames, e.g. :func:`default_view` and the tuned view) side by side;
+    a side without seeds has ``n`` 0 and NaN statistics."""
+    sides = _finals_by_key(defaults, last_frac), _finals_by_key(tuned, last_frac)
+    rows = []
+    for key in keys:
+        algorithm, domain, noise = key
+        d, t = (side.get(key, np.array([])) for side in sides)
+        row = {"algorithm": algorithm, "domain": domain, "noise": noise}
+        for name, values in (("default", d), ("tuned", t)):
+            row.update({f"n_{name}": len(values),
+                        f"mean_{name}": float(np.mean(values)) if len(values) else np.nan,
+                        f"iqm_{name}": float(iqm(values)) if len(values) else np.nan,
+                        f"solved_{name}": _solved(values, domain) if len(values) else np.nan})
+        both = len(d) >= 2 and len(t) >= 2
+        row["p_raised"] = welch_greater(t, d)[1] if both else np.nan
+        row["p_lowered"] = welch_greater(d, t)[1] if both else np.nan
+        row["p_tuned_above"] = probability_of_improvement(t, d) if len(d) and len(t) else np.nan
+        rows.append(row)
+    return pd.DataFrame(rows, columns=list(TABLE_COLUMNS))
+
+
+def tuning_changes(defaults: pd.DataFrame, tuned: pd.DataFrame, claims: Sequence[Claim],
+                   last_frac: float = 0.1, alpha: float = 0.05) -> pd.DataFrame:
+    """Every claim of ``claims`` decided on ``defaults`` and on ``tuned`` (wide frames) by
+    :func:`analysis.claims.check_claims`; one row each (:data:`CHANGE_COLUMNS`)."""
+    sides = [check_claims(claims, ClaimData(wide, last_frac, alpha)) for wide in (defaults, tuned)]
+    rows = [{"id": d["id"], "text": d["text"], "verdict_default": d["status"],
+             "verdict_tuned": t["status"], "changed": d["status"] != t["status"],
+             "evidence_default": d["evidence"], "evidence_tuned": t["evidence"]}
+            for (_, d), (_, t) in zip(sides[0].iterrows(), sides[1].iterrows(), strict=True)]
+    return pd.DataFrame(rows, columns=list(CHANGE_COLUMNS))
+
+
+def _cell(value: float, digits: str = ".0f") -> str:
+    return "-" if not np.isfinite(value) else format(value, digits)
+
+
+def tuning_markdown(table: pd.DataFrame, changes: pd.DataFrame) -> str:
+    """``tuning_changes.md``: the default-against-tuned table and the claims with data,
+    the changed ones first."""
+    lines = ["# Defaults against tuned configurations", "",
+             "Final return on the same seeds (mean, interquartile mean, seeds solved of n); "
+             "p: one-sided Welch that tuning raised / lowered the mean; P: P(tuned > default). "
+             "tuned_vs_default.csv and tuning_changes.csv have every number.", "",
+             "| algorithm | panel | default | tuned | p raised | p lowered | P |",
+             "|---|---|---|---|---|---|---|"]
+    for _, r in table.iterrows():
+        side = {name: f"{_cell(r[f'mean_{name}'])} (IQM {_cell(r[f'iqm_{name}'])}; "
+                      f"{_cell(r[f'solved_{name}'])} of {r[f'n_{name}']})"
+                for name in ("default", "tuned")}
+        lines.append(f"| {ALGORITHM_LABELS.get(r['algorithm'], r['algorithm'])} | "
+                     f"{DOMAIN_LABELS.get(r['domain'], r['domain'])} {r['noise']:.0%} | "
+                     f"{side['default']} | {side['tuned']} | {_cell(r['p_raised'], '.2g')} | "
+                     f"{_cell(r['p_lowered'], '.2g')} | {_cell(r['p_tuned_above'], '.2f')} |")
+    decided = changes[(changes["verdict_default"] != "missing")
+                      | (changes["verdict_tuned"] != "missing")]
+    n_changed = int(decided["changed"].sum())
+    lines += ["", f"## Claims: {n_changed} of the {len(decided)} with results change verdict", ""]
+    if decided.empty:
+        lines.append("No claim has results on these panels.")
+        return "\n".join(lines) + "\n"
+    lines += ["| claim | at the defaults | tuned | changed | numbers, tuned |", "|---|---|---|---|---|"]
+    for _, r in decided.sort_values("changed", ascending=False, kind="stable").iterrows():
+        cells = [f"{r['id']}: {r['text']}", r["verdict_default"], r["verdict_tuned"],
+                 "yes" if r["changed"] else "no", r["evidence_tuned"]]
+        lines.append("| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_tuning_changes(defaults: pd.DataFrame, tuned: pd.DataFrame, keys: Sequence[Key],
+                         claims: Sequence[Claim], out_dir: str | Path, last_frac: float = 0.1,
+                         alpha: float = 0.05) -> list[Path]:
+    """Write ``tuned_vs_default.csv``, ``tuning_changes.csv`` and ``tuning_changes.md`` into
+    ``out_dir`` from ``defaults`` (the wide frame without overrides; :func:`default_view`
+    selects the tuned conditions and seeds) and ``tuned``; returns the paths."""
+    defaults = default_view(defaults, tuned, keys)
+    table = tuned_vs_default(defaults, tuned, keys, last_frac)
+    changes = tuning_changes(defaults, tuned, claims, last_frac, alpha)
+    out_dir = Path(out_dir)
+    paths = [out_dir / "tuned_vs_default.csv", out_dir / "tuning_changes.csv",
+             out_dir / "tuning_changes.md"]
+    table.to_csv(paths[0], index=False)
+    changes.to_csv(paths[1], index=False)
+    paths[2].write_text(tuning_markdown(table, changes), encoding="utf-8")
+    return paths
