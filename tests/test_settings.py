@@ -137,6 +137,38 @@ def test_overrides_label_is_canonical_and_a_size_is_its_settings():
         assert parse_label(overrides_label(given)) == given
 
 
+SEARCHED = ["actor_lr=0.0007702277637996386", "assumed_noise=0.47702605454122454",
+            "batch_size=32", "classifier_online_lr=0.00014619851487616004",
+            "entropy_coef=0.15977279911814896", "observation=scaled",
+            "relabel_rate=0.8711542578589526", "trace_decay=0.4676967806918051", "window=20"]
+"""A searched CANDERE-COACH configuration at full precision: its label alone is 247 bytes."""
+
+
+def test_a_rerun_of_a_searched_configuration_names_a_folder_a_file_system_accepts(tmp_path):
+    import hashlib
+
+    from candere.tune import cli
+
+    argv = ["fig:all_plot", "--preset", "local", "--only", "algorithm=candere_coach", "--only",
+            "domain=cartpole", "--only", "noise=0.4", "--seeds", "400-429"]
+    sets = [arg for item in SEARCHED for arg in ("--set", item)]
+    name = cli.experiment_of(argv + sets)
+    label = overrides_label(parse_overrides(SEARCHED))
+    assert len(label) == 247 and label not in name
+    digest = hashlib.sha1(label.encode()).hexdigest()[:12]
+    assert name == (f"fig_all_plot-local-set-9settings-{digest}-seeds400-429-only-"
+                    "algorithm=candere_coach-domain=cartpole-noise=0.4")
+    (tmp_path / name).mkdir()  # a 255-byte path part would raise OSError here
+    reordered = [arg for item in reversed(SEARCHED) for arg in ("--set", item)]
+    assert cli.experiment_of(argv + reordered) == name  # the same settings, the same folder
+    other = cli.experiment_of(argv + sets[:-2] + ["--set", "window=10"])
+    assert other != name and other.startswith("fig_all_plot-local-set-9settings-")
+    # a name that fits keeps its readable label
+    assert cli.experiment_of(argv + ["--set", "actor_lr=0.0005"]) == (
+        "fig_all_plot-local-set-actor_lr=0.0005-seeds400-429-only-"
+        "algorithm=candere_coach-domain=cartpole-noise=0.4")
+
+
 @pytest.mark.parametrize(("items", "size", "message"), [
     (["noise=0.2"], None, "--set 'noise=0.2': noise is a condition key of the grid, not a setting "
      "to override; use --only noise=... to choose it"),

@@ -19,6 +19,7 @@ as one of its conditions; an *override* is a one-off change of any setting for a
 
 from __future__ import annotations
 
+import hashlib
 import re
 from dataclasses import dataclass
 
@@ -100,9 +101,17 @@ def parse_label(label: str) -> dict:
     return settings
 
 
-def overrides_suffix(settings: dict) -> str:
-    """Experiment folder-name suffix: ``-set-<label>``; ``""`` without overrides."""
-    return f"-set-{overrides_label(settings)}" if settings else ""
+def overrides_suffix(settings: dict, hashed: bool = False) -> str:
+    """Experiment folder-name suffix: ``-set-<label>``; ``""`` without overrides.
+    ``hashed``: ``-set-<n>settings-<12 hex digits of the label's SHA-1>`` instead, for a
+    label too long for a folder name (a searched configuration's full-precision values);
+    the label itself stays in every trial's ``overrides``."""
+    if not settings:
+        return ""
+    label = overrides_label(settings)
+    if hashed:
+        return f"-set-{len(settings)}settings-{hashlib.sha1(label.encode()).hexdigest()[:12]}"
+    return f"-set-{label}"
 
 
 def size_name(label: str) -> str | None:

@@ -48,7 +48,14 @@ from candere.tune.selection import (
 )
 from candere.tune.storage import StorageError, check_writable, experiment_name, join
 from candere.tune.tracking import TrackingError, add_arguments
-from tune_configs.overrides import SIZES, OverrideError, apply_overrides, overrides_suffix, parse_overrides
+from tune_configs.overrides import (
+    SIZES,
+    OverrideError,
+    apply_overrides,
+    overrides_label,
+    overrides_suffix,
+    parse_overrides,
+)
 
 PROGRESS_HELP = """\
 progress line (stderr; rewritten in place on a terminal, one line every 30 s otherwise):
@@ -154,12 +161,23 @@ def default_seeds_per_trial(preset_value: int, trials: list[dict]) -> int:
     return 1 if widest >= UNBATCHED_WIDTH or unbatchable_setting(trials) else preset_value
 
 
+MAX_EXPERIMENT_NAME = 200
+"""Longest experiment folder name (bytes) written in full: file systems refuse a path part
+over 255 bytes, and a searched configuration's ``--set`` values alone can exceed that."""
+
+
 def full_experiment_name(alias: str, preset: str, overrides: dict, seeds: tuple[int, ...] | None,
                          only: dict[str, list[str]]) -> str:
     """The experiment folder a command runs: ``<grid>-<preset>[-set-...][-seeds...][-only-...]``
-    (``fig_all_plot-local-seeds0-9-only-domain=cartpole``)."""
-    return (experiment_name(alias, preset) + overrides_suffix(overrides) + seeds_suffix(seeds)
-            + subset_suffix(only))
+    (``fig_all_plot-local-seeds0-9-only-domain=cartpole``). A name longer than
+    :data:`MAX_EXPERIMENT_NAME` bytes names its overrides by a hash of their label
+    (:func:`tune_configs.overrides.overrides_suffix`), so that it stays a valid folder name."""
+    def name(hashed: bool) -> str:
+        return (experiment_name(alias, preset) + overrides_suffix(overrides, hashed)
+                + seeds_suffix(seeds) + subset_suffix(only))
+
+    full = name(hashed=False)
+    return full if len(full.encode()) <= MAX_EXPERIMENT_NAME else name(hashed=True)
 
 
 def experiment_of(argv: list[str]) -> str:
@@ -280,7 +298,7 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
     if args.dry_run:
         for config in trials:
             print(json.dumps(config))
-        shown = f" with overrides {overrides_suffix(overrides)[5:]}" if overrides else ""
+        shown = f" with overrides {overrides_label(overrides)}" if overrides else ""
         print(f"{len(trials)} trials{shown}, about "
               f"{grid_cpu_hours(trials, args.cpus_per_trial):.2f} CPU-hours", file=sys.stderr)
         return EXIT_OK
