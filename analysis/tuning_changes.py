@@ -25,6 +25,7 @@ import pandas as pd
 from analysis.bimodal import probability_of_improvement
 from analysis.claims import Claim, ClaimData, check_claims
 from analysis.scores import final_performance
+from analysis.search_study import panel_rows
 from analysis.stats import iqm, welch_greater
 from candere.environments.domains import get_domain
 from tune_configs.figures import ALGORITHM_LABELS, DOMAIN_LABELS, RETURN
@@ -43,21 +44,13 @@ CHANGE_COLUMNS = ("id", "text", "verdict_default", "verdict_tuned", "changed",
 """Columns of ``tuning_changes.csv``."""
 
 
-def _rows_of(wide: pd.DataFrame, keys: Sequence[Key]) -> np.ndarray:
-    keep = np.zeros(len(wide), dtype=bool)
-    for algorithm, domain, noise in keys:
-        keep |= ((wide["algorithm"] == algorithm) & (wide["domain"] == domain)
-                 & np.isclose(wide["noise"].astype(float), noise)).to_numpy()
-    return keep
-
-
 def default_view(defaults: pd.DataFrame, tuned: pd.DataFrame, keys: Sequence[Key]) -> pd.DataFrame:
     """The rows of ``defaults`` (the wide frame of the trials without overrides) of the
     tuned conditions ``keys``, on the seeds that ``tuned`` (the tuned view) holds for each."""
     keep = np.zeros(len(defaults), dtype=bool)
     for key in keys:
-        seeds = tuned.loc[_rows_of(tuned, [key]), "seed"].unique()
-        keep |= _rows_of(defaults, [key]) & defaults["seed"].isin(seeds).to_numpy()
+        seeds = tuned.loc[panel_rows(tuned, [key]), "seed"].unique()
+        keep |= panel_rows(defaults, [key]) & defaults["seed"].isin(seeds).to_numpy()
     return defaults[keep]
 
 
