@@ -8,7 +8,9 @@ that was cut off, so the last copy is the one consistent with them (runs continu
 bit-for-bit from a checkpoint, so the two copies differ only in wall-clock fields, unless
 the code changed between the runs). ``analysis.load`` keeps the last copy by the same rule.
 When a trial starts (or restarts), its file is also cleaned: lines that are not valid JSON
-(a write cut short by a kill) are removed and a repeated iteration keeps its last line.
+(a write cut short by a kill) are removed and a repeated iteration keeps its last line. A trial
+retried inside the same driver keeps the rows its staging copy holds even when Tune restores an
+older storage copy over it.
 """
 
 from __future__ import annotations
@@ -60,11 +62,24 @@ class DedupJsonLoggerCallback(JsonLoggerCallback):
         self._written: dict = {}
 
     def log_trial_start(self, trial: Trial) -> None:
-        """Open (and restore) the trial's file as Tune does, then clean it."""
+        """Open (and restore) the trial's file as Tune does, then clean it.
+
+        A trial that restarts from a checkpoint has Tune copy the storage copy of
+        ``result.json`` over the driver's staging copy. The storage copy is only as new as the
+        last experiment sync, so on a retry inside the same driver it can lack rows the staging
+        copy holds (a sync between the file's creation and its first row gives an empty one).
+        Rows of the staging copy are therefore kept beside the restored ones; the staging copy
+        wins for an iteration both hold. After a driver restart the staging copy is new and
+        empty, and the storage copy is all there is.
+        """
+        path = Path(trial.local_path, EXPR_RESULT_FILE)
+        staged = path.read_text() if path.exists() else ""
         super().log_trial_start(trial)
         self._trial_files[trial].close()
-        path = Path(trial.local_path, EXPR_RESULT_FILE)
-        lines, iterations = clean_result_lines(path.read_text() if path.exists() else "")
+        restored = path.read_text() if path.exists() else ""
+        if restored and not restored.endswith("\n"):
+            restored += "\n"
+        lines, iterations = clean_result_lines(staged if restored == staged else restored + staged)
         path.write_text("".join(line + "\n" for line in lines))
         self._written[trial] = iterations
         self._trial_files[trial] = path.open("at")
