@@ -4,8 +4,9 @@
 ``params.json`` and ``result.json``; nothing is rerun) into one row per trial: the algorithm,
 the sampled knobs (``knob/<name>`` columns), the settings they stand for (``settings``, JSON),
 the trial-level scores of its last report (``score`` = ``trial/final_return_mean``, the
-objective; ``iqm``, ``solved``), the steps it reached and whether it ran to the end.
-:func:`best_by_algorithm` picks each algorithm's best finished trial;
+objective; ``iqm``, ``solved``), the objective's mean over all the trial's reports
+(``curve``: the area under its learning curve per report), the steps it reached and whether it
+ran to the end. :func:`best_by_algorithm` picks each algorithm's best finished trial;
 :func:`plot_knobs` draws every trial's score against each knob, one row of panels per
 algorithm (compute never plots: it takes the table).
 """
@@ -29,7 +30,7 @@ KNOB_PREFIX = "knob/"
 
 def search_table(folder: str | os.PathLike) -> pd.DataFrame:
     """One row per trial of the search experiment in ``folder`` (trials without a result yet
-    included, scores NaN); columns ``trial_id, algorithm, score, iqm, solved, steps,
+    included, scores NaN); columns ``trial_id, algorithm, score, iqm, solved, curve, steps,
     finished, settings`` and one ``knob/<name>`` per sampled knob. Empty (those columns) if
     the folder holds no searched trial."""
     records = []
@@ -42,6 +43,7 @@ def search_table(folder: str | os.PathLike) -> pd.DataFrame:
             continue
         rows = result_rows(trial)
         last = rows[-1] if rows else {}
+        curve = [float(row[SCORE]) for row in rows if row.get(SCORE) is not None]
         settings = {key: params[key] for key in _settings_keys(params)}
         record = {
             "trial_id": str(last.get("trial_id", trial.name.split("_")[0])),
@@ -51,6 +53,7 @@ def search_table(folder: str | os.PathLike) -> pd.DataFrame:
             "score": float(last.get(SCORE, math.nan)),
             "iqm": float(last.get("trial/final_return_iqm", math.nan)),
             "solved": float(last.get("trial/final_return_solved", math.nan)),
+            "curve": float(np.mean(curve)) if curve else math.nan,
             "steps": int(last.get("env/steps", 0)),
             "finished": bool(last.get("done", False)),
             "settings": json.dumps(settings, sort_keys=True),
@@ -58,8 +61,8 @@ def search_table(folder: str | os.PathLike) -> pd.DataFrame:
         for knob, value in params["search"].items():
             record[KNOB_PREFIX + knob] = value
         records.append(record)
-    columns = ["trial_id", "algorithm", "domain", "noise", "score", "iqm", "solved", "steps",
-               "finished", "settings"]
+    columns = ["trial_id", "algorithm", "domain", "noise", "score", "iqm", "solved", "curve",
+               "steps", "finished", "settings"]
     return pd.DataFrame.from_records(records, columns=None if records else columns)
 
 
@@ -128,13 +131,19 @@ def is_search(folder: str | os.PathLike) -> bool:
 
 
 def best_by_algorithm(table: pd.DataFrame) -> dict[str, pd.Series]:
-    """Each algorithm's finished trial of the highest score (ties: the first); algorithms
-    without a finished, scored trial are left out."""
+    """Each algorithm's finished trial of the highest score; algorithms without a finished,
+    scored trial are left out.
+
+    Trials tied on the score (several configurations at the 1000 ceiling on every tuning
+    seed) are told apart by ``curve``, the objective's mean over the trial's reports: the one
+    that got there sooner. A tie on both goes to the first trial in folder order."""
     best = {}
     for algorithm, rows in table.groupby("algorithm", sort=False):
         scored = rows[rows["finished"] & np.isfinite(rows["score"])]
         if len(scored):
-            best[str(algorithm)] = scored.loc[scored["score"].idxmax()]
+            curve = scored["curve"] if "curve" in scored else pd.Series(0.0, index=scored.index)
+            order = np.lexsort((-curve.fillna(-np.inf).to_numpy(), -scored["score"].to_numpy()))
+            best[str(algorithm)] = scored.iloc[order[0]]
     return best
 
 

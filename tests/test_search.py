@@ -141,17 +141,23 @@ def test_a_restored_searcher_suggests_what_the_original_would(tmp_path):
 
 
 def _fake_trial(folder: Path, trial_id: str, algorithm: str, knobs: dict, score: float,
-                done: bool = True) -> None:
+                done: bool = True, earlier: tuple[float, ...] = ()) -> None:
+    """A stored search trial whose last report has ``score``; ``earlier`` are the objective's
+    values in the reports before it."""
     trial = folder / f"{trial_id}_x"
     trial.mkdir(parents=True)
     label = "+".join(f"{k}={v}" for k, v in sorted(knobs.items()))
     (trial / "params.json").write_text(json.dumps({"algorithm": algorithm, "search": knobs,
                                                    "overrides": label, "domain": "cartpole",
                                                    "noise": 0.4, **knobs}))
-    (trial / "result.json").write_text(json.dumps({
-        "trial_id": trial_id, "env/steps": 300 if done else 100, "done": done,
-        "trial/final_return_mean": score, "trial/final_return_iqm": score / 2,
-        "trial/final_return_solved": 0.5}) + "\n")
+    rows = [{"trial_id": trial_id, "training_iteration": i + 1, "env/steps": 100 * (i + 1),
+             "done": False, "trial/final_return_mean": value}
+            for i, value in enumerate(earlier)]
+    rows.append({"trial_id": trial_id, "training_iteration": len(earlier) + 1,
+                 "env/steps": 300 if done else 100, "done": done,
+                 "trial/final_return_mean": score, "trial/final_return_iqm": score / 2,
+                 "trial/final_return_solved": 0.5})
+    (trial / "result.json").write_text("".join(json.dumps(row) + "\n" for row in rows))
 
 
 def test_search_table_and_best_by_hand(tmp_path):
@@ -168,6 +174,19 @@ def test_search_table_and_best_by_hand(tmp_path):
     fig, axes = plot_knobs(table)
     assert axes.shape == (2, 1)
     assert search_table(tmp_path / "missing").empty
+
+
+def test_a_tie_at_the_ceiling_goes_to_the_trial_that_got_there_sooner(tmp_path):
+    # three configurations at 1000 on every tuning seed: curves (200+600+1000)/3 = 600,
+    # (500+900+1000)/3 = 800 and (900+500+1000)/3 = 800; the 800s tie, the first folder wins
+    _fake_trial(tmp_path, "c1", "deep_coach", {"actor_lr": 0.001}, 1000.0, earlier=(200.0, 600.0))
+    _fake_trial(tmp_path, "c2", "deep_coach", {"actor_lr": 0.0002}, 1000.0, earlier=(500.0, 900.0))
+    _fake_trial(tmp_path, "c3", "deep_coach", {"actor_lr": 0.0003}, 1000.0, earlier=(900.0, 500.0))
+    _fake_trial(tmp_path, "c4", "deep_coach", {"actor_lr": 0.0004}, 990.0,
+                earlier=(1000.0, 1000.0))  # the best curve, a lower score: the score comes first
+    table = search_table(tmp_path)
+    assert list(table["curve"]) == pytest.approx([600.0, 800.0, 800.0, (1000 + 1000 + 990) / 3])
+    assert best_by_algorithm(table)["deep_coach"]["trial_id"] == "c2"
 
 
 def test_sigkill_of_a_search_then_the_same_command_completes_it(capsys):
