@@ -141,9 +141,8 @@ def best_by_algorithm(table: pd.DataFrame) -> dict[str, pd.Series]:
     for algorithm, rows in table.groupby("algorithm", sort=False):
         scored = rows[rows["finished"] & np.isfinite(rows["score"])]
         if len(scored):
-            curve = scored["curve"] if "curve" in scored else pd.Series(0.0, index=scored.index)
-            order = np.lexsort((-curve.fillna(-np.inf).to_numpy(), -scored["score"].to_numpy()))
-            best[str(algorithm)] = scored.iloc[order[0]]
+            ranked = scored.sort_values(["score", "curve"], ascending=False, na_position="last")
+            best[str(algorithm)] = ranked.iloc[0]
     return best
 
 
