@@ -101,18 +101,16 @@ def tuned_view(wide: pd.DataFrame, labels: dict[tuple[str, str, float], str]) ->
     conditions select them; every other row is left out."""
     keep = np.zeros(len(wide), dtype=bool)
     for key, label in labels.items():
-        keep |= panel_rows(wide, [key]) & (wide["overrides"] == label).to_numpy()
+        keep |= panel_rows(wide, key) & (wide["overrides"] == label).to_numpy()
     return wide[keep].assign(overrides="")
 
 
-def panel_rows(wide: pd.DataFrame, keys: list[tuple[str, str, float]]) -> np.ndarray:
-    """Boolean mask of the rows of ``wide`` whose ``(algorithm, domain, noise)`` is one of
-    ``keys`` (noise compared with :func:`numpy.isclose`)."""
-    keep = np.zeros(len(wide), dtype=bool)
-    for algorithm, domain, noise in keys:
-        keep |= ((wide["algorithm"] == algorithm) & (wide["domain"] == domain)
-                 & np.isclose(wide["noise"].astype(float), noise)).to_numpy()
-    return keep
+def panel_rows(wide: pd.DataFrame, key: tuple[str, str, float]) -> np.ndarray:
+    """Boolean mask of the rows of ``wide`` whose ``(algorithm, domain, noise)`` is ``key``
+    (noise compared with :func:`numpy.isclose`)."""
+    algorithm, domain, noise = key
+    return ((wide["algorithm"] == algorithm) & (wide["domain"] == domain)
+            & np.isclose(wide["noise"].astype(float), noise)).to_numpy()
 
 
 def is_search(folder: str | os.PathLike) -> bool:

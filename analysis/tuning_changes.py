@@ -49,8 +49,8 @@ def default_view(defaults: pd.DataFrame, tuned: pd.DataFrame, keys: Sequence[Key
     tuned conditions ``keys``, on the seeds that ``tuned`` (the tuned view) holds for each."""
     keep = np.zeros(len(defaults), dtype=bool)
     for key in keys:
-        seeds = tuned.loc[panel_rows(tuned, [key]), "seed"].unique()
-        keep |= panel_rows(defaults, [key]) & defaults["seed"].isin(seeds).to_numpy()
+        seeds = tuned.loc[panel_rows(tuned, key), "seed"].unique()
+        keep |= panel_rows(defaults, key) & defaults["seed"].isin(seeds).to_numpy()
     return defaults[keep]
 
 
