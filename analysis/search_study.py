@@ -76,8 +76,11 @@ def _settings_keys(params: dict) -> list[str]:
 def tuned_labels(folders: list[str | os.PathLike]) -> dict[tuple[str, str, float], str]:
     """``{(algorithm, domain, noise): overrides label}`` of each algorithm's best finished
     trial in the stored searches ``folders`` (:func:`best_by_algorithm`): the label its rerun
-    (``python -m candere.tune ... --set``) carries. ``ValueError`` if a folder holds no
-    search or two searches name the same algorithm and panel."""
+    (``python -m candere.tune ... --set``) carries. Ordered by domain, noise and the order of
+    :data:`candere.algorithms.ALGORITHMS`, whatever the order of ``folders``, so the tables
+    drawn from it do not depend on how the searches were listed. ``ValueError`` if a folder
+    holds no search or two searches name the same algorithm and panel."""
+    from candere.algorithms import ALGORITHMS
     from tune_configs.overrides import overrides_label
 
     labels: dict[tuple[str, str, float], str] = {}
@@ -91,7 +94,9 @@ def tuned_labels(folders: list[str | os.PathLike]) -> dict[tuple[str, str, float
                 raise ValueError(f"two searches tune {algorithm} at {row['domain']} "
                                  f"{row['noise']}: {folder} and an earlier one")
             labels[key] = overrides_label(json.loads(row["settings"]))
-    return labels
+    rank = {name: i for i, name in enumerate(ALGORITHMS)}
+    return dict(sorted(labels.items(), key=lambda item: (item[0][1], item[0][2],
+                                                         rank.get(item[0][0], len(rank)), item[0][0])))
 
 
 def tuned_view(wide: pd.DataFrame, labels: dict[tuple[str, str, float], str]) -> pd.DataFrame:

@@ -141,15 +141,15 @@ def test_a_restored_searcher_suggests_what_the_original_would(tmp_path):
 
 
 def _fake_trial(folder: Path, trial_id: str, algorithm: str, knobs: dict, score: float,
-                done: bool = True, earlier: tuple[float, ...] = ()) -> None:
-    """A stored search trial whose last report has ``score``; ``earlier`` are the objective's
-    values in the reports before it."""
+                done: bool = True, earlier: tuple[float, ...] = (), noise: float = 0.4) -> None:
+    """A stored search trial (CartPole at ``noise``) whose last report has ``score``;
+    ``earlier`` are the objective's values in the reports before it."""
     trial = folder / f"{trial_id}_x"
     trial.mkdir(parents=True)
     label = "+".join(f"{k}={v}" for k, v in sorted(knobs.items()))
     (trial / "params.json").write_text(json.dumps({"algorithm": algorithm, "search": knobs,
                                                    "overrides": label, "domain": "cartpole",
-                                                   "noise": 0.4, **knobs}))
+                                                   "noise": noise, **knobs}))
     rows = [{"trial_id": trial_id, "training_iteration": i + 1, "env/steps": 100 * (i + 1),
              "done": False, "trial/final_return_mean": value}
             for i, value in enumerate(earlier)]
@@ -274,6 +274,19 @@ def test_the_tuned_view_keeps_each_condition_at_its_best_label(tmp_path):
         tuned_labels([tmp_path / "s", tmp_path / "s"])
     with pytest.raises(ValueError, match="holds no searched trial"):
         tuned_labels([tmp_path / "nothing"])
+
+
+def test_tuned_labels_come_in_panel_and_algorithm_order_whatever_the_folder_order(tmp_path):
+    from analysis.search_study import tuned_labels
+
+    _fake_trial(tmp_path / "s40", "a1", "candere_coach", {"actor_lr": 0.001}, 100.0)
+    _fake_trial(tmp_path / "s40", "a2", "deep_coach", {"actor_lr": 0.002}, 100.0)
+    _fake_trial(tmp_path / "s30", "b1", "deep_coach_preload", {"actor_lr": 0.003}, 100.0, noise=0.3)
+    _fake_trial(tmp_path / "s30", "b2", "deep_coach", {"actor_lr": 0.004}, 100.0, noise=0.3)
+    expected = [("deep_coach", "cartpole", 0.3), ("deep_coach_preload", "cartpole", 0.3),
+                ("deep_coach", "cartpole", 0.4), ("candere_coach", "cartpole", 0.4)]
+    for folders in (["s40", "s30"], ["s30", "s40"]):
+        assert list(tuned_labels([tmp_path / f for f in folders])) == expected
 
 
 def test_tuned_without_a_search_is_exit_2(tmp_path, capsys):
