@@ -15,6 +15,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
 import pytest
 
 from analysis.search_study import best_by_algorithm, plot_knobs, search_table
@@ -39,6 +41,9 @@ PANEL = ["fig:all_plot", "--preset", "smoke", "--panel", "domain=cartpole", "--p
     (["--trials", "4", "--range", "window=7"], r"--range window=7: choose among 5, 10, 20"),
     (["--trials", "4", "--range", "actor_lr"], r"expected KNOB=LOW:HIGH"),
     (["--trials", "4", "--seeds", "x"], r"--seeds 'x'"),
+    (["--trials", "4", "--start-at-defaults"],  # the smoke preset's minibatch of 8 events
+     r"--start-at-defaults: candere_coach: knob batch_size: the condition's own value 8 lies "
+     r"outside the searched 32, 64, 128"),
 ])
 def test_bad_input_is_one_line_and_exit_2_before_ray(capsys, extra, message):
     import ray
@@ -329,3 +334,80 @@ def test_per_algorithm_asha_ranks_a_trial_only_among_its_own_algorithms_trials()
     assert shared[3] == TrialScheduler.STOP
     assert split[3] == TrialScheduler.CONTINUE
     assert split[2] == shared[2] == TrialScheduler.STOP  # a3: below its own algorithm's cutoff
+
+
+def _plan(*extra: str):
+    from candere.tune.search import build_parser, plan_search
+
+    return plan_search(build_parser().parse_args(
+        ["fig:all_plot", "--preset", "local", "--panel", "domain=cartpole", "--panel", "noise=0.3",
+         "--trials", "8", *extra]))
+
+
+def test_start_at_defaults_is_each_algorithms_own_configuration_and_runs_its_curve():
+    plan = _plan("--start-at-defaults")
+    assert plan.name.endswith("-trials8-from-defaults") and _plan().first is None
+    # the package's CartPole configuration at 30 % (docs/reading.md, tune_configs/presets.py)
+    assert plan.first["candere_coach"] == [{
+        "actor_lr": 5e-5, "entropy_coef": 0.0, "trace_decay": 0.35, "window": 10,
+        "batch_size": 64, "relabel_rate": 0.6,
+        "classifier_online_lr": 0.01, "remember_margin": 0.0, "observation": "raw"}]
+    base = plan.bases["candere_coach"]
+    settings = knob_settings(plan.spaces["candere_coach"], plan.first["candere_coach"][0], base)
+    assert settings["assumed_noise"] == 0.3 and base.get("assumed_noise") is None
+    # the start point's trial is the default trial: the same first 300 steps, report for report
+    from candere.runs.run import Run
+
+    def curve(config: dict) -> dict:
+        run_config = split_config({**config, "lane_seeds": None, "seed": 7})[0]
+        small = {"steps": 300, "eval_every": 150, "eval_episodes": 2, "pretrain_size": 10,
+                 "classifier_pretrain_epochs": 3, "actor_hidden": (16,), "frequency": 2}
+        run = Run(type(run_config).from_dict({**run_config.__dict__, **small}))
+        return {k: v for k, v in run.advance(300).items() if not k.startswith("time/")}
+
+    tuned, own = curve({**base, **settings}), curve(base)
+    assert own["learner/updates"] > 0 and own["feedback/used"] == 150
+    np.testing.assert_equal(tuned, own)  # NaN equals NaN
+
+
+def test_start_at_defaults_refuses_a_range_without_the_own_value(capsys):
+    assert cli.main(["search", "fig:all_plot", "--preset", "local", "--panel", "domain=cartpole",
+                     "--panel", "noise=0.3", "--trials", "4", "--start-at-defaults",
+                     "--range", "actor_lr=1e-4:1e-3"]) == 2
+    assert ("knob actor_lr: the condition's own value 5e-05 lies outside the searched "
+            "[0.0001, 0.001]") in capsys.readouterr().err
+
+
+def test_the_first_trial_of_each_algorithm_is_its_start_point_then_sampling_goes_on(tmp_path):
+    bases = _bases()
+    spaces = {a: search_space(a, "cartpole") for a in bases}
+    first = {"deep_coach": [{"actor_lr": 5e-5, "entropy_coef": 0.0, "trace_decay": 0.35,
+                             "window": 10, "batch_size": 64, "observation": "raw"}]}
+    searcher = EqualBudgetSearcher(bases, spaces, 3, "trial/final_return_mean", "max", seed=1,
+                                   first=first)
+    configs = [searcher.suggest(f"t{i}") for i in range(6)]
+    coach = [c for c in configs if c["algorithm"] == "deep_coach"]
+    assert coach[0][SEARCH_KEY] == first["deep_coach"][0]
+    assert all(c[SEARCH_KEY] != first["deep_coach"][0] for c in coach[1:])
+    assert configs[1][SEARCH_KEY]["actor_lr"] != 5e-5  # candere_coach had no start point
+    # stopped after the start trial and restored: it is not handed out again
+    again = EqualBudgetSearcher(bases, spaces, 3, "trial/final_return_mean", "max", seed=1,
+                                first=first)
+    again.suggest("t0")
+    again.save(str(tmp_path / "state.pkl"))
+    restored = EqualBudgetSearcher(bases, spaces, 3, "trial/final_return_mean", "max", seed=1,
+                                   first=first)
+    restored.restore(str(tmp_path / "state.pkl"))
+    later = [restored.suggest(f"t{i}") for i in range(1, 6)]
+    assert [c[SEARCH_KEY] for c in later if c["algorithm"] == "deep_coach"] == [
+        c[SEARCH_KEY] for c in coach[1:]]
+
+
+def test_start_trials_marks_the_rows_at_an_algorithms_start_point():
+    from candere.tune.search import start_trials
+
+    table = pd.DataFrame({"algorithm": ["deep_coach", "deep_coach", "candere_coach"],
+                          "knob/actor_lr": [5e-5, 5.0000000001e-5 * 1.5, 5e-5],
+                          "knob/window": [10, 10, 10]})
+    first = {"deep_coach": [{"actor_lr": 5e-5, "window": 10}]}
+    assert start_trials(table, first) == [True, False, False]

@@ -80,6 +80,26 @@ class Knob:
             return {"assumed_noise": rate}
         return {self.setting or self.name: value}
 
+    def value_in(self, condition: dict) -> object:
+        """The value of this knob that ``condition``'s own settings stand for (the inverse of
+        :meth:`settings`; ``condition`` a resolved RunConfig as a dict): ``remember_margin`` is
+        the assumed noise rate minus the true one, 0 when the condition assumes the true rate."""
+        if self.name == "remember_margin":
+            assumed = condition.get("assumed_noise")
+            if assumed is None:
+                return 0.0
+            if isinstance(assumed, str):
+                raise SpaceError(f"knob {self.name}: assumed_noise={assumed!r} is no rate, so it "
+                                 "has no margin")
+            return round(float(assumed) - float(condition["noise"]), 12)
+        return condition[self.setting or self.name]
+
+    def contains(self, value: object) -> bool:
+        """Whether ``value`` is one of :attr:`choices` or lies in ``[low, high]``."""
+        if self.kind == "choice":
+            return value in self.choices
+        return isinstance(value, (int, float)) and self.low <= float(value) <= self.high
+
     def narrowed(self, text: str) -> Knob:
         """This knob with the range ``LOW:HIGH`` (numbers) or the choices ``A,B,...`` of
         ``text``; :class:`SpaceError` for a malformed or empty one."""
@@ -141,3 +161,19 @@ def knob_settings(space: tuple[Knob, ...], sampled: dict, condition: dict) -> di
     for knob in space:
         settings.update(knob.settings(sampled[knob.name], condition))
     return settings
+
+
+def start_point(space: tuple[Knob, ...], condition: dict) -> dict:
+    """The point ``{knob: value}`` of ``space`` that ``condition`` (a resolved RunConfig as a
+    dict) already is: its own configuration, to evaluate first. :class:`SpaceError`, naming the
+    knob, its value and its range, if the condition lies outside ``space``."""
+    point = {}
+    for knob in space:
+        value = knob.value_in(condition)
+        if not knob.contains(value):
+            allowed = (", ".join(map(str, knob.choices)) if knob.kind == "choice"
+                       else f"[{knob.low:g}, {knob.high:g}]")
+            raise SpaceError(f"knob {knob.name}: the condition's own value {value!r} lies "
+                             f"outside the searched {allowed}")
+        point[knob.name] = float(value) if knob.kind != "choice" else value
+    return point

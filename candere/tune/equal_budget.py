@@ -40,14 +40,17 @@ def tune_domain(knob: Knob):
     return tune.choice(list(knob.choices))
 
 
-def optuna_search(space: tuple[Knob, ...], metric: str, mode: str, seed: int):
-    """An :class:`OptunaSearch` (TPE sampler seeded with ``seed``) over ``space``."""
+def optuna_search(space: tuple[Knob, ...], metric: str, mode: str, seed: int,
+                  first: list[dict] | None = None):
+    """An :class:`OptunaSearch` (TPE sampler seeded with ``seed``) over ``space`` that
+    evaluates the points ``first`` (``{knob: value}`` each) before it samples any."""
     import optuna
     from ray.tune.search.optuna import OptunaSearch
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     return OptunaSearch(space={knob.name: tune_domain(knob) for knob in space}, metric=metric,
-                        mode=mode, sampler=optuna.samplers.TPESampler(seed=seed))
+                        mode=mode, points_to_evaluate=list(first or []) or None,
+                        sampler=optuna.samplers.TPESampler(seed=seed))
 
 
 class EqualBudgetSearcher(Searcher):
@@ -59,10 +62,14 @@ class EqualBudgetSearcher(Searcher):
         per_algorithm: trials each algorithm gets.
         metric, mode: the objective (a ``trial/*`` key) and ``"max"`` or ``"min"``.
         seed: seeds every sub-search's sampler (algorithm ``i`` gets ``seed + i``).
+        first: ``{algorithm: [points]}`` each sub-search evaluates before it samples (``python
+            -m candere.tune search --start-at-defaults``: the algorithm's own configuration);
+            they count against ``per_algorithm``.
     """
 
     def __init__(self, bases: dict[str, dict], spaces: dict[str, tuple[Knob, ...]],
-                 per_algorithm: int, metric: str, mode: str = "max", seed: int = 0):
+                 per_algorithm: int, metric: str, mode: str = "max", seed: int = 0,
+                 first: dict[str, list[dict]] | None = None):
         super().__init__(metric=metric, mode=mode)
         if set(bases) != set(spaces):
             raise ValueError(f"bases and spaces name other algorithms: {sorted(bases)} vs {sorted(spaces)}")
@@ -70,7 +77,9 @@ class EqualBudgetSearcher(Searcher):
         self.bases = copy.deepcopy(bases)
         self.spaces = dict(spaces)
         self.per_algorithm = int(per_algorithm)
-        self.searches = {algorithm: optuna_search(spaces[algorithm], metric, mode, seed + index)
+        first = first or {}
+        self.searches = {algorithm: optuna_search(spaces[algorithm], metric, mode, seed + index,
+                                                  first.get(algorithm))
                          for index, algorithm in enumerate(self.algorithms)}
         self.handed_out = {algorithm: 0 for algorithm in self.algorithms}
         self.owner: dict[str, str] = {}

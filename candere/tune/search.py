@@ -27,13 +27,18 @@ command resumes a stopped or killed search with its searcher's state. At the end
 ``search_best.json`` into the experiment folder and prints each algorithm's best
 configuration as the ``python -m candere.tune ... --set`` command that reruns it. The search's
 own best score is optimistic (the best of many noisy trials): rerun the best configuration on
-fresh seeds to report it. Exit codes as ``python -m candere.tune``: 0 every trial finished,
-1 a trial failed or the search was stopped, 2 bad input (before Ray starts).
+fresh seeds to report it. ``--start-at-defaults`` makes each algorithm's first trial its own
+configuration (the panel's, at the preset), so its best is never below it on the tuning seeds
+(folder suffix ``-from-defaults``; ``search_trials.csv`` gets a ``start`` column and
+``search_best.json`` each algorithm's ``start_score``). Exit codes as ``python -m
+candere.tune``: 0 every trial finished, 1 a trial failed or the search was stopped, 2 bad
+input (before Ray starts).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib.util
 import json
 import logging
@@ -57,7 +62,7 @@ from candere.tune.selection import (
     select_trials,
     subset_suffix,
 )
-from tune_configs.search_spaces import Knob, SpaceError, narrow, search_space
+from tune_configs.search_spaces import Knob, SpaceError, narrow, search_space, start_point
 
 OBJECTIVE = "trial/final_return_mean"
 """The search objective (maximised)."""
@@ -83,6 +88,9 @@ class SearchPlan:
     seeds: tuple[int, ...]
     only: dict[str, list[str]]
     scheduler: str
+    first: dict[str, list[dict]] | None = None
+    """``{algorithm: [its own configuration as a point]}`` with ``--start-at-defaults``: each
+    algorithm's first trial, so the search's best is never below the configuration it tunes."""
 
     def cpu_hours(self) -> float:
         """Estimated CPU-hours: each algorithm's trials at its base trial's cost times the
@@ -120,6 +128,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="asha: stop poor trials early (Tune's ASHAScheduler); default none")
     parser.add_argument("--range", action="append", default=[], metavar="KNOB=LOW:HIGH|A,B",
                         help="narrow a knob of every algorithm that has it (repeatable)")
+    parser.add_argument("--start-at-defaults", action="store_true",
+                        help="make each algorithm's first trial its own configuration (the "
+                        "panel's, with the preset's settings), one of its --trials")
     parser.add_argument("--search-seed", type=int, default=0,
                         help="seed of the Optuna samplers (algorithm i: seed + i; default 0)")
     parser.add_argument("--storage", default="./results", help="results root (default ./results)")
@@ -211,20 +222,31 @@ def plan_search(args: argparse.Namespace) -> SearchPlan:
                          f"{', '.join(sorted(known))}")
     for algorithm in algorithms:
         _check_point(bases[algorithm], spaces[algorithm], algorithm)
+    first = None
+    if args.start_at_defaults:
+        first = {}
+        for algorithm in algorithms:
+            own = dataclasses.asdict(split_config(bases[algorithm])[0].resolved())
+            try:
+                first[algorithm] = [start_point(spaces[algorithm], own)]
+            except SpaceError as error:
+                raise InputError(f"--start-at-defaults: {algorithm}: {error}") from None
     name = (f"search-{grid.alias}-{preset.name}{subset_suffix(only)}{seeds_suffix(seeds)}"
-            f"-trials{args.trials}" + ("" if args.scheduler == "none" else f"-{args.scheduler}"))
+            f"-trials{args.trials}" + ("" if args.scheduler == "none" else f"-{args.scheduler}")
+            + ("-from-defaults" if first else ""))
     if args.algorithms:
         name += "-algorithms=" + "+".join(algorithms)
     return SearchPlan(grid=grid, preset=preset, name=name, bases=bases, spaces=spaces,
                       per_algorithm=args.trials // len(algorithms), seeds=seeds, only=only,
-                      scheduler=args.scheduler)
+                      scheduler=args.scheduler, first=first)
 
 
 def _print_plan(plan: SearchPlan, out=None) -> None:
     out = out or sys.stdout
     for algorithm, base in plan.bases.items():
         print(json.dumps({"algorithm": algorithm, "base": base,
-                          "space": [knob.__dict__ for knob in plan.spaces[algorithm]]},
+                          "space": [knob.__dict__ for knob in plan.spaces[algorithm]],
+                          "first": (plan.first or {}).get(algorithm, [])},
                          default=list), file=out)
     print(f"{plan.name}: {len(plan.bases)} algorithms x {plan.per_algorithm} trials of "
           f"{len(plan.seeds)} seeds, about {plan.cpu_hours():.2f} CPU-hours without early "
@@ -280,7 +302,7 @@ def _tuner(plan: SearchPlan, storage: str, max_concurrent: int | None, search_se
                                      grace_period=asha_grace_period(plan), reduction_factor=3)
     total = plan.per_algorithm * len(plan.bases)
     searcher = EqualBudgetSearcher(plan.bases, plan.spaces, plan.per_algorithm, OBJECTIVE,
-                                   "max", search_seed)
+                                   "max", search_seed, first=plan.first)
     tuner = tune.Tuner(
         trainable,
         param_space={},
@@ -300,6 +322,23 @@ def _tuner(plan: SearchPlan, storage: str, max_concurrent: int | None, search_se
     return tuner, False
 
 
+def start_trials(table, first: dict[str, list[dict]]) -> list[bool]:
+    """For each row of a search ``table``: whether its sampled point is one of its algorithm's
+    ``first`` points (``--start-at-defaults``: the algorithm's own configuration)."""
+    import math
+
+    from analysis.search_study import KNOB_PREFIX
+
+    def same(a, b) -> bool:
+        if isinstance(a, (int, float)) and isinstance(b, (int, float)):
+            return math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=1e-12)
+        return a == b
+
+    return [any(all(same(row.get(KNOB_PREFIX + knob), value) for knob, value in point.items())
+                for point in first.get(row["algorithm"], []))
+            for row in table.to_dict("records")]
+
+
 def report(plan: SearchPlan, folder: str, out=None) -> tuple[dict, object]:
     """Write ``search_trials.csv`` and ``search_best.json`` into the experiment ``folder``
     and print each algorithm's best trial with its rerun command; returns the best table
@@ -309,6 +348,8 @@ def report(plan: SearchPlan, folder: str, out=None) -> tuple[dict, object]:
 
     out = out or sys.stdout
     table = search_table(folder)
+    if plan.first:
+        table["start"] = start_trials(table, plan.first)
     table.to_csv(os.path.join(folder, TABLE_FILE), index=False)
     best = {}
     for algorithm, row in best_by_algorithm(table).items():
@@ -316,9 +357,16 @@ def report(plan: SearchPlan, folder: str, out=None) -> tuple[dict, object]:
         best[algorithm] = {"score": row["score"], "iqm": row["iqm"], "solved": row["solved"],
                            "trial_id": row["trial_id"], "settings": settings,
                            "command": rerun_command(plan, algorithm, settings)}
+        if plan.first:
+            own = table[(table["algorithm"] == algorithm) & table["start"] & table["finished"]]
+            best[algorithm]["start_score"] = float(own["score"].iloc[0]) if len(own) else None
+            best[algorithm]["best_is_start"] = row["trial_id"] in set(own["trial_id"])
         print(f"{algorithm}: best mean final return {row['score']:.1f} over "
               f"{len(plan.seeds)} tuning seeds (trial {row['trial_id']}; optimistic: rerun on "
               f"fresh seeds)\n  {best[algorithm]['command']}", file=out)
+        if plan.first and best[algorithm]["start_score"] is not None:
+            print(f"  its own configuration (the first trial): {best[algorithm]['start_score']:.1f}"
+                  + (", the best" if best[algorithm]["best_is_start"] else ""), file=out)
     with open(os.path.join(folder, BEST_FILE), "w") as handle:
         json.dump(best, handle, indent=1)
     return best, table
