@@ -42,6 +42,7 @@ import dataclasses
 import importlib.util
 import json
 import logging
+import math
 import os
 import sys
 from dataclasses import dataclass
@@ -325,8 +326,6 @@ def _tuner(plan: SearchPlan, storage: str, max_concurrent: int | None, search_se
 def start_trials(table, first: dict[str, list[dict]]) -> list[bool]:
     """For each row of a search ``table``: whether its sampled point is one of its algorithm's
     ``first`` points (``--start-at-defaults``: the algorithm's own configuration)."""
-    import math
-
     from analysis.search_study import KNOB_PREFIX
 
     def same(a, b) -> bool:
@@ -421,4 +420,4 @@ def search_command(argv: list[str]) -> int:
 
 
 __all__ = ["OBJECTIVE", "SearchPlan", "build_parser", "plan_search",
-           "report", "rerun_command", "search_command"]
+           "report", "rerun_command", "search_command", "start_trials"]
