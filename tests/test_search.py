@@ -3,6 +3,7 @@ search spaces, the stored table, and a real search killed with ``kill -9`` and r
 
 from __future__ import annotations
 
+import dataclasses
 import glob
 import importlib.util
 import json
@@ -360,9 +361,9 @@ def test_start_at_defaults_is_each_algorithms_own_configuration_and_runs_its_cur
 
     def curve(config: dict) -> dict:
         run_config = split_config({**config, "lane_seeds": None, "seed": 7})[0]
-        small = {"steps": 300, "eval_every": 150, "eval_episodes": 2, "pretrain_size": 10,
-                 "classifier_pretrain_epochs": 3, "actor_hidden": (16,), "frequency": 2}
-        run = Run(type(run_config).from_dict({**run_config.__dict__, **small}))
+        run = Run(dataclasses.replace(
+            run_config, steps=300, eval_every=150, eval_episodes=2, pretrain_size=10,
+            classifier_pretrain_epochs=3, actor_hidden=(16,), frequency=2))
         return {k: v for k, v in run.advance(300).items() if not k.startswith("time/")}
 
     tuned, own = curve({**base, **settings}), curve(base)
@@ -407,7 +408,7 @@ def test_start_trials_marks_the_rows_at_an_algorithms_start_point():
     from candere.tune.search import start_trials
 
     table = pd.DataFrame({"algorithm": ["deep_coach", "deep_coach", "candere_coach"],
-                          "knob/actor_lr": [5e-5, 5.0000000001e-5 * 1.5, 5e-5],
+                          "knob/actor_lr": [5e-5, 7.5e-5, 5e-5],
                           "knob/window": [10, 10, 10]})
     first = {"deep_coach": [{"actor_lr": 5e-5, "window": 10}]}
     assert start_trials(table, first) == [True, False, False]
