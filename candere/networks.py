@@ -72,6 +72,35 @@ class StackedMLP(nn.Module):
         return x
 
     @torch.no_grad()
+    def forward_saving(self, x: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """The forward of ``(S, n, in)`` inputs without autograd, and what :meth:`backward`
+        needs: ``(output (S, n, out), [the input of every layer])``."""
+        inputs = []
+        last = len(self._layers) - 1
+        for i, (weight, bias) in enumerate(self._layers):
+            inputs.append(x)
+            x = torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+            if i < last:
+                x = torch.relu_(x)
+        return x, inputs
+
+    @torch.no_grad()
+    def backward(self, inputs: list[torch.Tensor], grad_output: torch.Tensor) -> None:
+        """Set every parameter's ``.grad`` to the gradient of a loss whose gradient with
+        respect to the output is ``grad_output`` ``(S, n, out)``, by the chain rule through the
+        layers (``inputs``: :meth:`forward_saving`'s). The same matrix products as autograd's,
+        without its graph: per layer ``dW = dZ^T X`` and ``db = sum_n dZ``, and
+        ``dX = dZ W`` masked where the ReLU was off; no gradient for the network's input."""
+        grad = grad_output
+        for i in range(len(self._layers) - 1, -1, -1):
+            weight, bias = self._layers[i]
+            x = inputs[i]
+            weight.grad = torch.bmm(grad.transpose(1, 2), x)
+            bias.grad = grad.sum(dim=1)
+            if i > 0:
+                grad = torch.bmm(grad, weight).masked_fill_(x <= 0, 0.0)
+
+    @torch.no_grad()
     def copy_to(self, networks: list[nn.Sequential]) -> None:
         """Write slice ``k`` of every layer into ``networks[k]`` (exact copies)."""
         for k, net in enumerate(networks):

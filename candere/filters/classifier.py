@@ -130,3 +130,71 @@ def predicted_labels(classifier: FeedbackClassifier, states: np.ndarray, actions
     """The classifier's most likely label in {-1, +1} for each pair, shape ``(n,)``."""
     logits = classifier(torch.as_tensor(states, dtype=torch.float32), torch.as_tensor(actions))
     return np.where(logits.argmax(dim=1).numpy() == 1, 1, -1)
+
+
+def pretrain_stacked_classifiers(
+    classifiers: list[FeedbackClassifier],
+    states: np.ndarray,
+    actions: np.ndarray,
+    labels: np.ndarray,
+    rngs: list[np.random.Generator],
+    *,
+    epochs: int = RunConfig.classifier_pretrain_epochs,
+    lr: float = RunConfig.classifier_pretrain_lr,
+    batch_size: int = RunConfig.classifier_pretrain_batch,
+    loss: str = "cross_entropy",
+    focal_gamma: float = RunConfig.focal_gamma,
+) -> list[list[float]]:
+    """:func:`pretrain_classifier` of S classifiers at once (the seeds of a batched run), as one
+    stacked computation; returns each classifier's epoch losses.
+
+    ``states`` ``(S, n, obs_dim)``, ``actions`` and ``labels`` ``(S, n)``: each seed's own
+    pretraining pairs (the same count ``n`` for every seed). Each epoch, seed ``k`` shuffles
+    its pairs with ``rngs[k]``, one ``permutation(n)`` as alone, so its minibatches hold the
+    pairs they would hold alone; one stacked forward, the sum of the seeds' mean losses and one
+    Adam step over the stacked weights then train every seed (Adam is elementwise, so slice
+    ``k`` follows seed ``k``'s own Adam). The stacked matrix products sum in another order
+    than a single network's, so the weights agree with :func:`pretrain_classifier`'s up to
+    float32 rounding. The trained weights are written back into ``classifiers``.
+    """
+    from candere.networks import StackedMLP
+
+    if epochs < 0:
+        raise ValueError(f"pretraining epochs must be >= 0, got {epochs}")
+    if loss not in ("cross_entropy", "focal"):
+        raise ValueError(f"unknown classifier loss {loss!r}; known: cross_entropy, focal")
+    s, n = np.shape(labels)
+    if len(classifiers) != s or len(rngs) != s:
+        raise ValueError(f"{len(classifiers)} classifiers and {len(rngs)} generators for {s} seeds of pairs")
+    network = StackedMLP([c.net for c in classifiers])
+    params = network.ordered_parameters()
+    optimizer = torch.optim.Adam(params, lr=lr, foreach=True)
+    n_actions = classifiers[0].n_actions
+    inputs = torch.cat([torch.as_tensor(states, dtype=torch.float32),
+                        F.one_hot(torch.as_tensor(actions, dtype=torch.long), n_actions).to(torch.float32)],
+                       dim=2)  # (S, n, obs_dim + n_actions)
+    classes = labels_to_classes(torch.as_tensor(labels, dtype=torch.long))  # (S, n)
+    if loss == "focal":
+        alpha = torch.stack([class_balance_alpha(lane) for lane in np.asarray(labels)])  # (S, 2)
+    rows = torch.arange(s)[:, None]
+    totals = torch.zeros(epochs, s, dtype=torch.float64)
+    for epoch in range(epochs):
+        order = torch.as_tensor(np.stack([rng.permutation(n) for rng in rngs]))  # (S, n)
+        for start in range(0, n, batch_size):
+            idx = order[:, start : start + batch_size]
+            logits = network(inputs[rows, idx])  # (S, b, 2)
+            target = classes[rows, idx]
+            if loss == "cross_entropy":
+                # the single network's call on the (S * b, 2) rows: the same arithmetic per pair
+                per_sample = F.cross_entropy(logits.reshape(-1, 2), target.reshape(-1),
+                                             reduction="none").reshape(target.shape)
+            else:
+                log_p = F.log_softmax(logits, dim=2).gather(2, target[:, :, None]).squeeze(2)
+                per_sample = -alpha[rows, target] * (1.0 - log_p.exp()) ** focal_gamma * log_p
+            batch_loss = per_sample.mean(dim=1)  # (S,)
+            optimizer.zero_grad()
+            batch_loss.sum().backward()
+            optimizer.step()
+            totals[epoch] += batch_loss.detach().double() * idx.shape[1]
+    network.copy_to([c.net for c in classifiers])
+    return (totals / n).T.tolist()

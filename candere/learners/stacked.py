@@ -226,11 +226,53 @@ class StackedCoach(_StackedWindowLearner):
             losses = losses - self.entropy_coef * batch_entropy
         return losses, batch_entropy.detach()
 
+    @torch.no_grad()
     def update(self, batches: list | LanesBatch, current_obs: np.ndarray | None = None) -> LanesUpdateResult:
-        """One optimiser step for every seed; each seed's loss and entropy ``(S,)``."""
-        losses, entropy = self.losses(batches, current_obs)
-        self.step_optimizer(losses.sum())
-        return LanesUpdateResult(losses.detach().cpu().numpy(), entropy.cpu().numpy())
+        """One optimiser step for every seed; each seed's loss and entropy ``(S,)``.
+
+        The losses of :meth:`losses`, with their gradient with respect to the logits written
+        out (:meth:`candere.networks.StackedMLP.backward` takes it from there) instead of
+        autograd's graph: for ``L = -sum_r w_r exp(log pi(a_r|s_r) - log b_r) / n`` the
+        logits' gradient is ``g_r (onehot(a_r) - pi(.|s_r))`` with ``g_r = -w_r ratio_r / n``;
+        an entropy bonus ``-beta H`` adds ``beta pi_j (log pi_j + H)`` to its rows. The
+        values agree with autograd's up to float32 rounding (tests/test_batched.py)."""
+        t = self.batch_tensors(batches)
+        at_current = self.entropy_coef > 0.0 and self.entropy_placement == "current"
+        states = t["states"]
+        if at_current:
+            if current_obs is None:
+                raise ValueError("entropy_placement 'current' needs the current observations")
+            current = torch.as_tensor(np.asarray(current_obs, dtype=np.float32)).to(self.device)
+            states = torch.cat([states, current.reshape(states.shape[0], 1, -1)], dim=1)
+        logits, inputs = self.network.forward_saving(states)
+        log_probs_all = F.log_softmax(logits, dim=-1)
+        probs_all = log_probs_all.exp()
+        rows = t["actions"].shape[1]
+        log_probs, probs = log_probs_all[:, :rows], probs_all[:, :rows]
+        actions = t["actions"][:, :, None]
+        ratios = torch.exp(log_probs.gather(2, actions).squeeze(2) - t["log_behaviour"])
+        weighted = t["signed"] * ratios
+        events = t["events"]
+        per_event = events if events.dim() == 0 else events[:, None]
+        losses = -weighted.sum(dim=1) / events
+        entropy_rows = -(probs * log_probs).sum(dim=2)
+        mask_total = t["mask"].sum(dim=1)
+        batch_entropy = (entropy_rows * t["mask"]).sum(dim=1) / mask_total
+        g = -weighted / per_event
+        grad = -(probs_all * F.pad(g, (0, logits.shape[1] - rows))[:, :, None])
+        grad[:, :rows].scatter_add_(2, actions, g[:, :, None])
+        if at_current:
+            log_current, p_current = log_probs_all[:, -1], probs_all[:, -1]
+            current_entropy = -(p_current * log_current).sum(dim=1)
+            losses = losses - self.entropy_coef * current_entropy
+            grad[:, -1] = self.entropy_coef * p_current * (log_current + current_entropy[:, None])
+        elif self.entropy_coef > 0.0:
+            losses = losses - self.entropy_coef * batch_entropy
+            share = (self.entropy_coef * t["mask"] / mask_total[:, None])[:, :, None]
+            grad += share * probs * (log_probs + entropy_rows[:, :, None])
+        self.network.backward(inputs, grad)
+        self.optimizer.step()
+        return LanesUpdateResult(losses.cpu().numpy(), batch_entropy.cpu().numpy())
 
 
 class StackedTamer(_StackedWindowLearner):
@@ -246,11 +288,22 @@ class StackedTamer(_StackedWindowLearner):
         predicted = self.network(t["states"]).gather(2, t["actions"][:, :, None]).squeeze(2)
         return (t["trace"] * (predicted - t["labels"]) ** 2).sum(dim=1) / t["events"]
 
+    @torch.no_grad()
     def update(self, batches: list | LanesBatch, current_obs: np.ndarray | None = None) -> LanesUpdateResult:
-        """One optimiser step for every seed; each seed's loss ``(S,)``, entropy NaN."""
-        losses = self.losses(batches)
-        self.step_optimizer(losses.sum())
-        return LanesUpdateResult(losses.detach().cpu().numpy(), np.full(losses.shape[0], np.nan))
+        """One optimiser step for every seed; each seed's loss ``(S,)``, entropy NaN. The
+        losses of :meth:`losses` with their output gradient written out, ``2 c_r (H(s_r, a_r)
+        - f_r) / n`` in the column of ``a_r`` (as :meth:`StackedCoach.update`)."""
+        t = self.batch_tensors(batches)
+        outputs, inputs = self.network.forward_saving(t["states"])
+        actions = t["actions"][:, :, None]
+        error = outputs.gather(2, actions).squeeze(2) - t["labels"]
+        events = t["events"]
+        losses = (t["trace"] * error ** 2).sum(dim=1) / events
+        per_event = events if events.dim() == 0 else events[:, None]
+        grad = torch.zeros_like(outputs).scatter_(2, actions, (2.0 * t["trace"] * error / per_event)[:, :, None])
+        self.network.backward(inputs, grad)
+        self.optimizer.step()
+        return LanesUpdateResult(losses.cpu().numpy(), np.full(losses.shape[0], np.nan))
 
 
 class StackedClassifier(_StackedNetwork):
@@ -280,15 +333,23 @@ class StackedClassifier(_StackedNetwork):
         ce = F.cross_entropy(logits.transpose(1, 2), classes, reduction="none")
         return ce.cpu().numpy(), logits.argmax(dim=2).cpu().numpy()
 
+    @torch.no_grad()
     def train_online(self, states: np.ndarray, actions: np.ndarray, labels: np.ndarray) -> np.ndarray:
         """One Adam step of every seed's mean cross entropy on its filtered batch ``(S, k, ...)``;
-        returns the losses ``(S,)``."""
-        logits = self.logits(torch.as_tensor(states).to(self.device),
-                             torch.as_tensor(actions).to(self.device))
+        returns the losses ``(S,)``. The logits' gradient is written out, ``(softmax - onehot(c)) / k``
+        (:meth:`candere.networks.StackedMLP.backward`), not taken from autograd."""
+        states_t = torch.as_tensor(states).to(self.device)
+        one_hot = F.one_hot(torch.as_tensor(actions).to(self.device), self.n_actions).to(states_t.dtype)
+        logits, inputs = self.network.forward_saving(torch.cat([states_t, one_hot], dim=2))
         classes = (torch.as_tensor(labels).to(self.device) > 0).long()
-        losses = F.cross_entropy(logits.transpose(1, 2), classes, reduction="none").mean(dim=1)
-        self.step_optimizer(losses.sum())
-        return losses.detach().cpu().numpy()
+        log_probs = F.log_softmax(logits, dim=2)
+        picked = log_probs.gather(2, classes[:, :, None])
+        losses = -picked.squeeze(2).mean(dim=1)
+        grad = log_probs.exp()
+        grad.scatter_add_(2, classes[:, :, None], torch.full_like(picked, -1.0))
+        self.network.backward(inputs, grad.div_(logits.shape[1]))
+        self.optimizer.step()
+        return losses.cpu().numpy()
 
     def sync_lanes(self) -> None:
         """Write the stacked classifier's weights into each lane's own filter network (the

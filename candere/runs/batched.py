@@ -60,6 +60,7 @@ from candere.config import ESTIMATE, EVAL_POLICIES, RunConfig
 from candere.feedback.buffer import LanesBatch, LanesStorage
 from candere.feedback.channel import ScriptedTeacher
 from candere.filters.build import filter_metrics
+from candere.filters.classifier import pretrain_stacked_classifiers
 from candere.filters.coteaching import CoTeachingFilter
 from candere.filters.lanes import lanes_select
 from candere.filters.noise_filter import NoiseFilter, Selection, lanes_selection_metrics
@@ -110,7 +111,9 @@ class BatchedRun:
             raise ValueError(f"seed-batched runs do not support {what} (each seed's filter would keep "
                              "a batch of its own size, or replay one record); use one seed per trial")
         teacher = teacher if teacher is not None else Teacher.load(base.domain)
-        self.lanes = [Run(dataclasses.replace(base, seed=seed), teacher=teacher) for seed in seeds]
+        self.lanes = [Run(dataclasses.replace(base, seed=seed), teacher=teacher, defer_pretraining=True)
+                      for seed in seeds]
+        self._pretrain_lanes()
         self.config = dataclasses.replace(self.lanes[0].config, seed=seeds[0])
         self.device = resolve_device(device)
         # a reference (no feedback, no update): each lane advances as its own single-seed run
@@ -137,6 +140,20 @@ class BatchedRun:
         self._clock = WindowStats()
         """The batch's seconds per part since the last report (the lanes' own stay unused)."""
         self._setup_seconds = time.perf_counter() - built
+
+    def _pretrain_lanes(self) -> None:
+        """Pretrain the lanes' classifiers that :class:`Run` left to the batch, stacked
+        (:func:`candere.filters.classifier.pretrain_stacked_classifiers`)."""
+        pending = [lane.pending_pretraining for lane in self.lanes]
+        if pending[0] is None:
+            return
+        recipe = pending[0].recipe
+        histories = pretrain_stacked_classifiers(
+            [p.classifier for p in pending], np.stack([p.inputs for p in pending]),
+            np.stack([p.actions for p in pending]), np.stack([p.labels for p in pending]),
+            [lane.rngs["pretrain"] for lane in self.lanes], **recipe)
+        for lane, history in zip(self.lanes, histories, strict=True):
+            lane.pretrain_losses, lane.pending_pretraining = history, None
 
     @property
     def steps(self) -> int:

@@ -18,6 +18,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -41,6 +42,20 @@ from candere.runs.window import NAN, WindowStats
 from candere.seeding import run_generators
 
 
+class PendingPretraining(NamedTuple):
+    """A classifier's pretraining left to the caller (``Run(defer_pretraining=True)``)."""
+
+    classifier: FeedbackClassifier
+    inputs: np.ndarray
+    """``(n, input_dim)``: the pairs' states as the classifier sees them."""
+    actions: np.ndarray
+    """``(n,)``."""
+    labels: np.ndarray
+    """``(n,)`` in {-1, +1}."""
+    recipe: dict
+    """Keyword arguments of :func:`candere.filters.classifier.pretrain_classifier`."""
+
+
 class Run:
     """A learning run that advances step by step and reports metrics.
 
@@ -50,10 +65,16 @@ class Run:
         source: a teacher that decides itself when to label (:class:`candere.feedback.channel.FeedbackSource`,
             e.g. a person at the page of ``candere.teach``); ``teacher`` then gives reference
             labels only. Default: the record of ``config.teacher_record`` if set, else none.
+        defer_pretraining: leave the noise filter's classifier untrained and keep its
+            pretraining in :attr:`pending_pretraining` (the pairs, as the classifier sees them,
+            and the recipe), for a caller that pretrains the classifiers of several seeds at
+            once (:class:`candere.runs.batched.BatchedRun`); the ``pretrain`` stream is then
+            drawn from in the same order as when the run pretrains itself. Only for the
+            filters with one classifier and an assumed noise rate; otherwise ignored.
     """
 
     def __init__(self, config: RunConfig, teacher: ScriptedTeacher | None = None,
-                 source: FeedbackSource | None = None):
+                 source: FeedbackSource | None = None, defer_pretraining: bool = False):
         from candere.teachers import Teacher
         from candere.teachers.features import learner_encoder
 
@@ -95,6 +116,7 @@ class Run:
 
         self.noise_filter: NoiseFilter | PassThroughFilter = PassThroughFilter()
         self.pretrain_losses: list[float] = []
+        self.pending_pretraining: PendingPretraining | None = None
         if self.spec.uses_pretraining:
             dataset = build_pretraining_dataset(
                 domain, self.teacher, config.pretrain_size, rngs["pretrain"], config.pretrain_noise,
@@ -109,7 +131,13 @@ class Run:
             if self.spec.reference == "cloning":
                 self.pretrain_losses = behaviour_clone(self.learner.network, pair_inputs, dataset.actions,
                                                        dataset.labels, rngs["pretrain"], **recipe)
-            if self.spec.noise_filter or self.spec.reference == "classifier":
+            defer = (defer_pretraining and self.spec.noise_filter and peer is None
+                     and config.assumed_noise != ESTIMATE and self.spec.reference is None)
+            if defer:
+                self.pending_pretraining = PendingPretraining(
+                    classifier, pair_inputs, dataset.actions, dataset.labels,
+                    {**recipe, "loss": config.pretrain_loss, "focal_gamma": config.focal_gamma})
+            elif self.spec.noise_filter or self.spec.reference == "classifier":
                 self.pretrain_losses = pretrain_classifier(
                     classifier, pair_inputs, dataset.actions, dataset.labels, rngs["pretrain"],
                     **recipe, loss=config.pretrain_loss, focal_gamma=config.focal_gamma,
