@@ -98,7 +98,7 @@ class StackedMLP(nn.Module):
             weight.grad = torch.bmm(grad.transpose(1, 2), x)
             bias.grad = grad.sum(dim=1)
             if i > 0:
-                grad = torch.bmm(grad, weight).masked_fill_(x <= 0, 0.0)
+                grad = torch.ops.aten.threshold_backward(torch.bmm(grad, weight), x, 0.0)
 
     @torch.no_grad()
     def copy_to(self, networks: list[nn.Sequential]) -> None:

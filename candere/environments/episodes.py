@@ -53,3 +53,29 @@ class GymEpisodes:
         """Close every environment."""
         for env in self.envs:
             env.close()
+
+
+class ReusedEpisodes:
+    """An :class:`Episodes` set kept open across evaluations: :meth:`close` leaves it open and
+    :meth:`release` closes it. Every evaluation starts each episode with ``reset(seed=...)``,
+    which rebuilds a Gymnasium environment's whole state from the seed (its generator, its
+    world, its time limit's count), so an evaluation in reused environments is the one in new
+    ones (tests/test_evaluation.py) without building ``n`` environments each time."""
+
+    def __init__(self, episodes: Episodes):
+        self.episodes = episodes
+
+    def reset(self, seeds: Sequence[int]) -> np.ndarray:
+        """:meth:`Episodes.reset`."""
+        return self.episodes.reset(seeds)
+
+    def step(self, index: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`Episodes.step`."""
+        return self.episodes.step(index, actions)
+
+    def close(self) -> None:
+        """Nothing: the environments stay open for the next evaluation."""
+
+    def release(self) -> None:
+        """Close the environments."""
+        self.episodes.close()

@@ -140,8 +140,17 @@ class FeedbackChannel:
         """Whether environment step ``step`` (from 0) is one at which the teacher is asked."""
         return step % self.frequency == self.frequency - 1
 
-    def step(self, obs: np.ndarray, action: int) -> Feedback | None:
-        """Advance one environment step; a :class:`Feedback` if the teacher is asked now."""
+    @property
+    def asks_now(self) -> bool:
+        """Whether the next :meth:`step` asks the scripted teacher (no ``source``)."""
+        return self.source is None and self.is_query_step(self.steps_seen) and not self.exhausted
+
+    def step(self, obs: np.ndarray, action: int, expert_action: int | None = None) -> Feedback | None:
+        """Advance one environment step; a :class:`Feedback` if the teacher is asked now.
+
+        ``expert_action``: the teacher's action on ``obs`` where the caller has already asked
+        for it (a seed-batched run asks once for every seed's observation, :attr:`asks_now`);
+        by default the channel asks the teacher itself."""
         step = self.steps_seen
         self.steps_seen += 1
         if self.source is not None:
@@ -154,7 +163,8 @@ class FeedbackChannel:
             return Feedback(step=step, noisy_label=label, true_label=true_label)
         if not self.is_query_step(step) or self.exhausted:
             return None
-        true_label = 1 if int(action) == int(self.teacher.act(obs)) else -1
+        expert = self.teacher.act(obs) if expert_action is None else expert_action
+        true_label = 1 if int(action) == int(expert) else -1
         if self.used < self.clean_first:
             # drawn only when flipping can happen, so the noise-free start draws nothing
             flipped = self.clean_flip > 0 and self.rng.random() < self.clean_flip

@@ -57,6 +57,7 @@ import numpy as np
 import torch
 
 from candere.config import ESTIMATE, EVAL_POLICIES, RunConfig
+from candere.environments.episodes import ReusedEpisodes
 from candere.feedback.buffer import LanesBatch, LanesStorage
 from candere.feedback.channel import ScriptedTeacher
 from candere.filters.build import filter_metrics
@@ -119,6 +120,11 @@ class BatchedRun:
         # a reference (no feedback, no update): each lane advances as its own single-seed run
         self.static = not self.lanes[0].spec.uses_feedback
         self.learner = self.classifier = self.peer = None
+        shared = all(lane.encode is self.lanes[0].encode for lane in self.lanes)
+        self._encoder = self.lanes[0].encode if shared else None
+        """The lanes' one encoder object, or ``None`` where each lane built its own."""
+        self._eval_pool: dict[tuple[int, bool], ReusedEpisodes] = {}
+        """The evaluation episodes, built at the first evaluation and reused by the next."""
         if self.static:
             return
         learners = [lane.learner for lane in self.lanes]
@@ -178,9 +184,18 @@ class BatchedRun:
         return np.stack([lane.learner.probabilities_from_values(out)
                          for lane, out in zip(self.lanes, outputs, strict=True)])
 
+    def _encode(self, obs: np.ndarray) -> np.ndarray:
+        """The learner inputs ``(S, ..., in)`` of the lanes' raw observations ``(S, ..., obs_dim)``:
+        one call of the lanes' shared encoder (the same frozen map for every seed of a domain),
+        or each lane's own encoder on its rows where the lanes built their own."""
+        if self._encoder is None:
+            return np.stack([lane.encode(o) for lane, o in zip(self.lanes, obs, strict=True)])
+        flat = obs.reshape(-1, obs.shape[-1])
+        return np.asarray(self._encoder(flat), dtype=np.float32).reshape(*obs.shape[:-1], -1)
+
     def _env_step(self) -> None:
         start = time.perf_counter()
-        inputs = np.stack([lane.encode(lane.obs) for lane in self.lanes])  # (S, in)
+        inputs = self._encode(np.stack([lane.obs for lane in self.lanes]))  # (S, in)
         outputs = self.learner.outputs(inputs[:, None])[:, 0]  # (S, A)
         if self.coach:
             probs = torch.softmax(torch.as_tensor(outputs), dim=-1).numpy()
@@ -189,7 +204,10 @@ class BatchedRun:
         else:
             chosen = (lane.learner.act_from_values(outputs[k], lane.rngs["policy"])
                       for k, lane in enumerate(self.lanes))
-        due = [lane._record_step(inputs[k], action, log_prob)
+        experts = [None] * len(self.lanes)
+        if self.lanes[0].channel.asks_now:  # every lane's channel asks at the same steps
+            experts = np.asarray(self.lanes[0].teacher.act(np.stack([lane.obs for lane in self.lanes]))).tolist()
+        due = [lane._record_step(inputs[k], action, log_prob, experts[k])
                for k, (lane, (action, log_prob)) in enumerate(zip(self.lanes, chosen, strict=True))]
         self._clock.lap("env", start)
         if any(due):
@@ -286,7 +304,7 @@ class BatchedRun:
         lanes = self.lanes
 
         def act(policy: str, obs: np.ndarray, live: np.ndarray) -> np.ndarray:
-            inputs = np.stack([lane.encode(o) for lane, o in zip(lanes, obs, strict=True)])
+            inputs = self._encode(obs)
             outputs = self.learner.outputs(inputs)  # (S, E, A): every row, live or not
             if policy == "greedy":
                 return outputs.argmax(axis=-1)[live]
@@ -299,8 +317,11 @@ class BatchedRun:
             return inverse_cdf(probs[live], draws)  # (n_live, A), lane-major
 
         n = len(policies) * len(lanes) * len(lanes[0].eval_seeds)
-        episodes = make_episodes(lanes[0].domain, n, vector)
-        return lanes_lockstep_returns(episodes, [lane.eval_seeds for lane in lanes], policies, act)
+        key = (n, vector)
+        if key not in self._eval_pool:
+            self._eval_pool[key] = ReusedEpisodes(make_episodes(lanes[0].domain, n, vector))
+        return lanes_lockstep_returns(self._eval_pool[key], [lane.eval_seeds for lane in lanes],
+                                      policies, act)
 
     def evaluate(self) -> list[dict[str, float]]:
         """Every lane's :meth:`Run.evaluate` (greedy and sampled), batched."""
@@ -416,6 +437,9 @@ class BatchedRun:
         self.load_state_dict(torch.load(Path(path), weights_only=False))
 
     def close(self) -> None:
-        """Close the lanes' environments."""
+        """Close the lanes' environments and the evaluation episodes."""
         for lane in self.lanes:
             lane.env.close()
+        for episodes in self._eval_pool.values():
+            episodes.release()
+        self._eval_pool.clear()

@@ -201,13 +201,15 @@ class Run:
         if due:
             self._update(learner_obs)
 
-    def _record_step(self, learner_obs: np.ndarray, action: int, log_prob: float) -> bool:
+    def _record_step(self, learner_obs: np.ndarray, action: int, log_prob: float,
+                     expert_action: int | None = None) -> bool:
         """Everything of an environment step after the agent has chosen ``action``: the window,
         the feedback channel, the buffer, the environment, the episode counters. Returns whether
-        a minibatch update is due (shared with :class:`candere.runs.batched.BatchedRun`)."""
+        a minibatch update is due (shared with :class:`candere.runs.batched.BatchedRun`, which
+        may pass the teacher's action on this step: :meth:`FeedbackChannel.step`)."""
         obs = self.obs
         self.window.append((learner_obs, action, log_prob))
-        feedback = self.channel.step(obs, action)
+        feedback = self.channel.step(obs, action, expert_action)
         if feedback is not None:
             states, actions, log_probs = zip(*self.window, strict=True)
             self.buffer.add(np.stack(states), np.array(actions), np.array(log_probs, dtype=np.float32),
