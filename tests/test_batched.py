@@ -128,8 +128,8 @@ class DrawRecorder:
         self.episodes, self.flips, self.indices = [run.episode_seed], [], []
         channel_step, start, sample = run.channel.step, run._start_episode, run.buffer.sample_indices
 
-        def record_step(obs, action):
-            feedback = channel_step(obs, action)
+        def record_step(obs, action, expert_action=None):
+            feedback = channel_step(obs, action, expert_action)
             if feedback is not None:
                 self.flips.append((feedback.step, feedback.noisy_label != feedback.true_label))
             return feedback
