@@ -74,8 +74,8 @@ class ScrambledTruthChannel(FeedbackChannel):
         super().__init__(*args, **kwargs)
         self.scramble_rng = scramble_rng
 
-    def step(self, obs, action):
-        fb = super().step(obs, action)
+    def step(self, obs, action, expert_action=None):
+        fb = super().step(obs, action, expert_action)
         if fb is None:
             return None
         return Feedback(fb.step, fb.noisy_label, int(self.scramble_rng.choice([-1, 1])))
