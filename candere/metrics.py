@@ -147,3 +147,13 @@ TRIAL_METRICS: dict[str, str] = {
 batched trial's ``lanes/<seed>`` (``candere.trials.scores``): what ``tune.TuneConfig(metric=...,
 mode="max")``, a scheduler and ``ExperimentAnalysis.get_best_trial`` read. Not per-seed
 metrics: ``analysis/`` reads the seeds' own keys (:data:`METRICS`), not these."""
+
+
+TRIAL_COST_METRICS: dict[str, str] = {
+    "trial/cpu_seconds": "CPU seconds (user and system) of the trial's worker process since the "
+    "trial's run began to be built: building it (pretraining included), its steps, its reports and "
+    "the checkpoints written between them (cumulative; not the worker's start, its imports or the "
+    "checkpoint after the last report)",
+}
+"""What a Tune trial costs, at the top level of each result beside :data:`TRIAL_METRICS`
+(``candere.tune.trainable``): what ``bench/bench_whole_trial.py`` and the cost model's fit read."""

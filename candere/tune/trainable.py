@@ -71,6 +71,8 @@ class CandereTrainable(tune.Trainable):
         from candere.runs.batched import BatchedRun
         from candere.runs.run import Run
 
+        self._cpu_start = time.process_time()
+        """The worker's CPU seconds when this trial began (``trial/cpu_seconds`` counts from it)."""
         self.run_config, orchestration = split_config(config)
         self.report_every = int(orchestration["report_every"])
         teacher = cached_teacher(self.run_config.domain)
@@ -114,6 +116,7 @@ class CandereTrainable(tune.Trainable):
         metrics.update(self.scores.update(returns))
         metrics[DONE] = self.run.done
         metrics[COMMIT_KEY] = source_commit()
+        metrics["trial/cpu_seconds"] = time.process_time() - self._cpu_start
         self._returned = time.perf_counter()
         return metrics
 
