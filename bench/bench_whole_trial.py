@@ -1,14 +1,18 @@
-"""Whole trials as a user runs them: one condition at 1 and at 10 seeds per trial, through Tune.
+"""Whole trials as a user runs them: conditions of each domain at 1, 10 and 30 seeds per trial,
+through Tune, with their CPU and (``--profile``) where it goes.
 
-    python bench/bench_whole_trial.py [--noises 0,0.3] [--seeds 1,10]
-        [--algorithm candere_coach] [--steps N] [--storage DIR]
+    python bench/bench_whole_trial.py [--domains cartpole,lunarlander,doorkey]
+        [--algorithms candere_coach,deep_coach] [--noises 0.3] [--seeds 1,10,30]
+        [--steps N] [--profile] [--storage DIR] [--json FILE]
 
-For each noise rate and seeds-per-trial S, one local-preset CartPole trial of the condition
-(budget 1000, 30 pretraining states; seeds 0..S-1, one batched trial for S > 1, a plain
-single-seed trial for S = 1) runs through :func:`candere.tune.experiment.run_experiment`
-exactly as ``python -m candere.tune`` runs it (the preset's checkpoints, actor reuse, one
-trial at a time). Ray is started once, first, and its start-up is reported apart; "whole" is
-Ray's start plus the experiment's wall time, what one command costs.
+For each domain, algorithm, noise rate and seeds-per-trial S, one local-preset trial of the
+condition (the domain's budget and pretraining size; seeds 0..S-1, one batched trial for
+S > 1, a plain single-seed trial for S = 1) runs through
+:func:`candere.tune.experiment.run_experiment` exactly as ``python -m candere.tune`` runs it
+(the preset's checkpoints, actor reuse, one trial at a time). Ray is started once, first, and
+its start-up is reported apart; "whole" is Ray's start plus the experiment's wall time, what
+one command costs. "CPU" is the trial's own ``trial/cpu_seconds`` (its worker process from
+building the run to its last report; absent at commits before it existed).
 
 The split comes from the trial's own ``time/*`` metrics (candere.metrics), summed over its
 reports (and over the seeds of a batched trial, whose shares add up to the batch's seconds):
@@ -16,10 +20,15 @@ setup (building the run), training environment steps, updates, filter, evaluatio
 reporting (building reports, and Tune's time between the trial's steps: results and
 checkpoints), the window's untimed rest, and outside the trial's steps: the worker's start,
 imports, the teacher's loading, the final checkpoint (the experiment's wall time minus what
-the trial measured).
+the trial measured). ``--profile`` also profiles each trial's worker with pyinstrument
+(``CANDERE_PROFILE``, :mod:`candere.tune.trainable`) and prints its seconds by stage
+(:mod:`trial_stages`: environment, teacher and channel, buffer, classifier, actor, the Python
+around them, evaluation, setup and Tune); profiling slows a trial by a few percent.
 
-Targets (issue 26): a 10-seed trial at most 2.5x a one-seed trial, whole; evaluation under
-15 % of a 10-seed trial's time. The ratios are of one run of this script.
+Targets (issue 49): a 10-seed CartPole trial at most 2.0x a one-seed trial, and a 30-seed one
+at most 4x, whole; LunarLander and DoorKey 10-seed trials at most half the CPU of the commit
+before. The ratios are of one run of this script (run it at another commit, e.g. from a
+worktree with ``PYTHONPATH=<worktree>``, for the absolute CPU there).
 """
 
 from __future__ import annotations
@@ -34,15 +43,17 @@ import time
 
 PARTS = ("setup", "env", "update", "filter", "eval", "report")
 """The ``time/<part>_seconds`` metrics summed per trial."""
-CONDITION = {"domain": "cartpole", "budget": 1000, "pretrain_size": 30, "pretrain_noise": 0.0,
-             "variant": "default"}
 
 
-def trial_config(algorithm: str, noise: float, seeds: int, steps: int | None) -> dict:
-    """The local preset's trial config of the CartPole condition at ``noise``, seeds 0..S-1."""
+def trial_config(domain: str, algorithm: str, noise: float, seeds: int, steps: int | None) -> dict:
+    """The local preset's trial config of ``domain``'s default condition at ``noise``
+    (its budget and pretraining size, no pretraining noise), seeds 0..S-1."""
+    from tune_configs.figures import domain_defaults
     from tune_configs.presets import get_preset
 
-    config = get_preset("local").trial_config({**CONDITION, "algorithm": algorithm, "noise": noise}, 0)
+    condition = {"domain": domain, "algorithm": algorithm, "noise": noise, **domain_defaults(domain),
+                 "pretrain_noise": 0.0, "variant": "default"}
+    config = get_preset("local").trial_config(condition, 0)
     if seeds > 1:
         config["lane_seeds"] = list(range(seeds))
     if steps is not None:
@@ -52,23 +63,28 @@ def trial_config(algorithm: str, noise: float, seeds: int, steps: int | None) ->
 
 def time_split(trial_dir: str) -> dict[str, float]:
     """Seconds per part of one trial folder's ``result.json``: the sums of ``time/*_seconds``
-    over its reports and seeds, ``window`` their windows, ``rows`` the reports."""
+    over its reports and seeds, ``window`` their windows, ``rows`` the reports, ``cpu`` the
+    last report's ``trial/cpu_seconds`` (NaN where the commit did not report it)."""
     totals = dict.fromkeys((*PARTS, "window"), 0.0)
     rows = 0
+    cpu = float("nan")
     with open(os.path.join(trial_dir, "result.json"), encoding="utf-8") as lines:
         for line in lines:
             row = json.loads(line)
             rows += 1
+            cpu = float(row.get("trial/cpu_seconds", float("nan")))
             reports = list(row["lanes"].values()) if "lanes" in row else [row]
             for report in reports:
                 for part in totals:
                     totals[part] += float(report.get(f"time/{part}_seconds", float("nan")))
     totals["rows"] = rows
+    totals["cpu"] = cpu
     return totals
 
 
 def run_trial(config: dict, storage: str, name: str) -> tuple[float, dict[str, float]]:
-    """Wall seconds of the experiment of one trial and the trial's :func:`time_split`."""
+    """Wall seconds of the experiment of one trial and the trial's :func:`time_split` (with
+    ``profile``: the trial's profile file, when one was written)."""
     from candere.tune.experiment import ExperimentSpec, run_experiment
     from tune_configs.presets import get_preset
 
@@ -82,7 +98,14 @@ def run_trial(config: dict, storage: str, name: str) -> tuple[float, dict[str, f
     if not outcome.ok:
         raise RuntimeError(f"{name}: the trial did not finish: {outcome.errors}")
     (trial_dir,) = glob.glob(os.path.join(storage, name, "*", "result.json"))
-    return wall, time_split(os.path.dirname(trial_dir))
+    split = time_split(os.path.dirname(trial_dir))
+    profiles = os.environ.get("CANDERE_PROFILE")
+    if profiles:  # the trainable names its profile by the trial id, which the trial's folder holds
+        folder = os.path.basename(os.path.dirname(trial_dir))
+        found = [f for f in glob.glob(os.path.join(profiles, "*.pyisession"))
+                 if os.path.basename(f)[: -len(".pyisession")] in folder]
+        split["profile"] = found[0] if found else ""
+    return wall, split
 
 
 def rows_check(hidden: tuple[int, ...] = (64, 64), rows: int = 20, trials: int = 20) -> None:
@@ -172,11 +195,15 @@ def main() -> None:
     docstring)."""
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--noises", default="0,0.3")
-    parser.add_argument("--seeds", default="1,10", help="seeds per trial, e.g. 1,10")
-    parser.add_argument("--algorithm", default="candere_coach")
+    parser.add_argument("--domains", default="cartpole")
+    parser.add_argument("--algorithms", default="candere_coach")
+    parser.add_argument("--noises", default="0.3")
+    parser.add_argument("--seeds", default="1,10", help="seeds per trial, e.g. 1,10,30")
     parser.add_argument("--steps", type=int, default=None, help="shorter trials (default: the preset's)")
     parser.add_argument("--storage", default=None, help="results root (default: a temporary folder)")
+    parser.add_argument("--profile", action="store_true",
+                        help="profile each trial's worker (pyinstrument) and print its stages")
+    parser.add_argument("--json", default=None, help="also write every trial's numbers to this file")
     parser.add_argument("--rows-check", action="store_true",
                         help="instead: print which row counts change a forward's rows (no trial)")
     parser.add_argument("--eval-only", action="store_true",
@@ -191,9 +218,13 @@ def main() -> None:
         return
     from candere.tune.cluster import connect
 
+    domains = args.domains.split(",")
+    algorithms = args.algorithms.split(",")
     noises = [float(n) for n in args.noises.split(",")]
     sizes = [int(s) for s in args.seeds.split(",")]
     storage = args.storage or tempfile.mkdtemp(prefix="bench-whole-trial-")
+    if args.profile:
+        os.environ["CANDERE_PROFILE"] = os.path.join(storage, "profiles")  # before Ray starts its workers
     print(f"load average at start: {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores); "
           f"storage {storage}", flush=True)
     start = time.perf_counter()
@@ -201,36 +232,59 @@ def main() -> None:
     ray_start = time.perf_counter() - start
     print(f"Ray start: {ray_start:.1f} s", flush=True)
     results = {}
-    for noise in noises:
-        for seeds in sizes:
-            config = trial_config(args.algorithm, noise, seeds, args.steps)
-            name = f"whole-{args.algorithm}-noise{noise:g}-S{seeds}"
-            wall, split = run_trial(config, storage, name)
-            results[noise, seeds] = wall, split
-            print(f"  {name}: {wall:.1f} s (load average now {os.getloadavg()[0]:.1f})", flush=True)
-    steps = trial_config(args.algorithm, 0.0, 1, args.steps)["steps"]
-    print(f"\nCartPole {args.algorithm}, local preset ({steps} steps, evaluation of 2 x 10 episodes "
-          f"every 1000 steps), seconds per trial (a batched trial: all its seeds):")
-    header = ["noise", "S", "whole", "experiment", *PARTS, "window rest", "outside steps"]
+    for domain in domains:
+        for algorithm in algorithms:
+            for noise in noises:
+                for seeds in sizes:
+                    config = trial_config(domain, algorithm, noise, seeds, args.steps)
+                    name = f"whole-{domain}-{algorithm}-noise{noise:g}-S{seeds}"
+                    wall, split = run_trial(config, storage, name)
+                    results[domain, algorithm, noise, seeds] = wall, split
+                    print(f"  {name}: {wall:.1f} s wall, {split['cpu']:.1f} s CPU "
+                          f"(load average now {os.getloadavg()[0]:.1f})", flush=True)
+    print("\nLocal preset, seconds per trial (a batched trial: all its seeds):")
+    header = ["domain", "algorithm", "noise", "S", "whole", "experiment", "CPU", *PARTS, "window rest",
+              "outside steps"]
     print("| " + " | ".join(header) + " |")
     print("|" + "---|" * len(header))
-    for (noise, seeds), (wall, split) in results.items():
+    for (domain, algorithm, noise, seeds), (wall, split) in results.items():
         measured = split["setup"] + split["window"] + split["report"]
         rest = split["window"] - sum(split[p] for p in ("env", "update", "filter", "eval"))
-        cells = [f"{noise:.0%}", str(seeds), f"{ray_start + wall:.1f}", f"{wall:.1f}",
-                 *(f"{split[p]:.1f}" for p in PARTS), f"{rest:.1f}", f"{wall - measured:.1f}"]
+        cells = [domain, algorithm, f"{noise:.0%}", str(seeds), f"{ray_start + wall:.1f}", f"{wall:.1f}",
+                 f"{split['cpu']:.1f}", *(f"{split[p]:.1f}" for p in PARTS), f"{rest:.1f}",
+                 f"{wall - measured:.1f}"]
         print("| " + " | ".join(cells) + " |")
+    if args.profile:
+        from trial_stages import ORDER, stage_seconds
+
+        print("\nWhere the trial thread's time goes (pyinstrument, seconds; share of the profile):")
+        print("| domain | algorithm | S | " + " | ".join(ORDER) + " | profiled |")
+        print("|" + "---|" * (len(ORDER) + 4))
+        for (domain, algorithm, _noise, seeds), (_, split) in results.items():
+            if not split.get("profile"):
+                continue
+            stages = stage_seconds(split["profile"])
+            split["stages"] = stages
+            total = stages["total"] or float("nan")
+            cells = [f"{stages[s]:.1f} ({stages[s] / total:.0%})" for s in ORDER]
+            print(f"| {domain} | {algorithm} | {seeds} | " + " | ".join(cells)
+                  + f" | {stages['total']:.1f} |")
     print()
-    for noise in noises:
-        if (noise, 1) in results and (noise, 10) in results:
-            one, ten = results[noise, 1][0], results[noise, 10][0]
-            eval_share = results[noise, 10][1]["eval"] / ten
-            print(f"noise {noise:.0%}: 10 seeds / 1 seed, whole (Ray start included): "
-                  f"{(ray_start + ten) / (ray_start + one):.2f}x; experiments alone: {ten / one:.2f}x "
-                  f"(target <= 2.5x); evaluation {eval_share:.1%} of the 10-seed experiment "
-                  f"(target < 15%), {results[noise, 1][1]['eval'] / one:.1%} of the 1-seed one")
+    for (domain, algorithm, noise, seeds), (wall, split) in results.items():
+        one = results.get((domain, algorithm, noise, 1))
+        if seeds > 1 and one is not None:
+            whole = (ray_start + wall) / (ray_start + one[0])
+            print(f"{domain} {algorithm} {noise:.0%}: {seeds} seeds / 1 seed, whole (Ray start included): "
+                  f"{whole:.2f}x; experiments alone: {wall / one[0]:.2f}x; "
+                  f"CPU: {split['cpu'] / one[1]['cpu']:.2f}x; CPU per seed {split['cpu'] / seeds:.1f} s")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as out:
+            json.dump([{"domain": d, "algorithm": a, "noise": n, "seeds": k, "ray_start": ray_start,
+                        "wall": w, **{key: v for key, v in sp.items() if key != "profile"}}
+                       for (d, a, n, k), (w, sp) in results.items()], out, indent=1)
     print(f"load average at end: {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # trial_stages beside this file
     sys.exit(main())

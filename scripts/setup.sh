@@ -21,7 +21,7 @@
 # CANDERE_CONSTRAINTS change. The extras:
 # test, cluster (ray[default]), teach (the teaching page) and track (tensorboard, mlflow, wandb
 # for --logger: about 40 s and 310 MB more on a fresh environment) and search (optuna, for
-# python -m candere.tune search).
+# python -m candere.tune search) and bench (pyinstrument, for bench/bench_whole_trial.py --profile).
 # The browser test of the teaching page needs Debian's chromium (/usr/bin/chromium): as root it
 # is installed with apt-get when missing (Playwright drives it; `playwright install` cannot
 # download browsers here).
@@ -57,7 +57,7 @@ if [[ ! -f "$stamp" || "$(cat "$stamp")" != "$want" ]]; then
     "$py" scripts/package_constraints.py "$constraints" "$venv/.candere-constraints.txt"
     pins=(-c "$venv/.candere-constraints.txt")
   fi
-  "$py" -m pip install -q -e ".[test,cluster,teach,track,search]" ${pins[@]+"${pins[@]}"}
+  "$py" -m pip install -q -e ".[test,cluster,teach,track,search,bench]" ${pins[@]+"${pins[@]}"}
   echo "$want" > "$stamp"
 fi
 if [[ ! -x /usr/bin/chromium && $(id -u) == 0 ]] && command -v apt-get >/dev/null; then

@@ -50,6 +50,26 @@ def cached_teacher(domain: str) -> Teacher:
     return Teacher.load(domain)
 
 
+PROFILE_ENV = "CANDERE_PROFILE"
+"""Environment variable: a folder where every trial writes a pyinstrument profile of its
+worker's trial thread, from building the run to its end (``<trial id>.pyisession``;
+``bench/bench_whole_trial.py --profile`` reads them). Unset: no profiling."""
+
+
+def start_profiler():
+    """A started ``pyinstrument.Profiler`` when :data:`PROFILE_ENV` is set, else ``None``."""
+    if not os.environ.get(PROFILE_ENV):
+        return None
+    try:
+        from pyinstrument import Profiler
+    except ImportError as error:
+        raise RuntimeError(f"{PROFILE_ENV} is set but pyinstrument is not installed "
+                           "(pip install -e '.[bench]')") from error
+    profiler = Profiler(interval=0.002)
+    profiler.start()
+    return profiler
+
+
 def trial_threads(trainable: tune.Trainable) -> int:
     """Torch threads for a trial: its CPU share (at least 1)."""
     try:
@@ -71,6 +91,7 @@ class CandereTrainable(tune.Trainable):
         from candere.runs.batched import BatchedRun
         from candere.runs.run import Run
 
+        self._profiler = start_profiler()
         self._cpu_start = time.process_time()
         """The worker's CPU seconds when this trial began (``trial/cpu_seconds`` counts from it)."""
         self.run_config, orchestration = split_config(config)
@@ -142,7 +163,14 @@ class CandereTrainable(tune.Trainable):
         return True
 
     def cleanup(self) -> None:
-        """Close the run's environment."""
+        """Close the run's environment (and write the trial's profile, :func:`start_profiler`)."""
+        profiler = getattr(self, "_profiler", None)
+        if profiler is not None:
+            profiler.stop()
+            folder = Path(os.environ[PROFILE_ENV])
+            folder.mkdir(parents=True, exist_ok=True)
+            profiler.last_session.save(str(folder / f"{self.trial_id or 'trial'}.pyisession"))
+            self._profiler = None
         run = getattr(self, "run", None)
         if run is not None:
             if hasattr(run, "close"):
