@@ -374,3 +374,43 @@ def test_stacked_update_of_a_lanes_batch_equals_that_of_the_list():
         np.testing.assert_array_equal(from_list.loss, from_lanes.loss)
         for a, b in zip(twins[0].params, twins[1].params, strict=True):
             assert torch.equal(a, b)
+
+
+@pytest.mark.parametrize(("loss", "gamma"), [("cross_entropy", 2.0), ("focal", 2.0), ("focal", 0.0),
+                                             ("focal", 0.5)])
+def test_written_out_pretraining_gradient_equals_autograd(loss, gamma):
+    """The stacked pretraining's mean loss and logits gradient against autograd through the
+    single-seed loss (classifier_loss_per_sample), seed by seed."""
+    from candere.filters.classifier import _mean_loss_and_gradient, classifier_loss_per_sample
+
+    rng = np.random.default_rng(5)
+    logits = torch.tensor(rng.normal(size=(3, 8, 2)) * 3, dtype=torch.float32)
+    labels = rng.choice([-1, 1], size=(3, 8))
+    target = torch.as_tensor((labels > 0).astype(np.int64))[:, :, None]
+    alphas = torch.tensor([[0.2, 0.8], [0.5, 0.5], [0.9, 0.1]])
+    per_pair_alpha = None if loss == "cross_entropy" else alphas.gather(1, target[:, :, 0])
+    means, grad = _mean_loss_and_gradient(logits, target, per_pair_alpha, gamma)
+    for k in range(3):
+        z = logits[k].clone().requires_grad_(True)
+        single = classifier_loss_per_sample(z, torch.as_tensor(labels[k]), loss,
+                                            alphas[k] if loss == "focal" else None, gamma).mean()
+        single.backward()
+        assert means[k].item() == pytest.approx(single.item(), rel=1e-6)
+        torch.testing.assert_close(grad[k], z.grad, rtol=1e-5, atol=1e-7)
+
+
+@pytest.mark.parametrize("domain", ["cartpole", "doorkey"])
+def test_stacked_pretraining_follows_each_seeds_own_pretraining(domain):
+    """Seed k of a batch draws its pretraining minibatches from its own stream (the stream ends
+    where it ends alone) and ends with the classifier it trains alone, within float32."""
+    config = RunConfig.from_dict({"domain": domain, "algorithm": "candere_coach", "noise": 0.3,
+                                  "classifier_pretrain_epochs": 3, "actor_hidden": (16,), "batch_size": 8})
+    batched = BatchedRun(config, [4, 5])
+    for k, seed in enumerate([4, 5]):
+        alone = Run(RunConfig.from_dict({**config.to_dict(), "seed": seed}))
+        lane = batched.lanes[k]
+        assert lane.rngs["pretrain"].bit_generator.state == alone.rngs["pretrain"].bit_generator.state
+        assert lane.pretrain_losses == pytest.approx(alone.pretrain_losses, rel=1e-4)
+        for mine, theirs in zip(lane.noise_filter.classifier.parameters(),
+                                alone.noise_filter.classifier.parameters(), strict=True):
+            torch.testing.assert_close(mine, theirs, rtol=1e-4, atol=1e-5)

@@ -151,11 +151,12 @@ def pretrain_stacked_classifiers(
     ``states`` ``(S, n, obs_dim)``, ``actions`` and ``labels`` ``(S, n)``: each seed's own
     pretraining pairs (the same count ``n`` for every seed). Each epoch, seed ``k`` shuffles
     its pairs with ``rngs[k]``, one ``permutation(n)`` as alone, so its minibatches hold the
-    pairs they would hold alone; one stacked forward, the sum of the seeds' mean losses and one
-    Adam step over the stacked weights then train every seed (Adam is elementwise, so slice
-    ``k`` follows seed ``k``'s own Adam). The stacked matrix products sum in another order
-    than a single network's, so the weights agree with :func:`pretrain_classifier`'s up to
-    float32 rounding. The trained weights are written back into ``classifiers``.
+    pairs they would hold alone; one stacked forward, the gradient of the sum of the seeds'
+    mean losses (written out, :func:`_mean_loss_and_gradient`) and one fused Adam step over the
+    stacked weights then train every seed (Adam is elementwise, so slice ``k`` follows seed
+    ``k``'s own Adam). The stacked products and the fused step round in another order than a
+    single network's, so the weights agree with :func:`pretrain_classifier`'s up to float32
+    rounding (tests/test_batched.py). The trained weights are written back into ``classifiers``.
     """
     from candere.networks import StackedMLP
 
@@ -166,35 +167,59 @@ def pretrain_stacked_classifiers(
     s, n = np.shape(labels)
     if len(classifiers) != s or len(rngs) != s:
         raise ValueError(f"{len(classifiers)} classifiers and {len(rngs)} generators for {s} seeds of pairs")
+    if epochs == 0:
+        return [[] for _ in range(s)]
     network = StackedMLP([c.net for c in classifiers])
-    params = network.ordered_parameters()
-    optimizer = torch.optim.Adam(params, lr=lr, foreach=True)
+    optimizer = torch.optim.Adam(network.ordered_parameters(), lr=lr, fused=True)
     n_actions = classifiers[0].n_actions
     inputs = torch.cat([torch.as_tensor(states, dtype=torch.float32),
                         F.one_hot(torch.as_tensor(actions, dtype=torch.long), n_actions).to(torch.float32)],
                        dim=2)  # (S, n, obs_dim + n_actions)
     classes = labels_to_classes(torch.as_tensor(labels, dtype=torch.long))  # (S, n)
-    if loss == "focal":
-        alpha = torch.stack([class_balance_alpha(lane) for lane in np.asarray(labels)])  # (S, 2)
+    alpha = (torch.stack([class_balance_alpha(lane) for lane in np.asarray(labels)])  # (S, 2)
+             if loss == "focal" else None)
     rows = torch.arange(s)[:, None]
     totals = torch.zeros(epochs, s, dtype=torch.float64)
-    for epoch in range(epochs):
-        order = torch.as_tensor(np.stack([rng.permutation(n) for rng in rngs]))  # (S, n)
-        for start in range(0, n, batch_size):
-            idx = order[:, start : start + batch_size]
-            logits = network(inputs[rows, idx])  # (S, b, 2)
-            target = classes[rows, idx]
-            if loss == "cross_entropy":
-                # the single network's call on the (S * b, 2) rows: the same arithmetic per pair
-                per_sample = F.cross_entropy(logits.reshape(-1, 2), target.reshape(-1),
-                                             reduction="none").reshape(target.shape)
-            else:
-                log_p = F.log_softmax(logits, dim=2).gather(2, target[:, :, None]).squeeze(2)
-                per_sample = -alpha[rows, target] * (1.0 - log_p.exp()) ** focal_gamma * log_p
-            batch_loss = per_sample.mean(dim=1)  # (S,)
-            optimizer.zero_grad()
-            batch_loss.sum().backward()
-            optimizer.step()
-            totals[epoch] += batch_loss.detach().double() * idx.shape[1]
+    with torch.no_grad():
+        for epoch in range(epochs):
+            order = torch.as_tensor(np.stack([rng.permutation(n) for rng in rngs]))  # (S, n)
+            for start in range(0, n, batch_size):
+                idx = order[:, start : start + batch_size]
+                logits, layer_inputs = network.forward_saving(inputs[rows, idx])  # (S, b, 2)
+                target = classes[rows, idx][:, :, None]
+                batch_loss, grad = _mean_loss_and_gradient(
+                    logits, target, None if alpha is None else alpha[rows, target[:, :, 0]], focal_gamma)
+                network.backward(layer_inputs, grad)
+                optimizer.step()
+                totals[epoch] += batch_loss.double() * idx.shape[1]
     network.copy_to([c.net for c in classifiers])
     return (totals / n).T.tolist()
+
+
+def _mean_loss_and_gradient(logits: torch.Tensor, target: torch.Tensor, alpha: torch.Tensor | None,
+                            gamma: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Each seed's mean per-pair loss ``(S,)`` over its ``b`` pairs and that mean's gradient
+    with respect to ``logits`` ``(S, b, 2)``; ``target`` ``(S, b, 1)`` class indices.
+
+    ``alpha`` ``None``: cross entropy, ``-log p_c``. Otherwise the focal loss
+    ``-alpha (1 - p_c)^gamma log p_c`` (:func:`focal_loss_per_sample`; ``alpha`` ``(S, b)``
+    each pair's class weight). Both are functions of ``l = log p_c``, and
+    ``dl / dz = onehot(c) - softmax(z)``; the focal loss's ``dL / dl`` is
+    ``-alpha ((1 - p)^gamma - gamma (1 - p)^(gamma - 1) p l)``.
+    """
+    log_probs = F.log_softmax(logits, dim=2)
+    picked = log_probs.gather(2, target).squeeze(2)  # (S, b): l = log p_c
+    if alpha is None:
+        per_pair = -picked
+        slope = torch.full_like(picked, -1.0)
+    else:
+        p = picked.exp()
+        rest = 1.0 - p
+        per_pair = -alpha * rest ** gamma * picked
+        slope = -alpha * rest ** gamma
+        if gamma != 0.0:
+            slope = slope + alpha * gamma * rest ** (gamma - 1.0) * p * picked
+    b = logits.shape[1]
+    grad = -log_probs.exp() * slope[:, :, None]
+    grad.scatter_add_(2, target, slope[:, :, None])
+    return per_pair.mean(dim=1), grad.div_(b)

@@ -325,7 +325,8 @@ class StackedTamer(_StackedWindowLearner):
         events = t["events"]
         losses = (t["trace"] * error ** 2).sum(dim=1) / events
         per_event = events if events.dim() == 0 else events[:, None]
-        grad = torch.zeros_like(outputs).scatter_(2, actions, (2.0 * t["trace"] * error / per_event)[:, :, None])
+        slope = (2.0 * t["trace"] * error / per_event)[:, :, None]
+        grad = torch.zeros_like(outputs).scatter_(2, actions, slope)
         self.network.backward(inputs, grad)
         self.optimizer.step()
         return LanesUpdateResult(losses.cpu().numpy(), np.full(losses.shape[0], np.nan))

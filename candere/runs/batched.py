@@ -206,7 +206,8 @@ class BatchedRun:
                       for k, lane in enumerate(self.lanes))
         experts = [None] * len(self.lanes)
         if self.lanes[0].channel.asks_now:  # every lane's channel asks at the same steps
-            experts = np.asarray(self.lanes[0].teacher.act(np.stack([lane.obs for lane in self.lanes]))).tolist()
+            observations = np.stack([lane.obs for lane in self.lanes])
+            experts = np.asarray(self.lanes[0].teacher.act(observations)).tolist()
         due = [lane._record_step(inputs[k], action, log_prob, experts[k])
                for k, (lane, (action, log_prob)) in enumerate(zip(self.lanes, chosen, strict=True))]
         self._clock.lap("env", start)
