@@ -239,6 +239,7 @@ def main() -> None:
                     config = trial_config(domain, algorithm, noise, seeds, args.steps)
                     name = f"whole-{domain}-{algorithm}-noise{noise:g}-S{seeds}"
                     wall, split = run_trial(config, storage, name)
+                    split["steps"] = int(config["steps"])
                     results[domain, algorithm, noise, seeds] = wall, split
                     print(f"  {name}: {wall:.1f} s wall, {split['cpu']:.1f} s CPU "
                           f"(load average now {os.getloadavg()[0]:.1f})", flush=True)

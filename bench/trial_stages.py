@@ -35,7 +35,8 @@ STAGES: tuple[tuple[str, Callable[[str, str], bool]], ...] = (
         "gymnasium" in p or "minigrid" in p or "cartpole_vector" in p) or f.endswith("._start_episode")),
     ("teacher and channel", lambda f, p: "candere/feedback/channel.py" in p or "candere/teachers" in p
         or "candere/feedback/noise" in p),
-    ("buffer", lambda f, p: "candere/feedback/buffer.py" in p or f.endswith(("._sample_index", "._sample_batch"))),
+    ("buffer", lambda f, p: "candere/feedback/buffer.py" in p
+        or f.endswith(("._sample_index", "._sample_batch"))),
     ("classifier", lambda f, p: "candere/filters" in p or f.startswith("StackedClassifier.")),
     ("actor", lambda f, p: "candere/learners" in p or "candere/networks.py" in p),
 )
