@@ -21,7 +21,8 @@ from pathlib import Path
 
 from candere.config import RunConfig
 
-ORCHESTRATION_KEYS = ("report_every", "variant", "overrides", "lane_seeds", "device", "search")
+ORCHESTRATION_KEYS = ("report_every", "variant", "overrides", "lane_seeds", "device", "search",
+                      "race")
 """Tune config keys that are not run settings: ``report_every`` = environment steps per
 Tune iteration (default: the run's ``eval_every``); ``variant`` = the name of the reading
 whose settings the config already holds (``tune_configs.variants``), a label for analysis;
@@ -31,7 +32,8 @@ config (``tune_configs.overrides``; ``""`` for none), a label for analysis as we
 first equals ``seed``); ``device`` = where the (stacked) networks live, ``cpu`` (default),
 ``cuda`` or ``auto``; ``search`` = the sampled point ``{knob: value}`` of a searched trial
 (:mod:`candere.tune.equal_budget`), whose settings the config already holds, a label for
-analysis."""
+analysis; ``race`` = the id of the search trial whose configuration a race trial reruns
+(:mod:`candere.tune.race`), a label as well."""
 DONE = "done"
 """Result key the trainable sets to ``True`` on the report that reaches the planned steps."""
 

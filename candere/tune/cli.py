@@ -8,6 +8,7 @@
     python -m candere.tune paper_figures --preset paper --address auto --storage s3://bucket/candere
     python -m candere.tune search fig:all_plot --panel domain=cartpole --panel noise=0.4 --trials 160
                                                          # tune each algorithm at equal budget
+    python -m candere.tune race results/search-...       # rerun its top 3 per algorithm on 30 seeds
 
 Results go to ``<storage>/<grid alias>-<preset>/`` (default storage ``./results``). Running
 the same command again resumes that experiment: unfinished and errored trials continue
@@ -358,6 +359,10 @@ def main(argv: list[str] | None = None, *, trainable: type | None = None) -> int
         from candere.tune.search import search_command
 
         return search_command(argv[1:])
+    if argv[:1] == ["race"]:
+        from candere.tune.race import race_command
+
+        return race_command(argv[1:])
     args = build_parser().parse_args(argv)
     try:
         return run(args, trainable)
