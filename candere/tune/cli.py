@@ -123,6 +123,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "appendix: linear2 = one hidden layer of 1024 (classifier 64), hidden2 = "
                         "2x1024 (classifier 64x64), both batch 256; settings as --set gives "
                         "them (an explicit --set of the same key wins)")
+    parser.add_argument("--tuned", action="store_true",
+                        help="run each condition that has a stored pick (tune_configs/tuned/"
+                        "<domain>.json) at its pick's settings and list those without one (not "
+                        "run); its own experiment, <grid>-<preset>-tuned-<8 hex of the picks>")
     parser.add_argument("--dry-run", action="store_true",
                         help="print the trials (one JSON config per line) and exit")
     parser.add_argument("--ray-temp-dir", default=None,
@@ -168,13 +172,15 @@ over 255 bytes, and a searched configuration's ``--set`` values alone can exceed
 
 
 def full_experiment_name(alias: str, preset: str, overrides: dict, seeds: tuple[int, ...] | None,
-                         only: dict[str, list[str]]) -> str:
-    """The experiment folder a command runs: ``<grid>-<preset>[-set-...][-seeds...][-only-...]``
-    (``fig_all_plot-local-seeds0-9-only-domain=cartpole``). A name longer than
-    :data:`MAX_EXPERIMENT_NAME` bytes names its overrides by a hash of their label
-    (:func:`tune_configs.overrides.overrides_suffix`), so that it stays a valid folder name."""
+                         only: dict[str, list[str]], tuned: str = "") -> str:
+    """The experiment folder a command runs:
+    ``<grid>-<preset>[-tuned-...][-set-...][-seeds...][-only-...]``
+    (``fig_all_plot-local-seeds0-9-only-domain=cartpole``); ``tuned`` is the ``--tuned``
+    suffix (:func:`tuned_trials`). A name longer than :data:`MAX_EXPERIMENT_NAME` bytes names
+    its overrides by a hash of their label (:func:`tune_configs.overrides.overrides_suffix`),
+    so that it stays a valid folder name."""
     def name(hashed: bool) -> str:
-        return (experiment_name(alias, preset) + overrides_suffix(overrides, hashed)
+        return (experiment_name(alias, preset) + tuned + overrides_suffix(overrides, hashed)
                 + seeds_suffix(seeds) + subset_suffix(only))
 
     full = name(hashed=False)
@@ -183,8 +189,9 @@ def full_experiment_name(alias: str, preset: str, overrides: dict, seeds: tuple[
 
 def experiment_of(argv: list[str]) -> str:
     """The experiment folder name ``python -m candere.tune ARGV`` runs or resumes, without
-    resolving its trials (``scripts/main.sh`` hands it to ``python -m analysis``);
-    :class:`InputError` for a bad grid, preset, ``--set``, ``--seeds`` or ``--only``."""
+    resolving its trials unless ``--tuned`` is given (``scripts/main.sh`` hands it to
+    ``python -m analysis``); :class:`InputError` for a bad grid, preset, ``--set``,
+    ``--seeds``, ``--only`` or ``--tuned``."""
     from tune_configs.grids import get_grid
 
     args = build_parser().parse_args(argv)
@@ -194,7 +201,60 @@ def experiment_of(argv: list[str]) -> str:
     except ValueError as error:
         raise InputError(str(error)) from None
     seeds = parse_seeds(args.seeds) if args.seeds else None
-    return full_experiment_name(alias, args.preset, overrides, seeds, parse_only(args.only))
+    only = parse_only(args.only)
+    suffix = ""
+    if args.tuned:
+        check_tuned_alone(args)
+        grid, preset, trials = resolve_trials(args.name, args.preset, seeds, None, only)
+        suffix = tuned_trials(grid, preset, trials, out=None)[1]
+    return full_experiment_name(alias, args.preset, overrides, seeds, only, suffix)
+
+
+def check_tuned_alone(args: argparse.Namespace) -> None:
+    """:class:`InputError` if ``--tuned`` comes with ``--set`` or ``--size``: a pick's settings
+    are the overrides of its condition, and one setting would have two values."""
+    if args.tuned and (args.set or args.size):
+        given = "--set" if args.set else "--size"
+        raise InputError(f"--tuned with {given}: each condition runs at its stored pick's "
+                         "settings; run the pick with --set instead, or drop " + given)
+
+
+def tuned_trials(grid, preset, trials: list[dict], out: TextIO | None = sys.stderr,
+                 ) -> tuple[list[dict], str]:
+    """``--tuned``: the ``trials`` whose condition has a stored pick
+    (:func:`tune_configs.tuned.apply_picks`), at the pick's settings, and the experiment
+    suffix ``-tuned-<8 hex digits naming the picks>``; prints to ``out`` (``None``: silent)
+    how many conditions run at their picks and each condition without one (not run).
+    :class:`InputError` if the store cannot be read, no selected condition has a pick, or a
+    pick's settings are not a valid trial."""
+    from candere.trials.configs import condition_summary, split_config
+    from tune_configs.tuned import PickError, apply_picks, load_picks, picks_digest
+
+    try:
+        picks = load_picks()
+    except PickError as error:
+        raise InputError(f"--tuned: {error}") from None
+    tuned, missing, used = apply_picks(trials, picks)
+    if not tuned:
+        have = sorted({f"{p.domain} {p.noise:g}" for p in picks.values()})
+        raise InputError(f"--tuned: none of the {len(missing)} selected conditions of {grid.name} "
+                         f"has a stored pick (tune_configs/tuned/); picks exist at: "
+                         f"{', '.join(have) or 'none'}")
+    for config in tuned:
+        try:
+            split_config(config)
+        except (ValueError, TypeError) as error:
+            raise InputError(f"--tuned: the stored pick of {condition_summary(config)}: {error}") from None
+    if out is not None:
+        print(f"--tuned: {len(used)} conditions at their stored picks (tune_configs/tuned/), "
+              f"{len(missing)} without one, not run", file=out)
+        for condition in missing:
+            print(f"  no pick, not run: {json.dumps(condition)}", file=out)
+        for pick in used:
+            if pick.preset != preset.name:
+                print(f"warning: the pick of {pick.algorithm} at {pick.domain} {pick.noise:g} was "
+                      f"tuned at the {pick.preset} preset, run here at {preset.name}", file=out)
+    return tuned, f"-tuned-{picks_digest(used)}"
 
 
 def list_grids(out: TextIO | None = None, size: str | None = None) -> None:
@@ -278,7 +338,11 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
     except OverrideError as error:
         raise InputError(str(error)) from None
     only = parse_only(args.only)
+    check_tuned_alone(args)
     grid, preset, trials = resolve_trials(args.name, args.preset, seeds, overrides, only)
+    tuned = ""
+    if args.tuned:
+        trials, tuned = tuned_trials(grid, preset, trials)
     try:
         check_noise_models(trials)
     except PreflightError as error:
@@ -299,7 +363,8 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
     if args.dry_run:
         for config in trials:
             print(json.dumps(config))
-        shown = f" with overrides {overrides_label(overrides)}" if overrides else ""
+        shown = (f" with overrides {overrides_label(overrides)}" if overrides
+                 else " at their stored picks" if tuned else "")
         print(f"{len(trials)} trials{shown}, about "
               f"{grid_cpu_hours(trials, args.cpus_per_trial):.2f} CPU-hours", file=sys.stderr)
         return EXIT_OK
@@ -309,7 +374,7 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
             raise InputError(f"--{option.replace('_', '-')} must be >= 1, got {value}")
     if args.max_failures < 0:
         raise InputError(f"--max-failures must be >= 0, got {args.max_failures}")
-    name = full_experiment_name(grid.alias, preset.name, overrides, seeds, only)
+    name = full_experiment_name(grid.alias, preset.name, overrides, seeds, only, tuned)
     if "://" not in args.storage and not os.path.isabs(args.storage) and (
             "runtime_resources" in os.getcwd()):
         print(f"warning: --storage {args.storage} is relative to a Ray job's temporary working "
