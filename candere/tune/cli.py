@@ -206,7 +206,7 @@ def experiment_of(argv: list[str]) -> str:
     if args.tuned:
         check_tuned_alone(args)
         grid, preset, trials = resolve_trials(args.name, args.preset, seeds, None, only)
-        suffix = tuned_trials(grid, preset, trials, out=None)[1]
+        suffix = tuned_trials(grid, preset, trials, quiet=True)[1]
     return full_experiment_name(alias, args.preset, overrides, seeds, only, suffix)
 
 
@@ -219,8 +219,7 @@ def check_tuned_alone(args: argparse.Namespace) -> None:
                          "settings; run the pick with --set instead, or drop " + given)
 
 
-def tuned_trials(grid, preset, trials: list[dict], out: TextIO | None = sys.stderr,
-                 ) -> tuple[list[dict], str]:
+def tuned_trials(grid, preset, trials: list[dict], quiet: bool = False) -> tuple[list[dict], str]:
     """``--tuned``: the ``trials`` whose condition has a stored pick
     (:func:`tune_configs.tuned.apply_picks`), at the pick's settings, and the experiment
     suffix ``-tuned-<8 hex digits naming the picks>``; prints to ``out`` (``None``: silent)
@@ -245,7 +244,8 @@ def tuned_trials(grid, preset, trials: list[dict], out: TextIO | None = sys.stde
             split_config(config)
         except (ValueError, TypeError) as error:
             raise InputError(f"--tuned: the stored pick of {condition_summary(config)}: {error}") from None
-    if out is not None:
+    if not quiet:
+        out = sys.stderr
         print(f"--tuned: {len(used)} conditions at their stored picks (tune_configs/tuned/), "
               f"{len(missing)} without one, not run", file=out)
         for condition in missing:
