@@ -12,6 +12,10 @@
 #   PRESET   smoke | local | paper (default local: the main job is 8 seed-batched trials,
 #            0.24 CPU-hours by the cost model)
 #   STORAGE  where results go (default ./results); rerunning resumes an interrupted grid
+#   TUNED    1: run each condition that has a stored pick at its pick (tune_configs/tuned/,
+#            `--tuned`; the main job's CartPole panels: each algorithm at its best) and draw the
+#            figure from those runs, reading the picks from the stored searches they come from
+#            (unpacked into STORAGE/searches/); default: the hand-set defaults
 #   OUT      where the figures, table and report go (default ./figures)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -30,6 +34,7 @@ storage=${STORAGE:-results}
 args=("$grid" --preset "$preset")
 for filter in $only; do args+=(--only "$filter"); done
 [[ -n "$seeds" ]] && args+=(--seeds "$seeds")
+[[ "${TUNED:-}" == 1 ]] && args+=(--tuned)
 "$py" -m candere.tune "${args[@]}" --storage "$storage"
 name=$("$py" -c 'import sys; from candere.tune.cli import experiment_of; print(experiment_of(sys.argv[1:]))' "${args[@]}")
 experiment="$storage/$name"
@@ -37,7 +42,19 @@ figures="${OUT:-figures}/$name"
 # A figure's grid draws that figure only; other grids draw what their results hold.
 labels=()
 case "$grid" in fig:*|fig_*) labels=(--labels "$grid") ;; esac
-"$py" -m analysis "$experiment" --out "$figures" ${labels[@]+"${labels[@]}"}
+tuned=()
+if [[ "${TUNED:-}" == 1 ]]; then
+  searches=""
+  mkdir -p "$storage/searches"
+  while IFS=$'\t' read -r archive search; do
+    [[ -d "$storage/searches/$search" ]] ||
+      tar -xzf "$archive" -C "$storage/searches" --wildcards '*/params.json' '*/result.json'
+    searches+="${searches:+,}$storage/searches/$search"
+  done < <("$py" -c 'import sys; from candere.tune.cli import tuned_sources
+for archive, search in tuned_sources(sys.argv[1:]): print(f"{archive}\t{search}")' "${args[@]}")
+  tuned=(--tuned "$searches")
+fi
+"$py" -m analysis "$experiment" --out "$figures" ${labels[@]+"${labels[@]}"} ${tuned[@]+"${tuned[@]}"}
 echo
 case "$grid" in
   fig:*|fig_*) echo "figure: $figures/${grid//:/_}.png" ;;

@@ -10,6 +10,7 @@ import pytest
 
 from candere.trials.lanes import trial_seeds
 from candere.tune import cli
+from tests.test_tune_ray import ROOT
 from tune_configs.tuned import PickError, apply_picks, load_picks, pick_for
 
 # The stored picks at CartPole 40 %, written by hand from tune_configs/tuned/cartpole.json
@@ -114,3 +115,33 @@ def test_a_pick_file_that_is_not_one_is_refused(tmp_path):
         {"domain": "doorkey", "picks": {"0.3": {"deep_coach": {"settings": {"budget": 9}}}}}))
     with pytest.raises(PickError, match="budget is a condition key"):
         load_picks(tmp_path)
+
+
+def test_the_stored_picks_are_the_bests_of_the_stored_searches_they_name(tmp_path):
+    """Each pick chosen by its search is that search's best (``python -m analysis --tuned``
+    reads the same labels from the archives), at the commit and with the score it names."""
+    import tarfile
+
+    from analysis.search_study import search_table, tuned_labels
+    from candere.tune.cli import tuned_sources
+
+    argv = ["fig:all_plot", "--tuned", "--only", "domain=cartpole"]
+    sources = tuned_sources(argv)
+    assert len(sources) == 2
+    folders = []
+    for archive, search in sources:
+        with tarfile.open(ROOT / archive) as tar:
+            members = [m for m in tar.getmembers() if m.name.endswith(("params.json", "result.json"))]
+            safe = {"filter": "data"} if hasattr(tarfile, "data_filter") else {}
+            tar.extractall(tmp_path, members=members, **safe)
+        folders.append(tmp_path / search)
+    picks = load_picks()
+    assert tuned_labels(folders) == {(a, d, n): p.label for (d, n, a), p in picks.items()}
+    for folder in folders:
+        table = search_table(folder).set_index("trial_id")
+        for pick in picks.values():
+            if pick.provenance["search"] == folder.name:
+                row = table.loc[pick.provenance["search_trial"]]
+                assert row["score"] == pytest.approx(pick.provenance["tuning_score"])
+                assert json.loads(row["settings"]) == pick.settings
+
