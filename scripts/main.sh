@@ -44,14 +44,23 @@ labels=()
 case "$grid" in fig:*|fig_*) labels=(--labels "$grid") ;; esac
 tuned=()
 if [[ "${TUNED:-}" == 1 ]]; then
+  # the stored searches the picks come from: python -m analysis --tuned reads their bests
+  sources=$("$py" -c 'import sys
+from candere.tune.cli import tuned_sources
+from candere.tune.selection import InputError
+try:
+    rows = tuned_sources(sys.argv[1:])
+except InputError as error:
+    sys.exit(f"error: {error}")
+for archive, search in rows:
+    print(f"{archive}\t{search}")' "${args[@]}")
   searches=""
   mkdir -p "$storage/searches"
   while IFS=$'\t' read -r archive search; do
     [[ -d "$storage/searches/$search" ]] ||
       tar -xzf "$archive" -C "$storage/searches" --wildcards '*/params.json' '*/result.json'
     searches+="${searches:+,}$storage/searches/$search"
-  done < <("$py" -c 'import sys; from candere.tune.cli import tuned_sources
-for archive, search in tuned_sources(sys.argv[1:]): print(f"{archive}\t{search}")' "${args[@]}")
+  done <<< "$sources"
   tuned=(--tuned "$searches")
 fi
 "$py" -m analysis "$experiment" --out "$figures" ${labels[@]+"${labels[@]}"} ${tuned[@]+"${tuned[@]}"}
