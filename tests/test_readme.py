@@ -65,7 +65,7 @@ def test_every_grid_and_preset_the_readme_names_exists():
     names = re.findall(r"python -m candere\.tune ([\w:]+)", README)
     assert names, "no grid named"
     for name in names:
-        if name not in ("list", "search"):  # the two subcommands; every other name is a grid
+        if name not in ("list", "search", "race"):  # the subcommands; every other name is a grid
             get_grid(name)  # raises for an unknown name or alias
     for preset in re.findall(r"--preset (\w+)", README) + re.findall(r"`(\w+)` \(\d+ seeds?,", README):
         assert preset in presets(), preset
