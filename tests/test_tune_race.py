@@ -3,6 +3,7 @@ hand-built search and race, bad input before Ray, and a tiny real race run and r
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -25,11 +26,14 @@ from candere.tune.race import (
     TABLE_CSV,
     TABLE_JSON,
     build_parser,
+    keep_started_candidates,
     plan_race,
     race_table,
     search_order,
+    store_picks,
     write_report,
 )
+from candere.tune.selection import InputError
 from tests.test_tune_ray import ROOT, kill_sessions
 from tune_configs.grids import get_grid
 from tune_configs.presets import get_preset
@@ -195,6 +199,51 @@ def test_the_pick_is_the_best_race_mean_then_the_area_then_the_earlier_trial(sea
     assert candidates[0]["tuning_score"] == 900.0 and candidates[0]["settings"] == {"actor_lr": 2e-4}
     assert (folder / TABLE_CSV).is_file()
     assert "* d1 (rank 2): tuning 900.0, race 700.0 (area 500.0, 4 of 4 seeds)" in capsys.readouterr().out
+
+
+def test_the_picks_go_into_the_store_keeping_a_fresh_score_only_for_an_unchanged_pick(search, tmp_path):
+    from tune_configs.tuned import load_picks
+
+    plan = _plan(search)
+    _run_fake_race(plan, Path(plan.folder))
+    write_report(plan, plan.folder)
+    document = json.loads(Path(plan.folder, TABLE_JSON).read_text())
+    store = tmp_path / "store"
+    shutil.copytree(ROOT / "tune_configs" / "tuned", store,
+                    ignore=shutil.ignore_patterns("*.py", "__pycache__"))
+    before = load_picks(store)
+    # candere_coach's pick c1 carries the stored pick's settings: its fresh score stays
+    stored = before[("cartpole", 0.4, "candere_coach")]
+    document["algorithms"]["candere_coach"]["pick_settings"] = stored.settings
+    assert store_picks(document, store) == ["cartpole 0.4 deep_coach", "cartpole 0.4 candere_coach"]
+    after = load_picks(store)
+    deep = after[("cartpole", 0.4, "deep_coach")]
+    assert deep.settings == {"actor_lr": 1e-4} and deep.provenance["chosen_by"] == "race"
+    assert deep.provenance["raced_score"] == pytest.approx(700.0)
+    assert deep.provenance["raced_area"] == pytest.approx(500.0)
+    assert deep.provenance["race_seeds"] == "300-303" and deep.provenance["tuning_seeds"] == "300-303"
+    assert deep.provenance["search_trial"] == "d1" and deep.provenance["fresh_score"] is None
+    assert deep.provenance["race_commit"] == "b" * 40 and deep.provenance["commit"] == "a" * 40
+    kept = after[("cartpole", 0.4, "candere_coach")]
+    assert kept.provenance["fresh_score"] == stored.provenance["fresh_score"]
+    assert kept.provenance["raced_score"] == pytest.approx(400.0)
+    untouched = [key for key in before if key[2] not in ("deep_coach", "candere_coach") or key[1] == 0.3]
+    assert all(after[key] == before[key] for key in untouched) and len(untouched) == 6
+    document["algorithms"]["deep_coach"]["pick"] = None
+    with pytest.raises(InputError, match="--store-picks: deep_coach has no pick yet"):
+        store_picks(document, store)
+
+
+def test_a_resumed_race_keeps_the_candidates_it_started_with(search, capsys):
+    plan = _plan(search)
+    Path(plan.folder).mkdir(parents=True)
+    started = [c for c in plan.candidates if c.trial_id != "d4"]
+    Path(plan.folder, CANDIDATES_FILE).write_text(json.dumps(
+        {"candidates": [dataclasses.asdict(c) for c in started]}))
+    kept = keep_started_candidates(_plan(search))
+    assert [c.trial_id for c in kept.candidates] == [c.trial_id for c in started]
+    assert {t[RACE_KEY] for t in kept.trials} == {c.trial_id for c in started}
+    assert "the search's top 3 are now d2, d1, d4, c2, c1, c3" in capsys.readouterr().err
 
 
 def test_an_algorithm_with_an_unfinished_race_seed_has_no_pick_yet(search):

@@ -38,6 +38,8 @@ trial's id. The candidates are written to ``race_candidates.json`` when the race
 kept on a resume. At the end the race writes ``race_table.csv`` and ``race_table.json`` into
 its folder: per algorithm, each candidate's trial id, settings, tuning score, race score,
 race area and whether it is the pick, and the pick's rerun command on the fresh seeds.
+``--store-picks`` then writes the picks into the store of tuned picks
+(``tune_configs/tuned/<domain>.json``, :func:`store_picks`), where ``--tuned`` reads them.
 
 Exit codes as ``python -m candere.tune``: 0 every race trial finished, 1 a trial failed or
 the race was stopped (rerun to resume), 2 bad input (a folder that holds no search, ``--top``
@@ -83,6 +85,8 @@ FRESH_SEEDS = "400-429"
 CANDIDATES_FILE = "race_candidates.json"
 TABLE_CSV = "race_table.csv"
 TABLE_JSON = "race_table.json"
+CONDITION = ("domain", "algorithm", "noise", "budget", "pretrain_size", "pretrain_noise", "variant")
+"""The condition keys a race table names per algorithm (those of a stored pick)."""
 SEARCH_NAME = re.compile(r"^search-(?P<alias>[A-Za-z0-9_]+)-(?P<preset>[a-z]+)-")
 """A search folder's name: ``search-<grid alias>-<preset>-...`` (:mod:`candere.tune.search`)."""
 
@@ -128,6 +132,8 @@ class RacePlan:
     """The search's preset (from its folder name), ``None`` if the name does not say."""
     grid: str | None
     """The search's grid alias (from its folder name), ``None`` if the name does not say."""
+    tuning_seeds: tuple[int, ...] = ()
+    """The search's tuning seeds (its trials' seeds)."""
 
     @property
     def folder(self) -> str:
@@ -254,8 +260,8 @@ def plan_race(args: argparse.Namespace) -> RacePlan:
                 order=order.get(row["trial_id"], len(order)), tuning_score=float(row["score"]),
                 tuning_area=float(row["curve"]), settings=json.loads(row["settings"]),
                 config=config))
-    searched = len(trial_seeds(next(iter(params.values()))))
-    per_trial = args.seeds_per_trial if args.seeds_per_trial is not None else searched
+    tuning_seeds = tuple(trial_seeds(params[candidates[0].trial_id]))
+    per_trial = args.seeds_per_trial if args.seeds_per_trial is not None else len(tuning_seeds)
     if per_trial < 1:
         raise InputError(f"--seeds-per-trial must be >= 1, got {per_trial}")
     trials = race_trials(candidates, seeds, per_trial)
@@ -271,7 +277,7 @@ def plan_race(args: argparse.Namespace) -> RacePlan:
     return RacePlan(search=search, name=name, storage=storage, top=args.top, seeds=seeds,
                     per_trial=per_trial, candidates=candidates, trials=trials,
                     preset=match["preset"] if match else None,
-                    grid=match["alias"] if match else None)
+                    grid=match["alias"] if match else None, tuning_seeds=tuning_seeds)
 
 
 def seed_scores(trial_dir: str | os.PathLike) -> list[dict]:
@@ -394,7 +400,9 @@ def write_report(plan: RacePlan, folder: str | os.PathLike, out=None):
     for algorithm, rows in table.groupby("algorithm", sort=False):
         picked = rows[rows["pick"]]
         pick = by_id[picked["trial_id"].iloc[0]] if len(picked) else None
+        config = by_id[rows["trial_id"].iloc[0]].config
         algorithms[str(algorithm)] = {
+            "condition": {key: config.get(key) for key in CONDITION},
             "pick": pick.trial_id if pick else None,
             "pick_settings": pick.settings if pick else None,
             "command": rerun_command(plan, pick) if pick else None,
@@ -407,7 +415,8 @@ def write_report(plan: RacePlan, folder: str | os.PathLike, out=None):
                              for r in result_rows(trial) if r.get("source/commit")})
     race_commits = sorted({c for text in table["commits"] for c in str(text).split(",") if c})
     document = {"search": plan.search.resolve().name, "race": plan.name, "top": plan.top,
-                "seeds": _seeds_text(plan.seeds), "objective": OBJECTIVE,
+                "seeds": _seeds_text(plan.seeds), "preset": plan.preset,
+                "tuning_seeds": _seeds_text(plan.tuning_seeds), "objective": OBJECTIVE,
                 "search_commits": search_commits, "race_commits": race_commits,
                 "algorithms": algorithms}
     (folder / TABLE_JSON).write_text(json.dumps(document, indent=1) + "\n")
@@ -424,6 +433,59 @@ def write_report(plan: RacePlan, folder: str | os.PathLike, out=None):
         print(f"warning: the race ran at {len(race_commits)} commits ({', '.join(race_commits)}); "
               "a race compares its candidates at one commit", file=sys.stderr)
     return table
+
+
+def store_picks(document: dict, store: str | os.PathLike | None = None) -> list[str]:
+    """Write each algorithm's pick of the race ``document`` (a ``race_table.json``) into the
+    store of tuned picks (``store``: default :data:`tune_configs.tuned.STORE`), one
+    ``<domain>.json`` per domain, as ``chosen_by: race`` with the race's provenance
+    (``raced_score`` and ``raced_area`` in return units). A pick whose settings equal the
+    stored pick's keeps that pick's fresh-seed score; any other gets ``fresh_score: null``
+    (rerun it on the fresh seeds: the race table's ``command``). Returns the
+    ``domain noise algorithm`` of each entry written; :class:`InputError` (nothing written) if
+    an algorithm has no pick yet."""
+    from tune_configs.tuned import MATCHED_KEYS, STORE
+
+    store = Path(store or STORE)
+    missing = [a for a, entry in document["algorithms"].items() if entry["pick"] is None]
+    if missing:
+        raise InputError(f"--store-picks: {', '.join(missing)} has no pick yet (the race has "
+                         "not finished); rerun the race to finish it")
+    files: dict[Path, dict] = {}
+    written = []
+    for algorithm, entry in document["algorithms"].items():
+        condition = entry["condition"]
+        path = store / f"{condition['domain']}.json"
+        if path not in files:
+            files[path] = (json.loads(path.read_text()) if path.is_file()
+                           else {"domain": condition["domain"], "picks": {}})
+        by_noise = files[path]["picks"].setdefault(str(float(condition["noise"])), {})
+        old = by_noise.get(algorithm) or {}
+        same = old.get("settings") == entry["pick_settings"]
+        before = old.get("provenance", {}) if same else {}
+        row = next(c for c in entry["candidates"] if c["pick"])
+        commits = document.get("race_commits") or []
+        by_noise[algorithm] = {
+            "preset": document.get("preset") or old.get("preset", "local"),
+            "condition": {key: condition[key] for key in MATCHED_KEYS},
+            "settings": dict(sorted(entry["pick_settings"].items())),
+            "provenance": {
+                "chosen_by": "race", "search": document["search"],
+                "archive": before.get("archive") if before.get("search") == document["search"] else None,
+                "search_trial": row["trial_id"],
+                "commit": (document.get("search_commits") or [None])[-1],
+                "tuning_seeds": document.get("tuning_seeds"), "tuning_score": row["tuning_score"],
+                "race": document["race"], "race_seeds": document["seeds"],
+                "race_commit": commits[-1] if commits else None,
+                "raced_score": row["race_score"], "raced_area": row["race_area"],
+                **{key: before.get(key) for key in ("fresh_seeds", "fresh_commit", "fresh_archive",
+                                                    "fresh_score")},
+            },
+        }
+        written.append(f"{condition['domain']} {condition['noise']} {algorithm}")
+    for path, content in files.items():
+        path.write_text(json.dumps(content, indent=1) + "\n")
+    return written
 
 
 def _plain(value):
@@ -480,6 +542,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="at most this many trials at once (default: as many as CPUs allow)")
     parser.add_argument("--max-failures", type=int, default=2,
                         help="retries of a failing trial from its last checkpoint (default 2)")
+    parser.add_argument("--store-picks", action="store_true",
+                        help="when every algorithm has a pick, write the picks into the store "
+                        "of tuned picks, tune_configs/tuned/<domain>.json (chosen_by race)")
     parser.add_argument("--dry-run", action="store_true",
                         help="print the candidates and the race's trials (one JSON config per "
                         "line) and exit")
@@ -550,6 +615,15 @@ def run_race(args: argparse.Namespace) -> int:
         print(f"race table: {plan.folder}/{TABLE_CSV}, {TABLE_JSON} "
               f"({int(table['pick'].sum())} of {table['algorithm'].nunique()} algorithms picked)",
               file=sys.stderr)
+        if args.store_picks:
+            document = json.loads(Path(plan.folder, TABLE_JSON).read_text())
+            try:
+                written = store_picks(document)
+            except InputError as error:
+                print(f"error: {error}", file=sys.stderr)
+                return EXIT_TRIALS_FAILED
+            print(f"stored {len(written)} picks in tune_configs/tuned/: {'; '.join(written)}",
+                  file=sys.stderr)
     return EXIT_OK if outcome.ok else EXIT_TRIALS_FAILED
 
 
@@ -565,4 +639,4 @@ def race_command(argv: list[str]) -> int:
 
 __all__ = ["CANDIDATES_FILE", "Candidate", "RACE_KEY", "RacePlan", "TABLE_CSV", "TABLE_JSON",
            "build_parser", "plan_race", "race_command", "race_table", "race_trials",
-           "search_order", "seed_scores", "select_candidates", "write_report"]
+           "search_order", "seed_scores", "select_candidates", "store_picks", "write_report"]
