@@ -11,7 +11,8 @@ One JSON file per domain in this folder (``cartpole.json``), as RL Zoo keeps
          "provenance": {"chosen_by": "search" | "race", "search": FOLDER, "archive": PATH,
                         "search_trial": ID, "commit": SHA, "tuning_seeds": "300-309",
                         "tuning_score": 646.0, "race": FOLDER | null, "race_seeds": "300-329" | null,
-                        "raced_score": float | null, "fresh_seeds": "400-429", "fresh_commit": SHA,
+                        "race_commit": SHA, "raced_score": float | null, "raced_area": float,
+                        "fresh_seeds": "400-429", "fresh_commit": SHA,
                         "fresh_archive": PATH,
                         "fresh_score": {"mean", "iqm", "solved", "seeds", "area"}}}}}}
 
@@ -20,7 +21,8 @@ pick gives); ``condition`` holds the other condition keys of the condition that 
 pick applies to that condition only (not, say, to Deep COACH at an unlimited budget).
 Scores are returns (CartPole: at most 1000): ``tuning_score`` the search's objective (mean
 final return over the tuning seeds), ``raced_score`` the race's mean final return over its
-seeds (``python -m candere.tune race``; ``null`` where the pick was not raced),
+seeds (``python -m candere.tune race``; ``null`` where the pick was not raced; the race's
+``--store-picks`` writes its picks here, with ``raced_area`` the race area),
 ``fresh_score`` the pick rerun on fresh seeds: mean, interquartile mean and solved count of
 the final returns, and ``area`` the mean over seeds of each seed's evaluation return averaged
 over every report.
