@@ -327,26 +327,6 @@ def list_command(argv: list[str]) -> int:
     return EXIT_OK
 
 
-def _print_outcome(outcome, out=None) -> None:
-    out = out or sys.stderr
-    state = "resumed" if outcome.resumed else "ran"
-    print(f"{state} {outcome.path}: {outcome.finished} trials finished, "
-          f"{len(outcome.errors)} errored", file=out)
-    if outcome.orphans:
-        print(f"moved {len(outcome.orphans)} trial folders unknown to the experiment state "
-              f"into .orphans/", file=out)
-    for error in outcome.errors:
-        condition = {k: error.config.get(k) for k in ("domain", "algorithm", "noise", "budget",
-                                                        "pretrain_size", "seed")}
-        print(f"trial {error.trial_id} {json.dumps(condition)} failed: {error.message}\n"
-              f"  full traceback in {error.path}/error.txt", file=out)
-    if outcome.unfinished:
-        print(f"{outcome.unfinished} of {outcome.total} trials did not finish (the experiment "
-              "was stopped); rerun the same command to resume them", file=out)
-    elif outcome.errors:
-        print("rerun the same command to retry the errored trials", file=out)
-
-
 def _can_resume(storage: str, name: str) -> bool:
     from ray import tune
 
@@ -357,7 +337,7 @@ def _can_resume(storage: str, name: str) -> bool:
 
 def run(args: argparse.Namespace, trainable: type | None = None) -> int:
     """Validate, connect, run; returns the exit code."""
-    from candere.tune.experiment import ExperimentSpec, run_experiment
+    from candere.tune.experiment import ExperimentSpec, print_outcome, run_experiment
 
     seeds = parse_seeds(args.seeds) if args.seeds else None
     try:
@@ -434,7 +414,7 @@ def run(args: argparse.Namespace, trainable: type | None = None) -> int:
     if trainable is not None:
         spec.trainable = trainable
     outcome = run_experiment(spec)
-    _print_outcome(outcome)
+    print_outcome(outcome)
     return EXIT_OK if outcome.ok else EXIT_TRIALS_FAILED
 
 

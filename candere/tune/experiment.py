@@ -10,8 +10,10 @@ finish, and :class:`Outcome` lists it.
 
 from __future__ import annotations
 
+import json
 import os
 import posixpath
+import sys
 from dataclasses import dataclass, field
 
 from ray import tune
@@ -199,3 +201,25 @@ def run_experiment(spec: ExperimentSpec) -> Outcome:
     # handed out are in the saved state as unfinished, and must not be counted as finished.
     return Outcome(path=spec.path, resumed=resumed, finished=finished, total=len(spec.trials),
                    errors=errors, orphans=orphans)
+
+
+def print_outcome(outcome: Outcome, out=None) -> None:
+    """Print how an experiment ended on ``out`` (default stderr): resumed or ran, the finished
+    and errored trials, each error with the path of its traceback, and the unfinished ones."""
+    out = out or sys.stderr
+    state = "resumed" if outcome.resumed else "ran"
+    print(f"{state} {outcome.path}: {outcome.finished} trials finished, "
+          f"{len(outcome.errors)} errored", file=out)
+    if outcome.orphans:
+        print(f"moved {len(outcome.orphans)} trial folders unknown to the experiment state "
+              f"into .orphans/", file=out)
+    for error in outcome.errors:
+        condition = {k: error.config.get(k) for k in ("domain", "algorithm", "noise", "budget",
+                                                        "pretrain_size", "seed")}
+        print(f"trial {error.trial_id} {json.dumps(condition)} failed: {error.message}\n"
+              f"  full traceback in {error.path}/error.txt", file=out)
+    if outcome.unfinished:
+        print(f"{outcome.unfinished} of {outcome.total} trials did not finish (the experiment "
+              "was stopped); rerun the same command to resume them", file=out)
+    elif outcome.errors:
+        print("rerun the same command to retry the errored trials", file=out)

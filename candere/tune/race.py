@@ -589,7 +589,7 @@ def run_race(args: argparse.Namespace) -> int:
         path = Path(plan.folder, CANDIDATES_FILE)
         if not path.is_file():
             path.write_text(json.dumps(_candidates_document(plan), indent=1) + "\n")
-    from candere.tune.experiment import ExperimentSpec, run_experiment
+    from candere.tune.experiment import ExperimentSpec, print_outcome, run_experiment
 
     spec = ExperimentSpec(name=plan.name, trials=plan.trials, storage=plan.storage,
                           max_concurrent=args.max_concurrent, max_failures=args.max_failures)
@@ -604,9 +604,7 @@ def run_race(args: argparse.Namespace) -> int:
     print(f"{plan.name}: {len(plan.candidates)} candidates x {len(plan.seeds)} seeds as "
           f"{len(plan.trials)} trials on {where}", file=sys.stderr)
     outcome = run_experiment(spec)
-    from candere.tune.cli import _print_outcome
-
-    _print_outcome(outcome)
+    print_outcome(outcome)
     if "://" in plan.folder:
         print("the race table is written for a local storage only; unpack the race and rerun "
               "the command with --storage on that folder", file=sys.stderr)
