@@ -414,3 +414,27 @@ def test_stacked_pretraining_follows_each_seeds_own_pretraining(domain):
         for mine, theirs in zip(lane.noise_filter.classifier.parameters(),
                                 alone.noise_filter.classifier.parameters(), strict=True):
             torch.testing.assert_close(mine, theirs, rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize("domain", ["cartpole", "lunarlander"])
+def test_reused_evaluation_episodes_give_the_returns_of_new_ones(domain):
+    """A batched run keeps its evaluation episodes open between evaluations; each evaluation
+    resets them from its seeds, so its returns are those of freshly built episodes."""
+    config = RunConfig.from_dict({**SMALL, "domain": domain, "algorithm": "deep_coach", "eval_every": 10**6,
+                                  "eval_episodes": 3})
+    run = BatchedRun(config, [0, 1])
+    for vector in (True, False):
+        for _ in range(2):  # a second evaluation reuses the first one's episodes
+            states = [lane.rngs["eval"].bit_generator.state for lane in run.lanes]
+            reused = run.episode_returns(vector=vector)
+            assert run._eval_pool
+            for lane, state in zip(run.lanes, states, strict=True):
+                lane.rngs["eval"].bit_generator.state = state
+            pool, run._eval_pool = run._eval_pool, {}
+            fresh = run.episode_returns(vector=vector)
+            run._eval_pool = pool
+            for policy in reused:
+                np.testing.assert_array_equal(reused[policy], fresh[policy])
+            run.advance(50)
+    run.close()
+    assert not run._eval_pool
