@@ -352,6 +352,12 @@ def _make_doorkey() -> gym.Env:
 DOORKEY_GRID_SHAPE = (5, 5, 3)
 
 
+def _doorkey_episodes(n: int) -> Episodes:
+    from candere.environments.doorkey_vector import DoorKeyEpisodes
+
+    return DoorKeyEpisodes(n, _make_doorkey)
+
+
 def _expert_features(expert: str, dim: int, description: str) -> LearnerInput:
     return LearnerInput(dim, description, feature_expert=expert)
 
@@ -373,6 +379,7 @@ def _doorkey() -> Domain:
         solved_return=0.9,
         sampler_description="states of trajectories of a 50% expert / 50% random policy",
         extra={"grid_shape": DOORKEY_GRID_SHAPE},
+        make_episodes=_doorkey_episodes,
         learner_inputs={
             "cnn5": _expert_features(
                 "doorkey_features5", 5, "the 5 features of the frozen CNN of a DoorKey PPO expert "
