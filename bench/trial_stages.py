@@ -32,7 +32,8 @@ STAGES: tuple[tuple[str, Callable[[str, str], bool]], ...] = (
     ("setup: other", lambda f, p: f.split(".")[-1] in {"_build", "load_checkpoint"} and "candere/tune" in p),
     ("evaluation", lambda f, p: f.split(".")[-1] in {"evaluate", "episode_returns"} and "candere/runs" in p),
     ("env steps", lambda f, p: f.split(".")[-1] in {"step", "reset"} and (
-        "gymnasium" in p or "minigrid" in p or "cartpole_vector" in p) or f.endswith("._start_episode")),
+        "gymnasium" in p or "minigrid" in p or "cartpole_vector" in p or "doorkey_vector" in p)
+        or f.endswith("._start_episode")),
     ("teacher and channel", lambda f, p: "candere/feedback/channel.py" in p or "candere/teachers" in p
         or "candere/feedback/noise" in p),
     ("buffer", lambda f, p: "candere/feedback/buffer.py" in p or f.endswith(("._sample_index", "._sample_batch"))),

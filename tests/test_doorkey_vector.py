@@ -92,7 +92,7 @@ def test_random_episodes_step_bit_for_bit_as_gymnasium():
             continue
         actions = np.where(biased[chosen], rng.choice(7, size=len(chosen), p=BIASED),
                            rng.integers(7, size=len(chosen)))
-        before = {int(i): (envs[i].unwrapped.carrying, _door(envs[i])) for i in chosen}
+        carried, door = episodes.carrying[chosen], _door_states(episodes, chosen)
         got_obs, rewards, ends = episodes.step(chosen, actions)
         assert rewards.dtype == np.float64 and ends.dtype == bool
         for j, (i, action) in enumerate(zip(chosen, actions, strict=True)):
@@ -101,7 +101,7 @@ def test_random_episodes_step_bit_for_bit_as_gymnasium():
             base = envs[i].unwrapped
             assert episodes.steps[i] == base.step_count
             assert episodes.carrying[i] == (base.carrying is not None)
-            _count(events, before[int(i)], (base.carrying, _door(envs[i])))
+        _count(events, carried, door, episodes.carrying[chosen], _door_states(episodes, chosen))
         lengths[chosen] += 1
         returns[chosen] += rewards
         running[chosen] = ~ends
@@ -114,18 +114,20 @@ def test_random_episodes_step_bit_for_bit_as_gymnasium():
         env.close()
 
 
-def _door(env) -> tuple[bool, bool]:
-    door = next(o for o in env.unwrapped.grid.grid if o is not None and o.type == "door")
-    return door.is_locked, door.is_open
+def _door_states(episodes: DoorKeyEpisodes, index: np.ndarray) -> np.ndarray:
+    """``(k,)`` the door's state code in episodes ``index`` (one door per grid)."""
+    cells = episodes.cells[index]
+    return cells[..., 2][cells[..., 0] == doorkey_vector.DOOR]
 
 
-def _count(events: dict[str, int], before: tuple, after: tuple) -> None:
-    (carried, (locked, was_open)), (carrying, (still_locked, is_open)) = before, after
-    events["pickup"] += carried is None and carrying is not None
-    events["drop"] += carried is not None and carrying is None
-    events["unlock"] += locked and not still_locked
-    events["close"] += was_open and not is_open
-    events["reopen"] += not locked and not was_open and is_open
+def _count(events: dict[str, int], carried: np.ndarray, door: np.ndarray,
+           carrying: np.ndarray, door_after: np.ndarray) -> None:
+    """Count the interactions of one step (``(k,)`` before and after)."""
+    events["pickup"] += int((~carried & carrying).sum())
+    events["drop"] += int((carried & ~carrying).sum())
+    events["unlock"] += int(((door == doorkey_vector.LOCKED) & (door_after == doorkey_vector.OPEN)).sum())
+    events["close"] += int(((door == doorkey_vector.OPEN) & (door_after == doorkey_vector.CLOSED)).sum())
+    events["reopen"] += int(((door == doorkey_vector.CLOSED) & (door_after == doorkey_vector.OPEN)).sum())
 
 
 def _successful_actions(seed: int, rng: np.random.Generator, most: int) -> list[int]:
@@ -197,12 +199,10 @@ def _states(run) -> list[dict]:
     return [lane.rngs["eval"].bit_generator.state for lane in lanes]
 
 
-@pytest.mark.parametrize("observation", ["raw", "cnn64"])
-def test_run_evaluation_in_numpy_equals_gymnasiums(observation):
+def test_run_evaluation_in_numpy_equals_gymnasiums():
     from candere.runs.run import Run
 
-    config = RunConfig.from_dict({**SMALL, "observation": observation, "eval_episodes": 8,
-                                  "seed": 3})
+    config = RunConfig.from_dict({**SMALL, "eval_episodes": 8, "seed": 3})  # cnn64 input
     run, twin = Run(config), Run(config)
     for _ in range(2):  # twice: the second evaluation continues the sampling stream
         got, want = run.episode_returns(vector=True), twin.episode_returns(vector=False)

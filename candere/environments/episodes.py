@@ -1,7 +1,8 @@
 """Evaluation episodes of one domain advanced together: what they offer (:class:`Episodes`) and
-the plain case, Gymnasium environments stepped one by one (:class:`GymEpisodes`). CartPole's
-NumPy episodes (:class:`candere.environments.cartpole_vector.CartPoleEpisodes`) are the other
-kind; the evaluator that plays policies in them is :mod:`candere.runs.evaluation`."""
+the plain case, Gymnasium environments stepped one by one (:class:`GymEpisodes`). The NumPy
+episodes of CartPole (:class:`candere.environments.cartpole_vector.CartPoleEpisodes`) and
+DoorKey (:class:`candere.environments.doorkey_vector.DoorKeyEpisodes`) are the other kind; the
+evaluator that plays policies in them is :mod:`candere.runs.evaluation`."""
 
 from __future__ import annotations
 

@@ -3,8 +3,9 @@
 An evaluation plays ``eval_episodes`` episodes per policy (greedy and sampled), episode ``i``
 of each from ``reset(seed=eval_seeds[i])``. Here the episodes of both policies (and, in a
 seed-batched run, of every lane) form one :class:`candere.environments.episodes.Episodes` set
-advanced by one ``step`` call per time step: for CartPole one NumPy step of all of them
-(:class:`candere.environments.cartpole_vector.CartPoleEpisodes`, bit for bit Gymnasium's), for
+advanced by one ``step`` call per time step: for CartPole and DoorKey one NumPy step of all of
+them (:class:`candere.environments.cartpole_vector.CartPoleEpisodes`,
+:class:`candere.environments.doorkey_vector.DoorKeyEpisodes`, bit for bit Gymnasium's), for
 the other domains their Gymnasium environments one by one
 (:class:`candere.environments.episodes.GymEpisodes`).
 
