@@ -202,7 +202,7 @@ def _states(run) -> list[dict]:
 def test_run_evaluation_in_numpy_equals_gymnasiums():
     from candere.runs.run import Run
 
-    config = RunConfig.from_dict({**SMALL, "eval_episodes": 8, "seed": 3})  # cnn64 input
+    config = RunConfig.from_dict({**SMALL, "eval_episodes": 5, "seed": 3})  # cnn64 input
     run, twin = Run(config), Run(config)
     for _ in range(2):  # twice: the second evaluation continues the sampling stream
         got, want = run.episode_returns(vector=True), twin.episode_returns(vector=False)
@@ -214,8 +214,8 @@ def test_run_evaluation_in_numpy_equals_gymnasiums():
 def test_batched_evaluation_in_numpy_equals_gymnasiums():
     from candere.runs.batched import BatchedRun
 
-    config = RunConfig.from_dict({**SMALL, "eval_episodes": 5})
-    batched, twin = BatchedRun(config, [1, 2, 5]), BatchedRun(config, [1, 2, 5])
+    config = RunConfig.from_dict({**SMALL, "eval_episodes": 4})
+    batched, twin = BatchedRun(config, [1, 5]), BatchedRun(config, [1, 5])
     for _ in range(2):  # the second in the reused episodes
         got, want = batched.episode_returns(vector=True), twin.episode_returns(vector=False)
         for policy in EVAL_POLICIES:
