@@ -171,14 +171,25 @@ def test_cost_model_knows_batched_trials():
     assert batch_factor(64, 1) == 1.0 and batch_factor(64, 10) < batch_factor(1024, 10) < 10
 
 
-def test_cost_model_prices_the_measured_10_seed_cartpole_grid():
-    """The calibration point of cost.WHOLE_TRIAL_MARGINAL: the 10-seed CartPole figures' grid,
-    2.60 CPU-hours measured (1 h 18 min on 2 cores), 2.41 with lockstep evaluation."""
-    from candere.tune.cli import resolve_trials
-    from candere.tune.cost import grid_cpu_hours
+def test_cost_model_prices_the_measured_whole_cartpole_trials():
+    """The calibration points of cost.BATCHED_MS_PER_STEP and MS_PER_STEP at CartPole's local
+    width: whole trials timed by bench/bench_whole_trial.py (docs/performance.md, "Whole
+    trials"), their trial/cpu_seconds: CANDERE-COACH at 40 % 71.1 s (1 seed), 188.8 s (10),
+    519.9 s (30); at 30 % 72.4 s (1) and 176.6 s (10); Deep COACH at 30 % 64.0 s (1) and
+    157.7 s (10). Each within 25 %."""
+    from tune_configs.figures import domain_defaults
 
-    _, preset, trials = resolve_trials("cartpole_figures", "local", tuple(range(10)))
-    assert grid_cpu_hours(group_seeds(trials, preset.seeds_per_trial)) == pytest.approx(2.41, rel=0.05)
+    measured = {("candere_coach", 0.4, 1): 71.1, ("candere_coach", 0.4, 10): 188.8,
+                ("candere_coach", 0.4, 30): 519.9, ("candere_coach", 0.3, 1): 72.4,
+                ("candere_coach", 0.3, 10): 176.6, ("deep_coach", 0.3, 1): 64.0,
+                ("deep_coach", 0.3, 10): 157.7}
+    for (algorithm, noise, seeds), cpu in measured.items():
+        condition = {"domain": "cartpole", "algorithm": algorithm, "noise": noise,
+                     **domain_defaults("cartpole"), "pretrain_noise": 0.0, "variant": "default"}
+        trial = get_preset("local").trial_config(condition, 0)
+        if seeds > 1:
+            trial["lane_seeds"] = list(range(seeds))
+        assert trial_seconds(trial) == pytest.approx(cpu, rel=0.25), (algorithm, noise, seeds)
 
 
 def test_sigkill_of_a_batched_grid_then_resume_reports_every_seeds_iterations_once():
@@ -285,21 +296,20 @@ def test_an_unreadable_experiment_state_starts_the_experiment_afresh(monkeypatch
 
 def test_cost_model_scales_the_step_with_the_minibatch():
     """By hand: the 2x64 step was measured at batch 64, so batch 256 costs 4x it; the widths
-    measured at their presets' batch are unchanged. The check of the scaling: the 10-seed
-    fig:all_plot CartPole grid at batch 256 (``--set batch_size=256``) took 397 s per trial
-    with a core to itself (7 trials timed whole), 0.88 CPU-hours for its 8 trials at that mean
-    (docs/performance.md)."""
-    from candere.tune.cli import resolve_trials
-    from candere.tune.cost import grid_cpu_hours, ms_per_step
-    from tune_configs.overrides import parse_overrides
+    measured at their presets' batch are unchanged. A seed-batched local trial's seeds' part
+    (cost.BATCHED_MS_PER_STEP) scales the same way, its batch's own part does not."""
+    from candere.tune.cost import BATCHED_MS_PER_STEP, ms_per_step
 
     assert ms_per_step("cartpole", 64, batch=256) == pytest.approx(4 * ms_per_step("cartpole", 64))
     assert ms_per_step("cartpole", 64, batch=64) == ms_per_step("cartpole", 64)
     assert ms_per_step("cartpole", 1024, batch=256) == ms_per_step("cartpole", 1024)
-    _, preset, trials = resolve_trials("fig:all_plot", "local", tuple(range(10)),
-                                       parse_overrides(["batch_size=256"], None))
-    cartpole = [t for t in trials if t["domain"] == "cartpole"]
-    assert grid_cpu_hours(group_seeds(cartpole, preset.seeds_per_trial)) == pytest.approx(0.88, rel=0.1)
+    trial = {"domain": "cartpole", "steps": 1000, "report_every": 1000, "lane_seeds": list(range(10))}
+    own, per_seed = BATCHED_MS_PER_STEP["cartpole"]
+    iteration = 0.03
+    assert trial_seconds({**trial, "batch_size": 64, "actor_hidden": [64, 64]}) == pytest.approx(
+        own + 10 * per_seed + iteration)
+    assert trial_seconds({**trial, "batch_size": 256, "actor_hidden": [64, 64]}) == pytest.approx(
+        own + 40 * per_seed + iteration)
 
 
 def test_cost_model_prices_the_paper_sizes_from_their_whole_trials():

@@ -19,10 +19,12 @@ from candere.trials.lanes import trial_seeds
 MS_PER_STEP: dict[str, dict[int, float]] = {
     # domain: {actor width: ms per env step}; widths 16 / 64 / 256 / 1024 with batch
     # 8 / 64 / 256 / 256 (the smoke / local / - / paper presets).
-    "cartpole": {16: 2.7, 64: 3.4, 256: 15.4, 1024: 139.0},
+    "cartpole": {16: 2.7, 64: 4.6, 256: 15.4, 1024: 139.0},
     "doorkey": {16: 2.5, 64: 8.3, 256: 22.8, 1024: 197.0},
     "lunarlander": {16: 1.8, 64: 4.1, 256: 19.4, 1024: 162.0},
 }
+# CartPole at 64 wide is the whole single-seed trial (a plain Run, CANDERE-COACH and Deep COACH
+# at 30 % and 40 %: 4.61 ms a step by bench/fit_cost.py, docs/performance.md "Whole trials").
 TABLE_BATCH: dict[int, int] = {16: 8, 64: 64, 256: 256, 1024: 256}
 """The minibatch each width of :data:`MS_PER_STEP` was measured with (the presets'). Another
 minibatch scales the step linearly (:func:`ms_per_step`): the 10-seed fig:all_plot CartPole
@@ -93,6 +95,21 @@ Both in docs/performance.md, "Grids". DoorKey and LunarLander at 1024 are not ti
 stay on the bench's table."""
 
 
+BATCHED_MS_PER_STEP: dict[str, tuple[float, float]] = {
+    "cartpole": (0.107, 1.152),
+}
+"""Per domain, a seed-batched trial at the local preset's width (2x64, batch 64, window 10) as
+a whole trial costs ``batch + seed * S`` CPU milliseconds per environment step: the batch's own
+and each seed's, fitted by ``bench/fit_cost.py`` to whole trials of CANDERE-COACH and Deep COACH
+at 30 % and 40 % noise (10 and 30 seeds) timed by ``bench/bench_whole_trial.py``
+(docs/performance.md, "Whole trials"; their ``trial/cpu_seconds``, the worker's own CPU). Where
+a domain has an entry it replaces :data:`MS_PER_STEP` times :func:`batch_factor` for batched
+trials of actors up to 128 wide; another minibatch scales the seeds' part linearly (as
+:func:`ms_per_step`)."""
+BATCHED_WIDTHS = (16, 128)
+"""Actor widths (widest hidden layer) that :data:`BATCHED_MS_PER_STEP` prices."""
+
+
 def batch_factor(width: int, seeds: int, domain: str | None = None) -> float:
     """Cost of one step of ``seeds`` batched seeds, in single-seed steps (1 for one seed);
     ``domain``'s :data:`WHOLE_TRIAL_MARGINAL` where it has one for the nearest width."""
@@ -127,6 +144,11 @@ def trial_seconds(config: dict) -> float:
     steps = int(config["steps"])
     iterations = math.ceil(steps / int(config["report_every"]))
     seeds = len(trial_seeds(config))
+    batched = BATCHED_MS_PER_STEP.get(config["domain"])
+    if seeds > 1 and batched is not None and BATCHED_WIDTHS[0] <= width <= BATCHED_WIDTHS[1]:
+        own, per_seed = batched
+        scale = int(config["batch_size"]) / TABLE_BATCH[64]
+        return steps * (own + per_seed * scale * seeds) / 1000.0 + iterations * ITERATION_OVERHEAD_SECONDS
     return (SETUP_SECONDS * seeds
             + steps * ms_per_step(config["domain"], width, layers, int(config["batch_size"]))
             * batch_factor(width, seeds, config["domain"]) / 1000.0
