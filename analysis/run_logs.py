@@ -1,4 +1,4 @@
-"""``python -m analysis.run_logs FILE... [--csv OUT]``: summarise runs of ``python -m candere.run``.
+"""``python -m analysis.run_logs FILE... [--csv OUT]``: summarise runs of ``python -m candere.runs``.
 
 Diagnostic runs outside a Tune grid (a setting no figure varies, such as
 ``--set pretrain_sampler=mixed_policy``) write one JSON line per report with ``--out``, after a

@@ -2,7 +2,7 @@
 
     python bench/bench_noise_estimate.py --out results/noise_estimate [--steps 15000] [--seeds 0,1,2]
 
-For every noise rate (20, 30, 40 %) and seed, runs ``python -m candere.run`` twice at the
+For every noise rate (20, 30, 40 %) and seed, runs ``python -m candere.runs`` twice at the
 project's local preset (2x64 actor, batch 64): once with ``assumed_noise="estimate"`` and
 once told the true p. Each run's JSON lines go to ``OUT/<p>_<seed>_<mode>.jsonl`` (a run whose
 file is complete is not rerun). Then prints a Markdown table: the classifier's
@@ -35,7 +35,7 @@ def run_once(out: Path, noise: float, seed: int, mode: str, steps: int) -> list[
         if rows and rows[-1]["env/steps"] >= steps:
             return rows
     assumed = '"estimate"' if mode == "estimate" else str(noise)
-    command = [sys.executable, "-m", "candere.run", "--domain", "cartpole", "--algorithm", "candere_coach",
+    command = [sys.executable, "-m", "candere.runs", "--domain", "cartpole", "--algorithm", "candere_coach",
                "--noise", str(noise), "--seed", str(seed), "--steps", str(steps), *PRESET,
                "--set", f"assumed_noise={assumed}", "--no-progress", "--out", str(path)]
     print(" ".join(command), file=sys.stderr, flush=True)

@@ -10,7 +10,7 @@ expert which action it would take, and presses ArrowUp (+1) if the agent's actio
 expert's, else ArrowDown (-1) — except that with probability ``--mistakes`` (from a generator
 seeded with ``--seed``) it presses the other key. After ``--labels`` accepted labels it takes a
 screenshot, reads the page's numbers, stops the server with Ctrl-C (SIGINT), replays the
-record with ``python -m candere.run --teacher-record`` and prints a Markdown summary: the chosen
+record with ``python -m candere.runs --teacher-record`` and prints a Markdown summary: the chosen
 mistake share, the share of mistakes actually pressed, the noise rate the page measured, and
 whether the replay reproduced the teaching run's reports.
 """
@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     intended_wrong = sum(wrong for _, wrong in matched)
     refused = len(intended) - len(events)
     replay_out = args.out.parent / f"{args.out.name}-replay.jsonl"
-    subprocess.run([sys.executable, "-m", "candere.run", "--teacher-record", str(args.out),
+    subprocess.run([sys.executable, "-m", "candere.runs", "--teacher-record", str(args.out),
                     "--no-progress", "--out", str(replay_out)], check=True)
     taught = [json.loads(line) for line in (args.out / "reports.jsonl").read_text().splitlines()]
     replayed = [json.loads(line) for line in replay_out.read_text().splitlines()]

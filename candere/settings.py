@@ -1,7 +1,7 @@
 """One text parser per :class:`candere.config.RunConfig` field, derived from the field's type.
 
 Every command line that takes a run setting as text goes through :func:`parse_setting`: the
-typed options of ``python -m candere.run`` (``--actor-hidden 64,64``), its ``--set KEY=VALUE``,
+typed options of ``python -m candere.runs`` (``--actor-hidden 64,64``), its ``--set KEY=VALUE``,
 the teaching page's options and a grid's ``python -m candere.tune ... --set KEY=VALUE``. So a
 value means the same everywhere, and a refused value gets the same one-line message
 everywhere, naming the setting, the text and what the setting takes.

@@ -8,9 +8,8 @@ and ``tune_configs`` is an edge to the module it names (``from package import na
 - ``function``: inside a function, class or ``if`` / ``try`` block, run when reached;
 - ``type_checking``: under ``if TYPE_CHECKING:``, never run (reported apart).
 
-A *shim* is an old module path kept for one release (:mod:`candere._moved`): its body calls
-``moved(...)``, and the names it forwards are looked up with ``importlib``, so it has no edge
-to its new home. Edges to other packages (numpy, torch, ...) are left out.
+Edges to other packages (numpy, torch, ...) are left out. :func:`unresolved_imports` lists
+the imports of the repository's own packages that name no module of theirs (an old path).
 """
 
 from __future__ import annotations
@@ -44,13 +43,6 @@ def module_name(path: Path, root: Path = ROOT) -> str:
 def modules(root: Path = ROOT, packages: tuple[str, ...] = PACKAGES) -> dict[str, Path]:
     """Every module of ``packages`` under ``root``, by dotted name."""
     return {module_name(p, root): p for package in packages for p in sorted((root / package).rglob("*.py"))}
-
-
-def is_shim(path: Path) -> bool:
-    """Whether the module is an old path kept by :func:`candere._moved.moved`."""
-    tree = ast.parse(path.read_text(encoding="utf-8"))
-    return any(isinstance(node, ast.Call) and getattr(node.func, "id", None) == "moved"
-               for statement in tree.body for node in ast.walk(statement))
 
 
 def _type_checking_nodes(tree: ast.Module) -> set[int]:
@@ -147,3 +139,24 @@ def describe(circle: list[str], edges: list[Edge]) -> str:
     lines = sorted({f"{e.path}:{e.line} ({e.kind}) -> {e.target}" for e in edges
                     if e.source in members and e.target in members})
     return " <-> ".join(paths.get(m, m) for m in circle) + "\n    " + "\n    ".join(lines)
+
+
+def unresolved_imports(root: Path = ROOT, packages: tuple[str, ...] = PACKAGES,
+                       readers: tuple[str, ...] = (*PACKAGES, "tests", "bench", "scripts")) -> list[str]:
+    """``path:line imports NAME`` for each absolute import, in the Python files under
+    ``readers``, of a module of ``packages`` that does not exist: ``import a.b`` and ``from
+    a.b import c`` need the module ``a.b`` (``c`` may be a name in it or a submodule)."""
+    known = modules(root, packages)
+    found = []
+    for folder in readers:
+        for path in sorted((root / folder).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if isinstance(node, ast.Import):
+                    names = [alias.name for alias in node.names]
+                elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+                    names = [node.module]
+                else:
+                    continue
+                found += [f"{path.relative_to(root).as_posix()}:{node.lineno} imports {name}"
+                          for name in names if name.split(".")[0] in packages and name not in known]
+    return sorted(found)

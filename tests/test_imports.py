@@ -1,77 +1,33 @@
 """The import rules of docs/package_map.md, read from the source (``tests/import_graph.py``):
-no import circle, the layers between the stage folders, old paths only as shims.
+no import circle, the layers between the stage folders, no old path.
 
 Function-level imports count as imports; ``TYPE_CHECKING`` imports are checked and reported
-apart (they never run, but a type checker still follows them). A shim (an old module path
-kept one release, :mod:`candere._moved`) forwards by ``importlib`` and has no edges; no code
-may import a shim.
+apart (they never run, but a type checker still follows them). The old module paths of the
+move into stage folders are removed (CHANGELOG.md); no code imports one.
 """
 
 from __future__ import annotations
 
 import importlib
-import io
-import pickletools
-import subprocess
-import sys
-import tarfile
-import warnings
+import importlib.machinery
 
 import pytest
 
 from tests.import_graph import (
     FUNCTION,
-    PACKAGES,
     ROOT,
     TOP,
     TYPE_CHECKING,
     Edge,
     circles,
     describe,
-    is_shim,
     modules,
     read_edges,
+    unresolved_imports,
 )
 
 EDGES = read_edges()
 MODULES = modules()
-SHIMS = {name for name, path in MODULES.items() if is_shim(path)}
-
-OLD_PATHS = {
-    "candere.domains": ("candere.environments.domains", "get_domain"),
-    "candere.cartpole_vector": ("candere.environments.cartpole_vector", "CartPoleEpisodes"),
-    "candere.grid_observation": ("candere.environments.grid_observation", "FlatFullyObservableGrid"),
-    "candere.noise": ("candere.feedback.noise", "SymmetricNoise"),
-    "candere.buffer": ("candere.feedback.buffer", "FeedbackBuffer"),
-    "candere.datasets": ("candere.feedback.datasets", "build_pretraining_dataset"),
-    "candere.classifier": ("candere.filters.classifier", "FeedbackClassifier"),
-    "candere.filter": ("candere.filters.noise_filter", "NoiseFilter"),
-    "candere.classwise": ("candere.filters.classwise", "ClassWiseFilter"),
-    "candere.posterior": ("candere.filters.posterior", "PosteriorFilter"),
-    "candere.coteaching": ("candere.filters.coteaching", "CoTeachingFilter"),
-    "candere.noise_estimate": ("candere.filters.noise_estimate", "NoiseRateEstimator"),
-    "candere.run": ("candere.runs.run", "Run"),
-    "candere.batched": ("candere.runs.batched", "BatchedRun"),
-    "candere.run_cli": ("candere.runs.cli", "main"),
-    "candere.evaluation": ("candere.runs.evaluation", "lockstep_returns"),
-    "candere.tune.trial": ("candere.trials.configs", "complete_trial"),
-    "candere.tune.batching": ("candere.trials.lanes", "LANES"),
-}
-"""Every old module path of the move: its new home and one name it must still give."""
-SPLIT_NAMES = {
-    ("candere.run", "run_generators"): "candere.seeding",
-    ("candere.run", "reference_uncertainty"): "candere.feedback.noise_setup",
-    ("candere.run", "build_noise_model"): "candere.feedback.noise_setup",
-    ("candere.run", "build_learner"): "candere.learners.build",
-    ("candere.run", "build_filter"): "candere.filters.build",
-    ("candere.run", "filter_metrics"): "candere.filters.build",
-    ("candere.evaluation", "Episodes"): "candere.environments.episodes",
-    ("candere.evaluation", "make_episodes"): "candere.runs.evaluation",
-    ("candere.batched", "LanesSelection"): "candere.filters.lanes",
-    ("candere.tune.tracking", "loggers_from_args"): "candere.tune.loggers",
-}
-"""Names of an old module that moved to a module other than its main new home."""
-
 
 def _inside(module: str, package: str) -> bool:
     return module == package or module.startswith(package + ".")
@@ -79,7 +35,7 @@ def _inside(module: str, package: str) -> bool:
 
 def _violations(source: str, forbidden: tuple[str, ...], kinds: set[str]) -> list[str]:
     return sorted(f"{e.path}:{e.line} ({e.kind}) imports {e.target}" for e in EDGES
-                  if e.kind in kinds and _inside(e.source, source) and e.source not in SHIMS
+                  if e.kind in kinds and _inside(e.source, source)
                   and any(_inside(e.target, f) for f in forbidden))
 
 
@@ -89,7 +45,6 @@ def _violations(source: str, forbidden: tuple[str, ...], kinds: set[str]) -> lis
 def test_the_reader_sees_the_packages_and_their_kinds_of_import():
     assert {"candere.runs.run", "candere.environments.domains", "analysis.load"} <= set(MODULES)
     assert {TOP, FUNCTION, TYPE_CHECKING} <= {e.kind for e in EDGES}
-    assert "candere.run" in SHIMS and "candere.runs.run" not in SHIMS
 
 
 def test_no_import_circle_among_the_imports_that_run():
@@ -168,7 +123,7 @@ def test_the_stages_import_down_the_flow_only():
     """A stage folder imports from the stages before it (and the shared root modules), never
     from a later one: the run drives the learner, not the other way round."""
     found = sorted(f"{e.path}:{e.line} ({e.kind}) imports {e.target}" for e in EDGES
-                   if e.source not in SHIMS and _stage(e.source) is not None
+                   if _stage(e.source) is not None
                    and _stage(e.target) is not None and _stage(e.target) > _stage(e.source)
                    and (e.source, e.target, e.kind) not in UPWARD)
     assert found == []
@@ -186,75 +141,45 @@ def test_the_layer_check_sees_a_function_level_import():
 
 # --- old paths -------------------------------------------------------------------------------
 
-
-def test_no_code_imports_an_old_path():
-    """Shims are for users' scripts and other branches; the package, the analysis, the grids,
-    the tests and the benchmarks import the new paths (this file reaches the old ones only
-    through ``importlib``)."""
-    edges = read_edges(ROOT, (*PACKAGES, "tests", "bench"))
-    found = sorted(f"{e.path}:{e.line} imports {e.target}" for e in edges
-                   if e.target in SHIMS and e.source not in SHIMS)
-    assert found == []
+REMOVED = ("candere.domains", "candere.run", "candere.run_cli", "candere.batched", "candere.filter",
+           "candere.noise", "candere.tune.trial", "candere.tune.batching", "candere._moved")
+"""A sample of the module paths removed with their shims (CHANGELOG.md has every move)."""
 
 
-def test_every_old_path_is_a_shim():
-    assert set(OLD_PATHS) <= SHIMS
+def test_no_code_imports_a_module_that_does_not_exist():
+    """The package, the analysis, the grids, the tests, the benchmarks and the scripts import
+    the stage folders' paths; an old one (``candere.domains``) would be reported here."""
+    assert unresolved_imports() == []
 
 
-@pytest.mark.parametrize("old", sorted(OLD_PATHS))
-def test_an_old_path_still_imports_and_warns(old):
-    new, name = OLD_PATHS[old]
-    importlib.import_module(new)  # the new home loads quietly first
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        module = importlib.reload(importlib.import_module(old))
-        value = getattr(module, name)
-    assert value is getattr(importlib.import_module(new), name)
-    assert any(issubclass(w.category, DeprecationWarning) and new in str(w.message) for w in caught)
+def test_the_import_check_names_an_old_path(tmp_path):
+    package = tmp_path / "candere"
+    (package / "environments").mkdir(parents=True)
+    (package / "__init__.py").write_text("")
+    (package / "environments" / "__init__.py").write_text("")
+    (package / "environments" / "domains.py").write_text("")
+    (package / "a.py").write_text("from candere.environments.domains import get_domain\n"
+                                  "from candere import environments\n"
+                                  "def f():\n    from candere.domains import get_domain\n"
+                                  "import candere.run_cli, numpy\n")
+    assert unresolved_imports(tmp_path, ("candere",), ("candere",)) == [
+        "candere/a.py:4 imports candere.domains", "candere/a.py:5 imports candere.run_cli"]
 
 
-@pytest.mark.parametrize(("old", "name"), sorted(SPLIT_NAMES))
-def test_a_name_split_off_an_old_module_resolves_to_its_new_home(old, name):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        value = getattr(importlib.import_module(old), name)
-    assert value is getattr(importlib.import_module(SPLIT_NAMES[old, name]), name)
+@pytest.mark.parametrize("old", REMOVED)
+def test_an_old_path_is_gone(old):
+    """Looked up in the package's own folder (an editable install of another checkout may
+    still serve the old file through its import hook)."""
+    parent = importlib.import_module(old.rpartition(".")[0])
+    assert not (ROOT / (old.replace(".", "/") + ".py")).exists()
+    assert importlib.machinery.PathFinder.find_spec(old, parent.__path__) is None
 
 
-def test_the_old_channel_names_resolve_from_the_feedback_package():
+def test_the_packages_that_kept_old_names_resolve_them_no_more():
     import candere.feedback
-    from candere.feedback.channel import FeedbackChannel
+    import candere.tune.tracking
 
-    with pytest.warns(DeprecationWarning, match="candere.feedback.channel.FeedbackChannel"):
-        assert candere.feedback.FeedbackChannel is FeedbackChannel
-    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
-        candere.feedback.nothing  # noqa: B018
-
-
-def test_the_stored_tune_state_names_only_modules_that_still_exist():
-    """A stored experiment's ``tuner.pkl`` pickles candere classes by module path (its callbacks,
-    searcher, trial names; ``params.pkl`` and ``run.pt`` name none): each must still be found."""
-    archive = ROOT / "docs" / "results" / "raw" / "references-local.tar.gz"
-    with tarfile.open(archive) as tar:
-        member = next(m for m in tar.getmembers() if m.name.endswith("/tuner.pkl"))
-        data = tar.extractfile(member).read()
-    strings, named = [], set()
-    for opcode, arg, _ in pickletools.genops(io.BytesIO(data)):
-        if isinstance(arg, str):
-            strings.append(arg)
-        if opcode.name == "STACK_GLOBAL" and strings[-2].startswith("candere"):
-            named.add((strings[-2], strings[-1]))
-        if opcode.name == "GLOBAL" and arg.startswith("candere"):
-            named.add(tuple(arg.split(" ")))
-    assert {module for module, _ in named} >= {"candere.tune.results", "candere.tune.searcher"}
-    for module, name in sorted(named):
-        path = ROOT / (module.replace(".", "/") + ".py")
-        assert path.exists() and module not in SHIMS, module
-        assert f"def {name}" in path.read_text() or f"class {name}" in path.read_text(), (module, name)
-
-
-def test_python_m_candere_run_stays_the_entry_point_without_a_warning():
-    done = subprocess.run([sys.executable, "-W", "error::DeprecationWarning", "-m", "candere.run",
-                           "--help"], capture_output=True, text=True, timeout=120, cwd=ROOT)
-    assert done.returncode == 0, done.stderr[-2000:]
-    assert "python -m candere.run" in done.stdout
+    with pytest.raises(AttributeError, match="FeedbackChannel"):
+        candere.feedback.FeedbackChannel  # noqa: B018
+    with pytest.raises(AttributeError, match="make_loggers"):
+        candere.tune.tracking.make_loggers  # noqa: B018

@@ -150,13 +150,13 @@ def test_bad_config_is_refused_before_any_work(values, message):
 
 def test_cli_writes_json_lines(tmp_path):
     out = tmp_path / "run.jsonl"
-    cmd = [sys.executable, "-m", "candere.run", "--steps", "400", "--eval-every", "200",
+    cmd = [sys.executable, "-m", "candere.runs", "--steps", "400", "--eval-every", "200",
            "--actor-hidden", "16", "--set", "batch_size=8", "--set", "eval_episodes=1",
            "--set", "classifier_pretrain_epochs=2", "--out", str(out), "--no-progress"]
     subprocess.run(cmd, check=True, timeout=120)
     header, *rows = [json.loads(line) for line in out.read_text().splitlines()]
     assert header["config"]["steps"] == 400
     assert [row["env/steps"] for row in rows] == [200, 400]
-    bad = subprocess.run([sys.executable, "-m", "candere.run", "--noise", "0.7"],
+    bad = subprocess.run([sys.executable, "-m", "candere.runs", "--noise", "0.7"],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "noise must be in [0, 0.5), got 0.7" in bad.stderr

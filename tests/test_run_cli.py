@@ -1,4 +1,4 @@
-"""``python -m candere.run`` as a newcomer meets it: bad input, the header line, the progress
+"""``python -m candere.runs`` as a newcomer meets it: bad input, the header line, the progress
 bar on an 80-column terminal, and the help text."""
 
 from __future__ import annotations
@@ -81,7 +81,7 @@ def test_first_json_line_is_the_config_header(tmp_path):
     out = tmp_path / "run.jsonl"
     argv = ["--steps", "400", "--eval-every", "200", "--seed", "3", "--noise", "0.2",
             "--out", str(out), *TINY]
-    subprocess.run([sys.executable, "-m", "candere.run", *argv], check=True, timeout=180)
+    subprocess.run([sys.executable, "-m", "candere.runs", *argv], check=True, timeout=180)
     lines = [json.loads(line) for line in out.read_text().splitlines()]
     header, reports = lines[0], lines[1:]
     assert run_cli.is_header(header) and not any(run_cli.is_header(r) for r in reports)
@@ -91,7 +91,7 @@ def test_first_json_line_is_the_config_header(tmp_path):
                                           "classifier_pretrain_epochs": 2}).resolved()
     assert header["config"]["budget"] == 1000 and header["config"]["pretrain_size"] == 30
     assert header["commit"] is None or re.fullmatch(r"[0-9a-f]{40}(\+dirty)?", header["commit"])
-    assert header["candere_version"] and header["command"].startswith("python -m candere.run --steps 400")
+    assert header["candere_version"] and header["command"].startswith("python -m candere.runs --steps 400")
     assert [row["env/steps"] for row in reports] == [200, 400]
     table = summarise([out])  # analysis.run_logs reads the header apart (seed 3 from it)
     assert list(table["condition"]) == ["run"] and list(table["seeds"]) == [1]
@@ -125,7 +125,7 @@ def test_a_run_stops_at_its_planned_steps(threshold_teacher):
 
 def test_progress_bar_moves_with_the_steps_and_fits_80_columns(tmp_path):
     out = tmp_path / "run.jsonl"
-    command = [sys.executable, "-m", "candere.run", "--steps", "1500", "--eval-every", "750",
+    command = [sys.executable, "-m", "candere.runs", "--steps", "1500", "--eval-every", "750",
                "--actor-hidden", "16", "--set", "batch_size=8", "--set", "eval_episodes=1",
                "--set", "classifier_pretrain_epochs=2", "--out", str(out)]
     code, text = run_in_pty(command, columns=80)

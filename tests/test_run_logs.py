@@ -1,4 +1,4 @@
-"""Summaries of ``python -m candere.run`` JSON-line logs, checked against hand arithmetic."""
+"""Summaries of ``python -m candere.runs`` JSON-line logs, checked against hand arithmetic."""
 
 from __future__ import annotations
 

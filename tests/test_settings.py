@@ -1,5 +1,5 @@
 """One text parser per RunConfig field (candere/settings.py): every field, a good and a bad
-text, through ``python -m candere.run``'s typed option and its ``--set``: the same config or
+text, through ``python -m candere.runs``'s typed option and its ``--set``: the same config or
 the same one-line message; and the grid overrides built on it (tune_configs/overrides.py)."""
 
 from __future__ import annotations

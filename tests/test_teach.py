@@ -184,7 +184,7 @@ def test_ctrl_c_stops_the_server_and_leaves_the_record_complete(tmp_path):
         if process.poll() is None:
             process.kill()
     assert process.returncode == 0, err
-    assert "6 labels recorded" in out and f"replay: python -m candere.run --teacher-record {record}" in out
+    assert "6 labels recorded" in out and f"replay: python -m candere.runs --teacher-record {record}" in out
     events = [json.loads(line) for line in (record / EVENTS_FILE).read_text().splitlines()]
     assert [(e["step"], e["label"]) for e in events] == given
     reports = (record / "reports.jsonl").read_text().splitlines()

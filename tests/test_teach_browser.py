@@ -3,7 +3,7 @@
 The test pauses the run, presses the label keys on a chosen sequence of steps (the step key
 advances one step at a time, so each press is for a known step), and checks that exactly
 those labels reached the buffer, the learner updated, the record holds them, and replaying
-the record with ``python -m candere.run --teacher-record`` reproduces the run's reports.
+the record with ``python -m candere.runs --teacher-record`` reproduces the run's reports.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""``python -m candere.runs``: the same command as ``python -m candere.run``."""
+"""``python -m candere.runs``: one run in the foreground (:mod:`candere.runs.cli`)."""
 
 import sys
 

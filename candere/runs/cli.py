@@ -1,8 +1,8 @@
-"""python -m candere.run: one run in the foreground, metrics as JSON lines.
+"""python -m candere.runs: one run in the foreground, metrics as JSON lines.
 
 The way to debug one configuration before a grid:
 
-    python -m candere.run --domain cartpole --algorithm candere_coach --noise 0.3 \\
+    python -m candere.runs --domain cartpole --algorithm candere_coach --noise 0.3 \\
         --steps 10000 --seed 0 --actor-hidden 256,256 --out run.jsonl
 
 Every RunConfig field (candere/config.py) is an option (``actor_hidden`` as
@@ -35,7 +35,7 @@ from candere.config import DOMAIN_DEFAULT, DOMAIN_HYPERPARAMETERS, FIELD_CHOICES
 from candere.environments.domains import domain_names
 from candere.settings import WIDTH_FIELDS, SettingError, parse_assignment, parse_setting
 
-PROG = "python -m candere.run"
+PROG = "python -m candere.runs"
 PROGRESS_SMOOTHING = 0.3
 """tqdm's ``smoothing``: the rate behind the remaining time is an exponential moving average
 that weighs the latest refresh by 0.3, so the estimate follows the recent speed (the steps

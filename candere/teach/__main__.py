@@ -6,7 +6,7 @@ Starts a local web server (127.0.0.1 unless ``--host`` says otherwise) and print
 address. The page shows the agent acting, slowed down (``--speed`` steps per second,
 adjustable on the page); +1 / -1 (arrow keys or buttons) label the step shown. Every label
 is written to ``DIR`` as it happens. Ctrl-C stops the server and leaves the record complete;
-``python -m candere.run --teacher-record DIR`` then replays the teaching as a repeatable run.
+``python -m candere.runs --teacher-record DIR`` then replays the teaching as a repeatable run.
 
 The run is the scripted runs' pipeline (channel, eligibility window, buffer, budget, filter,
 learner) at the project's local preset (2x64 actor, batch 64), with the filter estimating the
@@ -44,7 +44,7 @@ def parse(argv: list[str] | None) -> tuple[RunConfig, argparse.Namespace]:
                         help="steps before the run ends")
     parser.add_argument("--actor-hidden", default=None, help="e.g. 64,64 (the default)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="any RunConfig field (the same value text as python -m candere.run's option)")
+                        help="any RunConfig field (the same value text as python -m candere.runs's option)")
     parser.add_argument("--host", default="127.0.0.1", help="address to bind (default: this machine only)")
     parser.add_argument("--port", type=int, default=8000, help="0 picks a free port")
     parser.add_argument("--speed", type=float, default=4.0, help="environment steps per second")
@@ -58,7 +58,7 @@ def parse(argv: list[str] | None) -> tuple[RunConfig, argparse.Namespace]:
               **parse_given(parser, typed)}
     apply_set_options(parser, values, args.set)
     if values.get("teacher_record") is not None:
-        parser.error("a teaching run has a person as teacher; teacher_record is for python -m candere.run")
+        parser.error("a teaching run has a person as teacher; teacher_record is for python -m candere.runs")
     try:
         config = RunConfig.from_dict(values)
     except (ValueError, TypeError) as error:
@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     from candere.teach.session import TeachingSession
     from candere.teachers.record import RecordError
 
-    torch.set_num_threads(1)  # as python -m candere.run: more threads only contend on a small machine
+    torch.set_num_threads(1)  # as python -m candere.runs: more threads only contend on a small machine
     try:
         session = TeachingSession(config, args.out, speed=args.speed)
     except (RecordError, TeachError) as error:
@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         agreement = f"{human.agreements / human.labels:.1%}" if human.labels else "-"
         print(f"candere teach: stopped at step {session.run.steps}; {human.labels} labels recorded in "
               f"{args.out}; agreement with the expert {agreement}", flush=True)
-        print(f"replay: python -m candere.run --teacher-record {args.out}", flush=True)
+        print(f"replay: python -m candere.runs --teacher-record {args.out}", flush=True)
     return 0
 
 

@@ -4,7 +4,7 @@ The run is the same as a scripted one (same channel, eligibility window, buffer,
 filter and learner); only its :class:`candere.feedback.channel.FeedbackSource` is the
 :class:`HumanTeacher`. The thread advances the run one report window (``eval_every``
 steps) at a time and appends each report to ``DIR/reports.jsonl``, the JSON lines that
-``python -m candere.run --out`` writes, so a replay of the record can be compared with it
+``python -m candere.runs --out`` writes, so a replay of the record can be compared with it
 report for report. After :meth:`TeachingSession.stop` the person's labels end and the run
 finishes its current report window without them (quickly: no waiting), so the reports and
 the record describe the same run.
@@ -26,7 +26,7 @@ REPORTS_FILE = "reports.jsonl"
 
 
 def clean_report(metrics: dict) -> dict:
-    """A report with NaN as ``None`` (JSON), as ``python -m candere.run`` writes it."""
+    """A report with NaN as ``None`` (JSON), as ``python -m candere.runs`` writes it."""
     return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in metrics.items()}
 
 

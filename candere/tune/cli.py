@@ -112,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "a grid run at the local preset's 0-2); its own experiment, like --only")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="set a run setting (any RunConfig field but the condition keys and "
-                        "seed; the same value text as python -m candere.run's options, e.g. "
+                        "seed; the same value text as python -m candere.runs's options, e.g. "
                         "actor_hidden=1024) on every trial that runs (those --only selects), on "
                         "top of the preset and variant "
                         "(repeatable); the overrides name their own experiment "

@@ -286,18 +286,3 @@ def flat_params(params: dict) -> dict[str, str | int | float | bool]:
         else:
             out[key] = json.dumps(value, sort_keys=True, separators=(",", ":"), default=str)
     return out
-
-
-_MOVED = {"make_loggers": "candere.tune.loggers", "loggers_from_args": "candere.tune.loggers"}
-
-
-def __getattr__(name: str):
-    """The callback factories moved to :mod:`candere.tune.loggers` (deprecated here, one release)."""
-    if name in _MOVED:
-        import importlib
-        import warnings
-
-        warnings.warn(f"candere.tune.tracking.{name} moved to {_MOVED[name]}.{name}",
-                      DeprecationWarning, stacklevel=2)
-        return getattr(importlib.import_module(_MOVED[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
