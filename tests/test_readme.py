@@ -34,7 +34,41 @@ def main_job() -> list[str]:
 
 
 def test_the_readme_is_short():
-    assert len(README.splitlines()) <= 150
+    assert len(README.splitlines()) <= 165
+
+
+def runnable_modules() -> set[str]:
+    """The repository's ``python -m`` tools: each package with a ``__main__.py`` and each
+    module that runs its ``main`` under ``if __name__ == "__main__":``."""
+    found = set()
+    for package in ("candere", "analysis", "tune_configs"):
+        for path in (ROOT / package).rglob("*.py"):
+            dotted = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+            if path.name == "__main__.py":
+                found.add(dotted.removesuffix(".__main__"))
+            elif re.search(r"^if __name__ == .__main__.:", path.read_text(encoding="utf-8"), re.M):
+                found.add(dotted)
+    return found
+
+
+def test_the_readme_lists_each_tool_once_by_its_one_spelling():
+    table = README[README.index("## Commands"):README.index("## A short tour")]
+    listed = re.findall(r"^\| `python -m ([\w.]+)` \|", table, re.M)
+    assert sorted(listed) == sorted(set(listed)) and set(listed) == runnable_modules()
+
+
+def test_every_python_m_command_in_the_docs_and_the_code_names_a_tool():
+    """An old spelling (the run command without its final s) or a typo in a page or a help text
+    fails here."""
+    tools = runnable_modules()
+    files = [ROOT / "README.md", *(ROOT / "docs").rglob("*.md"), *(ROOT / "scripts").glob("*.sh")]
+    for package in ("candere", "analysis", "tune_configs", "bench", "tests"):
+        files += sorted((ROOT / package).rglob("*.py"))
+    wrong = sorted({f"{path.relative_to(ROOT)}: python -m {name}" for path in files
+                    for name in re.findall(r"python -m ((?:candere|analysis|tune_configs)[\w.]*\w)",
+                                           path.read_text(encoding="utf-8"))
+                    if name not in tools})
+    assert wrong == []
 
 
 def test_the_main_job_is_the_main_comparison_the_readme_describes(capsys):

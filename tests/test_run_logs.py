@@ -46,7 +46,7 @@ def test_badly_named_or_empty_logs_exit_2(tmp_path, capsys):
 
 def test_header_line_is_read_apart_and_gives_the_seed(tmp_path, capsys):
     header = {"config": {"domain": "cartpole", "seed": 4, "steps": 2000}, "commit": None,
-              "candere_version": "0.1.0", "command": "python -m candere.run --seed 4"}
+              "candere_version": "0.1.0", "command": "python -m candere.runs --seed 4"}
     reports = [{"env/steps": 1000, "eval/return_mean": 10.0},
                {"env/steps": 2000, "eval/return_mean": 30.0}]
     named = tmp_path / "mixed_s0.jsonl"

@@ -365,6 +365,3 @@ def main(argv: list[str] | None = None, *, trainable: type | None = None) -> int
         print(f"error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
-
-if __name__ == "__main__":
-    sys.exit(main())
