@@ -276,6 +276,7 @@ def test_every_figure_has_an_entry_point_and_fixed_colours() -> None:
         assert "no results" in [t.get_text() for t in axes[1].texts]  # Door Key: empty panel
 
 
+@pytest.mark.integration
 def test_command_writes_every_figure_table_and_report(messy_root: Path, tmp_path: Path,
                                                       capsys: pytest.CaptureFixture) -> None:
     write_summary_experiment(messy_root, effect=0.5)
@@ -348,6 +349,7 @@ def write_horizon(experiment: Path, horizon: int, final: float) -> None:
         write_trial(experiment, seed, config, rows, trial_id=f"{experiment.name}_{seed}")
 
 
+@pytest.mark.integration
 def test_two_horizons_of_one_seed_are_two_runs_and_the_report_takes_one(
         tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     # The same condition and seeds at the smoke horizon (300 steps) and the local one (15k):
@@ -384,6 +386,7 @@ def test_the_preset_choices_are_the_presets() -> None:
     assert tuple(action.choices) == tuple(presets())
 
 
+@pytest.mark.integration
 def test_the_report_counts_trials_cut_off_before_their_planned_steps(tmp_path: Path) -> None:
     # The DoorKey panel's finished trials and one that stopped at step 500 of 1000: the report
     # says so and which outputs leave it out; the same grid without it gets no such note.

@@ -150,6 +150,7 @@ def constant_curve(condition: dict, seed: int, steps: np.ndarray) -> dict[str, n
             "feedback/used": np.minimum(steps // 10, 1000)}
 
 
+@pytest.mark.integration
 def test_information_table_from_stored_results(tmp_path):
     conditions = [cartpole("candere_coach"), cartpole("deep_coach"), cartpole("behaviour_cloning")]
     write_synthetic_experiment(tmp_path / "exp", conditions, seeds=(0, 1), steps=(5000, 10_000, 15_000),

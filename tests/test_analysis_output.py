@@ -74,6 +74,7 @@ def _curves(values: dict[float, float], n_seeds: int = 1, domain: str = "cartpol
     return pd.DataFrame(rows)
 
 
+@pytest.mark.integration
 def test_smoke_job_draws_its_one_figure_marked_and_claims_missing_too_few_seeds(tmp_path, capsys):
     exp = _exp1_experiment(tmp_path / "results", "fig_exp1-smoke")
     out = tmp_path / "figures"
@@ -90,6 +91,7 @@ def test_smoke_job_draws_its_one_figure_marked_and_claims_missing_too_few_seeds(
     assert not claims["evidence"].str.contains("nan").any()
 
 
+@pytest.mark.integration
 def test_labels_option_names_the_figures(tmp_path, capsys):
     exp = _exp1_experiment(tmp_path / "results", "fig_exp1-local")
     out = tmp_path / "figures"
@@ -100,6 +102,7 @@ def test_labels_option_names_the_figures(tmp_path, capsys):
     assert labels_with_results(pd.read_csv(out / "curves.csv")) == ["fig:exp1"]
 
 
+@pytest.mark.integration
 def test_one_seed_noise_claims_are_missing_not_inconclusive(tmp_path):
     exp = _exp1_experiment(tmp_path, "exp", value=lambda noise, seed: 9.0)
     data = ClaimData(load_results(str(exp)).wide)
@@ -114,6 +117,7 @@ def test_one_seed_noise_claims_are_missing_not_inconclusive(tmp_path):
     assert list(claims["status"]) == ["supported", "supported"]
 
 
+@pytest.mark.integration
 def test_return_axis_spans_the_domains_range_unless_asked():
     curves = _curves(dict.fromkeys(NOISES, 9.0))
     fig, axes = FIGURE_FUNCTIONS["fig:exp1"](curves)
@@ -206,6 +210,7 @@ def test_no_results_exit_2_and_create_no_out_folder(tmp_path, capsys):
     assert "--out" in capsys.readouterr().err and afile.read_text() == "x"
 
 
+@pytest.mark.integration
 def test_redraw_from_curves_csv_draws_the_same_curves(tmp_path, capsys):
     exp = _exp1_experiment(tmp_path / "results", "exp", seeds=(0, 1),
                            value=lambda noise, seed: 500 * (1 - noise) + seed)

@@ -48,6 +48,7 @@ def test_tau_grid_spans_the_domain_or_the_data_and_the_success_line() -> None:
     assert lunar.tolist() == [-100.0, 0.0, 100.0, 200.0]  # widened to the success return 200
 
 
+@pytest.mark.integration
 def test_profile_table_and_figure_per_fig_all_plot_panel(tmp_path: Path) -> None:
     from analysis.scores import final_performance
 
@@ -67,6 +68,7 @@ def test_profile_table_and_figure_per_fig_all_plot_panel(tmp_path: Path) -> None
     assert "95% bootstrap CI" in fig._suptitle.get_text()
 
 
+@pytest.mark.integration
 def test_fig_all_plot_legends_name_n_and_the_statistic() -> None:
     curves = pd.DataFrame({
         "domain": "cartpole", "algorithm": ["candere_coach", "deep_coach"], "noise": 0.3,
@@ -103,6 +105,7 @@ FLIPPING = {"candere_coach": [900.0, 950, 1000, 100, 120, 140],
             "deep_coach_preload": [110.0, 160, 210, 910, 960, 990]}
 
 
+@pytest.mark.integration
 def test_seed_sensitivity_lists_the_verdicts_that_change(tmp_path: Path) -> None:
     wide = load_results(str(write_cartpole30(tmp_path, FLIPPING))).wide
     claims = [c for c in paper_claims() if c.source == "fig:all_plot"]
@@ -127,6 +130,7 @@ def test_seed_sensitivity_lists_the_verdicts_that_change(tmp_path: Path) -> None
         seed_sensitivity(wide, claims, ())
 
 
+@pytest.mark.integration
 def test_command_writes_profiles_claim_tests_and_seed_sensitivity(tmp_path: Path,
                                                                   capsys: pytest.CaptureFixture) -> None:
     root = tmp_path / "results"
@@ -154,6 +158,7 @@ def test_command_rejects_a_bad_seed_list(tmp_path: Path, capsys: pytest.CaptureF
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.integration
 def test_the_report_says_where_welch_and_poi_disagree(tmp_path: Path) -> None:
     # One CANDERE-COACH seed balances, three end just above both baselines: every seed of it
     # is above every baseline seed (P = 1) but Welch is not significant.

@@ -147,6 +147,7 @@ class DrawRecorder:
             record_step, record_start, record_sample)
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("algorithm", ["candere_coach", "deep_tamer", "deep_coach_preload"])
 def test_seed_k_of_a_batch_draws_what_seed_k_draws_alone(algorithm):
     config = RunConfig.from_dict({**SMALL, "algorithm": algorithm, "budget": 40})
@@ -177,6 +178,7 @@ def test_seed_k_of_a_batch_draws_what_seed_k_draws_alone(algorithm):
      ("lunarlander", "deep_tamer_preload", {}),
      ("doorkey", "candere_coach", {"observation": "raw"})],
 )
+@pytest.mark.integration
 def test_batched_reports_every_seed_with_the_run_keys(domain, algorithm, extra):
     config = RunConfig.from_dict({**SMALL, "domain": domain, "algorithm": algorithm, **extra})
     batched = BatchedRun(config, [0, 1, 2])
@@ -203,6 +205,7 @@ def test_batched_matches_single_runs_closely_at_first():
         assert got[k]["filter/kept_share"] == expected["filter/kept_share"]
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("algorithm", ["candere_coach", "deep_tamer_preload"])
 def test_batched_save_restore_continue_is_bit_for_bit(tmp_path, algorithm):
     config = RunConfig.from_dict({**SMALL, "algorithm": algorithm})

@@ -44,6 +44,7 @@ def without_time(metrics):
     return [{k: v for k, v in m.items() if not k.startswith("time/")} for m in metrics]
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("algorithm", NEW)
 def test_same_seed_same_curve_and_restore_continues_exactly(algorithm, cartpole_teacher, tmp_path):
     straight = Run(config(algorithm, seed=3), teacher=cartpole_teacher)
@@ -68,6 +69,7 @@ def test_same_seed_same_curve_and_restore_continues_exactly(algorithm, cartpole_
         assert other["learner/loss"] != first[0]["learner/loss"]
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("algorithm", LEARNERS)
 def test_batched_lanes_track_the_single_seed_runs(algorithm, cartpole_teacher, tmp_path):
     batched = BatchedRun(config(algorithm), [0, 1], teacher=cartpole_teacher)
@@ -133,6 +135,7 @@ def test_command_line_runs_each_algorithm(algorithm, tmp_path):
     assert [row["env/steps"] for row in rows] == [120]
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("algorithm", NEW)
 def test_the_beyond_grid_runs_each_algorithm_as_a_batched_trainable(algorithm, tmp_path):
     grid = "beyond_followup" if algorithm == FOLLOW_UP_LEARNER else "beyond"
@@ -206,6 +209,7 @@ def test_the_beyond_grid_holds_the_issues_conditions(capsys):
     assert len(capsys.readouterr().out.strip().splitlines()) == 40
 
 
+@pytest.mark.integration
 def test_the_follow_up_learner_is_preload_plus_the_posterior_on_fresh_seeds(cartpole_teacher):
     spec = get_algorithm(FOLLOW_UP_LEARNER)
     posterior, preload = get_algorithm("posterior_coach"), get_algorithm("deep_coach_preload")

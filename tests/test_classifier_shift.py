@@ -29,6 +29,7 @@ def test_pair_accuracy_counts_every_action_of_every_state(threshold_teacher):
     assert pair_accuracy(_Says({(-1.0, 0), (2.0, 0), (2.0, 1)}), threshold_teacher, states, 2) == 0.75
 
 
+@pytest.mark.integration
 def test_box_pretraining_is_worse_on_visited_states(threshold_teacher):
     # The teacher's boundary is cart position 0. The appendix box spreads the 40 pretraining
     # states over +-2.4, while episodes of any policy keep the cart within a few tenths of 0,

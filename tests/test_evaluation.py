@@ -176,6 +176,7 @@ CASES = [*(pytest.param(*case, marks=pytest.mark.slow) for case in
          *FAST_CASES]
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize(("algorithm", "kind"), CASES)
 @pytest.mark.parametrize("seed", [0, pytest.param(5, marks=pytest.mark.slow)])
 def test_single_run_evaluation_is_identical_to_the_per_environment_one(algorithm, kind, seed):
@@ -192,6 +193,7 @@ def test_single_run_evaluation_is_identical_to_the_per_environment_one(algorithm
         assert got["greedy"].tolist() == [float(CARTPOLE_MAX_STEPS)] * 6
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize(("algorithm", "kind"), CASES)
 @pytest.mark.parametrize("lanes", [pytest.param(1, marks=pytest.mark.slow), 3])
 def test_batched_evaluation_is_identical_to_the_per_environment_one(algorithm, kind, lanes):
@@ -218,6 +220,7 @@ def test_batched_evaluation_of_ten_lanes_is_identical():
     assert len(set(got["sample"].ravel().tolist())) > 5  # episodes of many lengths
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("domain", ["lunarlander", "doorkey"])
 def test_gymnasium_domains_in_lockstep_are_identical(domain):
     config = RunConfig.from_dict({**SMALL, "domain": domain, "algorithm": "deep_coach",

@@ -131,6 +131,7 @@ def test_samplers_take_any_expert(threshold_teacher, rng):
     assert get_domain("lunarlander").sample_pretrain_states(3, rng, threshold_teacher).shape == (3, 8)
 
 
+@pytest.mark.integration
 def test_reading_facts_imports_no_environment_library_and_no_teacher():
     # The analysis of stored results reads labels and success returns from the domain records
     # without gymnasium, and candere.environments.domains does not import the teachers (torch).

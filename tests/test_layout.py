@@ -11,6 +11,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
+
 from tests.import_probe import run_fresh
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,6 +44,7 @@ def test_no_module_outside_candere_tune_imports_ray():
     assert {"candere/tune/experiment.py", "candere/tune/trainable.py"} <= found
 
 
+@pytest.mark.integration
 def test_the_library_the_analysis_and_the_trial_checks_load_without_ray():
     modules = ["candere.runs.run", "candere.runs.batched", "analysis.pipeline", "analysis.load",
                "tune_configs.grids", "candere.trials.lanes", "candere.tune.cost",

@@ -18,6 +18,8 @@ from ray._private import parameter, utils
 from candere.tune.cluster import LEAN_HOOKS, lean_ray
 from tests.test_tune_ray import kill_sessions
 
+pytestmark = pytest.mark.integration
+
 ROOT = Path(__file__).resolve().parents[1]
 
 SCRIPT = """

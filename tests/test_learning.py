@@ -11,6 +11,8 @@ import pytest
 from candere.config import RunConfig
 from candere.runs.run import Run
 
+pytestmark = pytest.mark.integration
+
 
 def steps_to_reach(config: RunConfig, target: float, max_steps: int, every: int = 500) -> int | None:
     run = Run(config)

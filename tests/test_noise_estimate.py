@@ -90,6 +90,7 @@ def test_bad_input_is_refused(call, match):
         call()
 
 
+@pytest.mark.integration
 def test_cross_validated_accuracy_of_a_learnable_rule(rng, threshold_teacher):
     states = rng.uniform(-1, 1, size=(60, 4)).astype(np.float32)
     pair_states = np.repeat(states, 2, axis=0)
@@ -118,6 +119,7 @@ def test_filter_with_an_estimator_uses_its_current_estimate():
     assert len(selection.clean) == math.ceil((1 - 1 / 6) * 12)
 
 
+@pytest.mark.integration
 def test_run_reports_the_estimate_and_nan_when_told_p():
     estimating = Run(RunConfig.from_dict({**SMALL, "assumed_noise": "estimate", "seed": 2}))
     assert 0.0 <= estimating.noise_filter.estimator.accuracy <= 1.0
@@ -128,6 +130,7 @@ def test_run_reports_the_estimate_and_nan_when_told_p():
     assert math.isnan(told["filter/estimated_noise"])
 
 
+@pytest.mark.integration
 def test_estimating_run_restores_exactly(tmp_path):
     config = RunConfig.from_dict({**SMALL, "assumed_noise": "estimate", "seed": 4})
     assert_restore_continues_exactly(config, tmp_path)

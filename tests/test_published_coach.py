@@ -153,6 +153,7 @@ def test_sampled_evaluation_is_deterministic_per_seed_and_differs_across_seeds()
     assert first != sampled(7)
 
 
+@pytest.mark.integration
 def test_sampled_evaluation_and_entropy_survive_save_restore_bit_for_bit(tmp_path):
     config = RunConfig.from_dict({**SMALL, "algorithm": "candere_coach", "seed": 8, "eval_policy": "sample",
                                   "entropy_coef": 1.5, "actor_optimizer": "sgd", "actor_lr": 0.01,

@@ -53,11 +53,13 @@ def assert_restore_continues_exactly(config: RunConfig, tmp_path, first: int = 1
     ("domain", "algorithm"),
     [("cartpole", "candere_coach"), ("cartpole", "deep_coach_preload"), ("lunarlander", "candere_coach")],
 )
+@pytest.mark.integration
 def test_save_restore_continue_equals_uninterrupted(tmp_path, domain, algorithm):
     config = RunConfig.from_dict({**SMALL, "domain": domain, "algorithm": algorithm, "seed": 3})
     assert_restore_continues_exactly(config, tmp_path)
 
 
+@pytest.mark.integration
 def test_same_seed_same_curve_other_seed_other_curve():
     def curve(seed):
         run = Run(RunConfig.from_dict({**SMALL, "algorithm": "deep_coach", "seed": seed}))
@@ -88,6 +90,7 @@ PUBLISHED = {"entropy_coef": 1.5, "actor_optimizer": "sgd", "actor_lr": 0.01, "e
     ("candere_coach", {}), ("deep_coach", {}), ("deep_coach_preload", {}),
     ("candere_coach", PUBLISHED),
 ])
+@pytest.mark.integration
 def test_permuting_the_truth_leaves_training_identical(algorithm, settings):
     config = RunConfig.from_dict({**SMALL, "algorithm": algorithm, "seed": 5, **settings})
     honest = Run(config)
@@ -148,6 +151,7 @@ def test_bad_config_is_refused_before_any_work(values, message):
         RunConfig.from_dict(values)
 
 
+@pytest.mark.integration
 def test_cli_writes_json_lines(tmp_path):
     out = tmp_path / "run.jsonl"
     cmd = [sys.executable, "-m", "candere.runs", "--steps", "400", "--eval-every", "200",

@@ -77,6 +77,7 @@ def test_tampered_teacher_is_refused_in_one_line(capsys, tmp_path, monkeypatch):
     assert not out.exists()
 
 
+@pytest.mark.integration
 def test_first_json_line_is_the_config_header(tmp_path):
     out = tmp_path / "run.jsonl"
     argv = ["--steps", "400", "--eval-every", "200", "--seed", "3", "--noise", "0.2",
@@ -123,6 +124,7 @@ def test_a_run_stops_at_its_planned_steps(threshold_teacher):
     assert run.next_report(20) == 1  # asked to go on, a finished run takes one more step
 
 
+@pytest.mark.integration
 def test_progress_bar_moves_with_the_steps_and_fits_80_columns(tmp_path):
     out = tmp_path / "run.jsonl"
     command = [sys.executable, "-m", "candere.runs", "--steps", "1500", "--eval-every", "750",

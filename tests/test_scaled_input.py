@@ -35,6 +35,7 @@ def test_cartpole_and_lunarlander_offer_scaled_with_their_bounds():
         RunConfig(domain="doorkey", observation="scaled")
 
 
+@pytest.mark.integration
 def test_a_scaled_run_stores_scaled_inputs_and_differs_from_raw(cartpole_teacher):
     base = dict(domain="cartpole", algorithm="candere_coach", noise=0.3, steps=200, seed=3,
                 actor_hidden=(16,), batch_size=8, eval_every=200, eval_episodes=2)

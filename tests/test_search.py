@@ -195,6 +195,7 @@ def test_a_tie_at_the_ceiling_goes_to_the_trial_that_got_there_sooner(tmp_path):
     assert best_by_algorithm(table)["deep_coach"]["trial_id"] == "c2"
 
 
+@pytest.mark.integration
 def test_sigkill_of_a_search_then_the_same_command_completes_it(capsys):
     """4 trials (2 algorithms x 2) at the smoke preset: the driver is killed after the first
     result; the same command resumes with the searcher's state: each algorithm ends with 2

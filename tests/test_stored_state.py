@@ -93,6 +93,7 @@ def test_the_pickle_reader_finds_globals_through_the_memo():
     assert pickled_globals(pickle.dumps(Path("x"), protocol=0)) >= {("pathlib", "PosixPath")}
 
 
+@pytest.mark.integration
 def test_the_stored_experiments_name_exactly_the_listed_modules():
     """A new pickled class (or a renamed one) shows here: add it to :data:`STORED` and to
     docs/orchestration.md, and keep its module path from then on."""
@@ -118,6 +119,7 @@ def test_the_docs_list_the_modules_that_stored_experiments_name():
     assert listed == STORED | PICKLED_BY_DESIGN
 
 
+@pytest.mark.integration
 def test_a_packed_search_restores_with_its_searchers_state(tmp_path):
     """Unpacked as docs/orchestration.md says, the search restores (``Tuner.restore`` unpickles
     ``tuner.pkl`` and every trial of the experiment state) and its stored searcher loads its

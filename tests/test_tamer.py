@@ -77,6 +77,7 @@ def test_deep_tamer_preload_puts_pairs_in_buffer():
     assert len(run.buffer) == 10 * 2 and type(run.noise_filter) is PassThroughFilter
 
 
+@pytest.mark.integration
 def test_deep_tamer_clean_feedback_learns_cartpole_narrow():
     config = RunConfig.from_dict({
         "algorithm": "deep_tamer", "noise": 0.0, "budget": None, "pretrain_size": 0,

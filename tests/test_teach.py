@@ -114,6 +114,7 @@ def test_closing_the_page_pauses_the_run(served):
     assert client.get("/api/state").json()["step"] <= state["step"] + 1  # at most the step being shown
 
 
+@pytest.mark.integration
 def test_a_page_that_stops_polling_counts_as_closed(served):
     session, client = served
     token = client.post("/api/connect").json()["token"]
@@ -150,6 +151,7 @@ def test_no_label_is_taken_once_the_budget_is_spent(served):
     assert session.run.channel.used == 1
 
 
+@pytest.mark.integration
 def test_ctrl_c_stops_the_server_and_leaves_the_record_complete(tmp_path):
     import httpx
 

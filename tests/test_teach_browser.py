@@ -20,7 +20,8 @@ from candere.teach.session import REPORTS_FILE, TeachingSession
 from candere.teachers.record import EVENTS_FILE
 from tests.teach_helpers import CHROMIUM, CHROMIUM_FLAGS, chromium_missing_reason, serve, teach_config
 
-pytestmark = pytest.mark.skipif(chromium_missing_reason() is not None, reason=str(chromium_missing_reason()))
+pytestmark = [pytest.mark.integration, pytest.mark.skipif(chromium_missing_reason() is not None,
+                                                        reason=str(chromium_missing_reason()))]
 
 PRESSES = {0: "ArrowUp", 1: "ArrowDown", 2: "g", 4: "b", 5: "ArrowUp", 7: "ArrowUp", 8: "ArrowDown",
            9: "ArrowUp", 11: "b", 12: "g"}

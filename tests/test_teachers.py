@@ -16,6 +16,7 @@ from candere.teachers.expert import expert_path, read_manifest, sha256_of
 from candere.teachers.training import evaluate_teacher
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize(("domain", "episodes", "bar"),
                          [("cartpole", 20, 990.0), ("lunarlander", 20, 220.0), ("doorkey", 100, 0.93)])
 def test_committed_expert_meets_quality_bar(domain, episodes, bar):
@@ -64,6 +65,7 @@ def test_unknown_domain_teacher():
         Teacher.load("pong")
 
 
+@pytest.mark.integration
 def test_evaluate_cli_prints_one_labelled_line():
     command = [sys.executable, "-m", "candere.teachers", "evaluate", "cartpole", "--episodes", "2"]
     out = subprocess.run(command,

@@ -181,6 +181,7 @@ def test_cost_model_prices_the_measured_10_seed_cartpole_grid():
     assert grid_cpu_hours(group_seeds(trials, preset.seeds_per_trial)) == pytest.approx(2.41, rel=0.05)
 
 
+@pytest.mark.integration
 def test_sigkill_of_a_batched_grid_then_resume_reports_every_seeds_iterations_once():
     from tests.test_tune_ray import _start_and_await_results, kill_sessions
 

@@ -20,6 +20,8 @@ from ray import cloudpickle
 from candere.tune import cli
 from candere.tune.trainable import CandereTrainable
 
+pytestmark = pytest.mark.integration
+
 
 class FaultyTrainable(CandereTrainable):
     """``deep_coach`` always fails in its first step; ``candere_coach_no_ar`` fails once in its

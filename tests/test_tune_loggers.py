@@ -354,6 +354,7 @@ def _mlflow_runs(uri: str, experiment: str) -> list:
     return client.search_runs([found.experiment_id])
 
 
+@pytest.mark.integration
 def test_mlflow_holds_each_iteration_once_after_a_new_driver(tmp_path, monkeypatch, mlflow_server):
     import mlflow
 
@@ -392,6 +393,7 @@ def _wandb_iterations(wandb_dir: Path) -> dict[str, list[int]]:
     return out
 
 
+@pytest.mark.integration
 def test_wandb_offline_holds_each_iteration_once_after_a_new_driver(tmp_path, monkeypatch):
     pytest.importorskip("wandb", reason="the wandb package (the track extra) is not installed")
     from candere.tune.loggers import WandbLogger
@@ -462,6 +464,7 @@ def test_a_file_store_mlflow_refuses_is_exit_2_naming_a_sqlite_store(tmp_path, c
     assert lines[0].endswith(f"; use {tracking.SQLITE_HINT}") and "sqlite:///mlflow.db" in lines[0]
 
 
+@pytest.mark.integration
 def test_a_sqlite_store_takes_each_iteration_once_after_a_new_driver(tmp_path, monkeypatch):
     """The store docs/orchestration.md gives for the pinned MLflow: a SQLite file, no server."""
     pytest.importorskip("mlflow", reason="the mlflow package (the track extra) is not installed")
@@ -512,6 +515,7 @@ def _iterations_per_file(folder: Path) -> dict[str, list[list[int]]]:
             for run in sorted(folder.iterdir())}
 
 
+@pytest.mark.integration
 def test_sigkill_and_resume_of_a_batched_grid_logs_every_seeds_iterations_once_to_each_tool(
         monkeypatch, mlflow_server):
     for package in ("tensorboard", "wandb"):
@@ -616,6 +620,7 @@ class ServerStoppingTrainable(CandereTrainable):
         return result
 
 
+@pytest.mark.integration
 def test_a_tracking_server_that_goes_away_mid_grid_is_reported_once_and_the_grid_finishes(
         tmp_path, capsys, mlflow_server, ray_temp_dir):  # noqa: F811 - the imported fixture
     """Last in the module: it stops the module's MLflow server."""

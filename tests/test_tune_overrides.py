@@ -102,6 +102,7 @@ def _rows(experiment: Path) -> dict[str, list[int]]:
     return out
 
 
+@pytest.mark.integration
 def test_an_override_grid_is_its_own_experiment_resumes_and_stays_apart(capsys, tmp_path):
     ray_dir = tempfile.mkdtemp(prefix="ro", dir="/tmp")  # AF_UNIX socket paths: <= 107 bytes
     base = ["fig:exp1", "--preset", "smoke", "--only", "noise=0.4", "--storage", str(tmp_path),

@@ -26,6 +26,8 @@ from tune_configs.figures import CONDITION_KEYS
 from tune_configs.grids import get_grid
 from tune_configs.presets import get_preset
 
+pytestmark = pytest.mark.integration
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

@@ -101,6 +101,7 @@ def test_claims_without_results_on_either_side_are_left_out_of_the_markdown():
     assert "No claim has results on these panels." in tuning_markdown(table, changes)
 
 
+@pytest.mark.integration
 def test_python_m_analysis_tuned_writes_the_comparison_beside_its_report(tmp_path):
     import json
 
