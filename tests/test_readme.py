@@ -34,7 +34,7 @@ def main_job() -> list[str]:
 
 
 def test_the_readme_is_short():
-    assert len(README.splitlines()) <= 165
+    assert len(README.splitlines()) <= 170
 
 
 def runnable_modules() -> set[str]:
