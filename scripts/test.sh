@@ -8,8 +8,7 @@
 #                                   integration are left out)
 #   bash scripts/test.sh -m slow    the statistical and long learning tests
 #
-# e.g. `bash scripts/test.sh --quick -x tests/test_noise.py`; `-n 2` runs on two worker
-# processes (pytest-xdist).
+# e.g. `bash scripts/test.sh --quick -x tests/test_noise.py`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 args=()
