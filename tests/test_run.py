@@ -53,11 +53,13 @@ def assert_restore_continues_exactly(config: RunConfig, tmp_path, first: int = 1
     ("domain", "algorithm"),
     [("cartpole", "candere_coach"), ("cartpole", "deep_coach_preload"), ("lunarlander", "candere_coach")],
 )
+@pytest.mark.integration
 def test_save_restore_continue_equals_uninterrupted(tmp_path, domain, algorithm):
     config = RunConfig.from_dict({**SMALL, "domain": domain, "algorithm": algorithm, "seed": 3})
     assert_restore_continues_exactly(config, tmp_path)
 
 
+@pytest.mark.integration
 def test_same_seed_same_curve_other_seed_other_curve():
     def curve(seed):
         run = Run(RunConfig.from_dict({**SMALL, "algorithm": "deep_coach", "seed": seed}))
@@ -88,6 +90,7 @@ PUBLISHED = {"entropy_coef": 1.5, "actor_optimizer": "sgd", "actor_lr": 0.01, "e
     ("candere_coach", {}), ("deep_coach", {}), ("deep_coach_preload", {}),
     ("candere_coach", PUBLISHED),
 ])
+@pytest.mark.integration
 def test_permuting_the_truth_leaves_training_identical(algorithm, settings):
     config = RunConfig.from_dict({**SMALL, "algorithm": algorithm, "seed": 5, **settings})
     honest = Run(config)
@@ -148,15 +151,16 @@ def test_bad_config_is_refused_before_any_work(values, message):
         RunConfig.from_dict(values)
 
 
+@pytest.mark.integration
 def test_cli_writes_json_lines(tmp_path):
     out = tmp_path / "run.jsonl"
-    cmd = [sys.executable, "-m", "candere.run", "--steps", "400", "--eval-every", "200",
+    cmd = [sys.executable, "-m", "candere.runs", "--steps", "400", "--eval-every", "200",
            "--actor-hidden", "16", "--set", "batch_size=8", "--set", "eval_episodes=1",
            "--set", "classifier_pretrain_epochs=2", "--out", str(out), "--no-progress"]
     subprocess.run(cmd, check=True, timeout=120)
     header, *rows = [json.loads(line) for line in out.read_text().splitlines()]
     assert header["config"]["steps"] == 400
     assert [row["env/steps"] for row in rows] == [200, 400]
-    bad = subprocess.run([sys.executable, "-m", "candere.run", "--noise", "0.7"],
+    bad = subprocess.run([sys.executable, "-m", "candere.runs", "--noise", "0.7"],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "noise must be in [0, 0.5), got 0.7" in bad.stderr

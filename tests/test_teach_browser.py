@@ -3,7 +3,7 @@
 The test pauses the run, presses the label keys on a chosen sequence of steps (the step key
 advances one step at a time, so each press is for a known step), and checks that exactly
 those labels reached the buffer, the learner updated, the record holds them, and replaying
-the record with ``python -m candere.run --teacher-record`` reproduces the run's reports.
+the record with ``python -m candere.runs --teacher-record`` reproduces the run's reports.
 """
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ from candere.teach.session import REPORTS_FILE, TeachingSession
 from candere.teachers.record import EVENTS_FILE
 from tests.teach_helpers import CHROMIUM, CHROMIUM_FLAGS, chromium_missing_reason, serve, teach_config
 
-pytestmark = pytest.mark.skipif(chromium_missing_reason() is not None, reason=str(chromium_missing_reason()))
+pytestmark = [pytest.mark.integration, pytest.mark.skipif(chromium_missing_reason() is not None,
+                                                        reason=str(chromium_missing_reason()))]
 
 PRESSES = {0: "ArrowUp", 1: "ArrowDown", 2: "g", 4: "b", 5: "ArrowUp", 7: "ArrowUp", 8: "ArrowDown",
            9: "ArrowUp", 11: "b", 12: "g"}
