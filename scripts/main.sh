@@ -10,7 +10,7 @@
 #   SEEDS    --seeds A-B or A,B,... (default 0-9 with the default grid; the preset's with a GRID
 #            you name)
 #   PRESET   smoke | local | paper (default local: the main job is 8 seed-batched trials,
-#            0.24 CPU-hours by the cost model)
+#            0.39 CPU-hours by the cost model)
 #   STORAGE  where results go (default ./results); rerunning resumes an interrupted grid
 #   TUNED    1: run each condition that has a stored pick at its pick (tune_configs/tuned/,
 #            `--tuned`; the main job's CartPole panels: each algorithm at its best) and draw the
