@@ -10,9 +10,9 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from analysis.load import NoResultsError
+from analysis.load.results import NoResultsError
 from analysis.pipeline import Settings, claims_overview, run_analysis
-from analysis.scores import FINAL_FRAC
+from analysis.scores.per_seed import FINAL_FRAC
 from candere.cli import HelpFormatter, OneLineParser
 
 PROG = "python -m analysis"
@@ -72,7 +72,7 @@ def build_parser() -> OneLineParser:
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     """Parse and check the command line; bad values exit with code 2 and one line."""
-    from analysis.figures import resolve_labels
+    from analysis.draw.figures import resolve_labels
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -90,14 +90,14 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                      f"{', '.join(FORMATS)}")
     args.formats = formats
     if args.compare_seeds is not None:
-        from analysis.seed_sensitivity import parse_seeds
+        from analysis.studies.seed_sensitivity import parse_seeds
 
         try:
             args.compare_seeds = parse_seeds(args.compare_seeds)
         except ValueError as error:
             parser.error(f"--compare-seeds: {error}")
     if args.tuned is not None:
-        from analysis.search_study import tuned_labels
+        from analysis.studies.search import tuned_labels
 
         try:
             args.tuned = tuned_labels([f for f in args.tuned.split(",") if f])
@@ -125,7 +125,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         formats=args.formats, labels=args.labels, y_range=args.y_range,
                         overrides=args.overrides, preset=args.preset, tuned=args.tuned,
                         compare_seeds=args.compare_seeds)
-    from analysis.search_study import is_search, write_search_report
+    from analysis.studies.search import is_search, write_search_report
 
     searches = [path for path in args.paths if is_search(path)]
     for path in searches:  # a stored search: its table and knob figure, not a figure's curves

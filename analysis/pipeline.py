@@ -9,24 +9,31 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.aggregate import aggregate_curves, coverage
-from analysis.claim_stats import (
+from analysis.claims.beside import (
     check_claims_beside,
     summary_beside,
     summary_disagreements,
     tests_markdown,
 )
-from analysis.claims import ClaimData
-from analysis.figures import ALGORITHM_COLORS, draw_all, labels_with_results, plot_figure, save_figure
-from analysis.information import write_information
-from analysis.load import NoResultsError, Results, finished, load_results
-from analysis.paper_claims import paper_claims
-from analysis.profiles import write_profiles
-from analysis.reading_study import write_reading_study
-from analysis.report import ReportInputs, write_report
-from analysis.scores import FINAL_FRAC, final_performance
-from analysis.seed_sensitivity import seeds_text, write_seed_sensitivity
-from analysis.size_ladder import (
+from analysis.claims.checks import ClaimData
+from analysis.claims.paper import paper_claims
+from analysis.claims.summary import (
+    comparisons_markdown,
+    summary_comparisons,
+    summary_latex,
+    summary_markdown,
+    summary_table,
+)
+from analysis.draw.figures import ALGORITHM_COLORS, draw_all, labels_with_results, plot_figure, save_figure
+from analysis.load.results import NoResultsError, Results, finished, load_results
+from analysis.report.document import ReportInputs, write_report
+from analysis.scores.curves import aggregate_curves, coverage
+from analysis.scores.per_seed import FINAL_FRAC, final_performance
+from analysis.studies.information import write_information
+from analysis.studies.profiles import write_profiles
+from analysis.studies.reading import write_reading_study
+from analysis.studies.seed_sensitivity import seeds_text, write_seed_sensitivity
+from analysis.studies.size_ladder import (
     draw_ladder,
     ladder_claims,
     ladder_claims_markdown,
@@ -35,15 +42,8 @@ from analysis.size_ladder import (
     ladder_tests,
     ladder_tests_markdown,
 )
-from analysis.summary import (
-    comparisons_markdown,
-    summary_comparisons,
-    summary_latex,
-    summary_markdown,
-    summary_table,
-)
-from analysis.time_split import time_split, time_split_markdown
-from analysis.tuning_changes import write_tuning_changes
+from analysis.studies.time_split import time_split, time_split_markdown
+from analysis.studies.tuning import write_tuning_changes
 from tune_configs.figures import BEYOND, NO_OVERRIDES, PURE_RATIO, RETURN
 
 
@@ -68,7 +68,7 @@ class Settings:
     dpi: int = 120
     labels: tuple[str, ...] | None = None
     """Figures to draw (and whose claims to check); ``None``: those the results hold
-    (:func:`analysis.figures.labels_with_results`)."""
+    (:func:`analysis.draw.figures.labels_with_results`)."""
     y_range: str = "domain"
     """Return axes: ``"domain"`` (the domain's return range) or ``"data"`` (autoscaled)."""
     overrides: str = NO_OVERRIDES
@@ -83,11 +83,11 @@ class Settings:
     trial (the horizon is part of a rung)."""
     tuned: dict | None = None
     """``{(algorithm, domain, noise): overrides label}`` of tuned configurations
-    (:func:`analysis.search_study.tuned_labels`, ``--tuned``): the figures, claims and summary
+    (:func:`analysis.studies.search.tuned_labels`, ``--tuned``): the figures, claims and summary
     are then of those conditions' trials at those labels only (instead of ``overrides``)."""
     compare_seeds: tuple[int, ...] | None = None
     """Seeds whose verdicts are set against every stored seed's (``--compare-seeds 0-9``:
-    ``seed_sensitivity.md`` / ``.csv``, :mod:`analysis.seed_sensitivity`); ``None``: not
+    ``seed_sensitivity.md`` / ``.csv``, :mod:`analysis.studies.seed_sensitivity`); ``None``: not
     written."""
 
 
@@ -162,13 +162,13 @@ def run_analysis(paths: Sequence[str], out_dir: str | Path,
                  settings: Settings | None = None) -> dict[str, object]:
     """Write figures, summary (``summary.md``, ``summary.tex``), tables (CSV) and
     ``report.md`` into ``out_dir``. Returns the written paths and the loader's warnings.
-    Raises :class:`analysis.load.NoResultsError` when nothing can be read."""
+    Raises :class:`analysis.load.results.NoResultsError` when nothing can be read."""
     settings = settings or Settings()
     out_dir = Path(out_dir)
     results = load_results(list(paths))  # NoResultsError before anything is created
     present = sorted(set(results.wide["overrides"]))
     if settings.tuned is not None:
-        from analysis.search_study import tuned_view
+        from analysis.studies.search import tuned_view
 
         chosen = tuned_view(results.wide, settings.tuned)
         if chosen.empty:
@@ -299,9 +299,9 @@ def draw_beyond(curves: pd.DataFrame, out_dir: Path, settings: Settings,
 
 
 def claims_overview(claims: pd.DataFrame) -> str:
-    """One line: how many claims have each status of :data:`analysis.claims.STATUSES`, with
+    """One line: how many claims have each status of :data:`analysis.claims.checks.STATUSES`, with
     the reason of the missing ones (``5 missing: too few seeds``); ``none`` for no claims."""
-    from analysis.claims import STATUSES
+    from analysis.claims.checks import STATUSES
 
     if claims.empty:
         return "none"

@@ -14,14 +14,14 @@ import pandas as pd
 import pytest
 
 from analysis.__main__ import main
-from analysis.aggregate import aggregate_curves
-from analysis.claims import ClaimData, check_claims, outperforms
-from analysis.figures import ALGORITHM_COLORS, FIGURE_FUNCTIONS, paper_figure_labels
-from analysis.load import NoResultsError, load_results, select_condition
-from analysis.paper_claims import paper_claims
-from analysis.scores import final_performance
-from analysis.stats import bootstrap_ci, iqm
-from analysis.summary import summary_comparisons, summary_table, verdict
+from analysis.claims.checks import ClaimData, check_claims, outperforms
+from analysis.claims.paper import paper_claims
+from analysis.claims.summary import summary_comparisons, summary_table, verdict
+from analysis.draw.figures import ALGORITHM_COLORS, FIGURE_FUNCTIONS, paper_figure_labels
+from analysis.load.results import NoResultsError, load_results, select_condition
+from analysis.scores.curves import aggregate_curves
+from analysis.scores.per_seed import final_performance
+from analysis.scores.stats import bootstrap_ci, iqm
 from analysis.synthetic import write_experiment_files, write_trial
 from candere.metrics import METRICS
 from tune_configs.figures import FIGURES, SUMMARY_BASELINES, SUMMARY_VARIANTS
@@ -296,7 +296,7 @@ def test_command_writes_every_figure_table_and_report(messy_root: Path, tmp_path
     assert "\\checkmark" in (out / "summary.tex").read_text()
     claims = pd.read_csv(out / "claims.csv")
     assert len(claims) == len(paper_claims())
-    from analysis.claim_stats import CLAIM_COLUMNS
+    from analysis.claims.beside import CLAIM_COLUMNS
 
     assert list(claims.columns) == ["id", "source", "text", "status", "evidence", *CLAIM_COLUMNS]
     assert (out / "claim_tests.csv").exists() and (out / "fig_all_plot_profiles.png").exists()
@@ -308,7 +308,7 @@ def test_command_writes_every_figure_table_and_report(messy_root: Path, tmp_path
 
 
 def test_an_experiment_that_mixes_code_versions_is_warned_about() -> None:
-    from analysis.dedup import mixed_commit_warnings
+    from analysis.load.dedup import mixed_commit_warnings
 
     trials = pd.DataFrame({"experiment": ["a", "a", "b", "b"],
                            "commits": [["c1" * 20], ["c1" * 20, "c2" * 20], ["c3" * 20], []]})
@@ -321,7 +321,7 @@ def test_an_experiment_that_mixes_code_versions_is_warned_about() -> None:
 def test_report_names_folders_under_the_working_directory_relative_to_it(tmp_path: Path,
                                                                          monkeypatch) -> None:
     """A committed report names ``results/...``, not one machine's folders."""
-    from analysis.report import relative_to_cwd
+    from analysis.report.document import relative_to_cwd
 
     monkeypatch.chdir(tmp_path)
     inside = f"{tmp_path.resolve()}/results/exp/trial_a: same condition and seed as " \

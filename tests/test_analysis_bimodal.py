@@ -1,4 +1,4 @@
-"""analysis/bimodal.py and analysis/claim_stats.py: IQM, P(X > Y), stratified bootstrap and the
+"""analysis/scores/bimodal.py and analysis/claims/beside.py: IQM, P(X > Y), stratified bootstrap and the
 minimum detectable difference, on arrays whose answers are computed by hand; the claims'
 columns and the report's disagreement line."""
 
@@ -12,12 +12,12 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from analysis import bimodal
-from analysis.claim_stats import CLAIM_COLUMNS, check_claims_beside, claim_columns, ttest_rows
-from analysis.claims import ClaimData, ClaimResult, TTest
-from analysis.load import load_results
-from analysis.paper_claims import paper_claims
-from analysis.report import beside_text
+from analysis.claims.beside import CLAIM_COLUMNS, check_claims_beside, claim_columns, ttest_rows
+from analysis.claims.checks import ClaimData, ClaimResult, TTest
+from analysis.claims.paper import paper_claims
+from analysis.load.results import load_results
+from analysis.report.document import beside_text
+from analysis.scores import bimodal
 from analysis.synthetic import write_experiment_files, write_trial
 from tests.test_analysis import config_of, rows_for
 from tune_configs.figures import FIGURES
@@ -199,9 +199,9 @@ def test_claims_get_the_columns_beside_the_rule(tmp_path: Path) -> None:
 
 
 def test_summary_tests_get_the_columns_beside_the_rule(tmp_path: Path) -> None:
-    from analysis.claim_stats import SUMMARY_COLUMNS, summary_beside, summary_disagreements
-    from analysis.scores import final_performance
-    from analysis.summary import summary_comparisons
+    from analysis.claims.beside import SUMMARY_COLUMNS, summary_beside, summary_disagreements
+    from analysis.claims.summary import summary_comparisons
+    from analysis.scores.per_seed import final_performance
     from tests.test_analysis import write_summary_experiment
 
     # DoorKey 30 %: baselines end at 0.10 / 0.15 / 0.20, the variants 0.5 above.
@@ -225,7 +225,7 @@ def test_summary_tests_get_the_columns_beside_the_rule(tmp_path: Path) -> None:
 
 
 def test_no_test_still_gives_the_columns(tmp_path: Path) -> None:
-    from analysis.claim_stats import TEST_COLUMNS
+    from analysis.claims.beside import TEST_COLUMNS
 
     data = ClaimData(load_results(str(write_cartpole30(tmp_path, {
         "candere_coach": [1.0], "candere_coach_no_ar": [1.0], "deep_coach": [1.0],

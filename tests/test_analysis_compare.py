@@ -1,4 +1,4 @@
-"""``analysis.compare``: claims, tab:summary cells and finals of two analysis outputs, old
+"""``analysis.report.compare``: claims, tab:summary cells and finals of two analysis outputs, old
 beside new, with hand-computed means."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.compare import claim_changes, final_changes, main, status_counts
+from analysis.report.compare import claim_changes, final_changes, main, status_counts
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 

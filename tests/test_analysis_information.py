@@ -10,7 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.information import (
+from analysis.pipeline import Settings, run_analysis
+from analysis.studies.information import (
     asymmetric_capacity,
     binary_entropy,
     grid_information,
@@ -22,7 +23,6 @@ from analysis.information import (
     symmetric_capacity,
     teacher_bits,
 )
-from analysis.pipeline import Settings, run_analysis
 from analysis.synthetic import write_synthetic_experiment
 
 

@@ -15,18 +15,18 @@ import pandas as pd
 import pytest
 
 from analysis.__main__ import main
-from analysis.claims import ClaimData, check_claims
-from analysis.figures import (
+from analysis.claims.checks import ClaimData, check_claims
+from analysis.claims.paper import paper_claims
+from analysis.draw.figures import (
     FIGURE_FUNCTIONS,
     hue_colors,
     labels_with_results,
     ordered_color,
     plot_figure,
 )
-from analysis.load import load_results
-from analysis.paper_claims import paper_claims
-from analysis.redraw import main as redraw_main
-from analysis.redraw import read_curves
+from analysis.draw.redraw import main as redraw_main
+from analysis.draw.redraw import read_curves
+from analysis.load.results import load_results
 from analysis.synthetic import write_experiment_files, write_trial
 from candere.metrics import METRICS
 from tune_configs.figures import FIGURES, NOISES

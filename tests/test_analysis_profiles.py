@@ -1,4 +1,4 @@
-"""analysis/profiles.py (fig:all_plot's performance profiles), analysis/seed_sensitivity.py
+"""analysis/studies/profiles.py (fig:all_plot's performance profiles), analysis/studies/seed_sensitivity.py
 (``--compare-seeds``) and the legends that name the statistic, on hand-made results."""
 
 from __future__ import annotations
@@ -11,11 +11,11 @@ import pandas as pd
 import pytest
 
 from analysis.__main__ import main
-from analysis.figures import FIGURE_FUNCTIONS, legend_title
-from analysis.load import load_results
-from analysis.paper_claims import paper_claims
-from analysis.profiles import performance_profile, plot_profiles, profile_table, tau_grid
-from analysis.seed_sensitivity import parse_seeds, seed_sensitivity, seeds_text, sensitivity_markdown
+from analysis.claims.paper import paper_claims
+from analysis.draw.figures import FIGURE_FUNCTIONS, legend_title
+from analysis.load.results import load_results
+from analysis.studies.profiles import performance_profile, plot_profiles, profile_table, tau_grid
+from analysis.studies.seed_sensitivity import parse_seeds, seed_sensitivity, seeds_text, sensitivity_markdown
 from tests.test_analysis_bimodal import write_cartpole30
 from tune_configs.figures import FIGURES
 
@@ -49,7 +49,7 @@ def test_tau_grid_spans_the_domain_or_the_data_and_the_success_line() -> None:
 
 
 def test_profile_table_and_figure_per_fig_all_plot_panel(tmp_path: Path) -> None:
-    from analysis.scores import final_performance
+    from analysis.scores.per_seed import final_performance
 
     finals = {"candere_coach": [1000.0, 1000, 100], "candere_coach_no_ar": [500.0, 520, 480],
               "deep_coach": [100.0, 150, 200], "deep_coach_preload": [300.0, 320, 310]}

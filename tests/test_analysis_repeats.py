@@ -10,7 +10,7 @@ from types import SimpleNamespace
 
 import pyarrow.fs
 
-from analysis.load import load_results
+from analysis.load.results import load_results
 from analysis.synthetic import write_experiment_files, write_trial
 from candere.tune.results import DedupJsonLoggerCallback, clean_result_lines
 from tune_configs.figures import FIGURES

@@ -1,4 +1,4 @@
-"""analysis.scores and analysis.stats against numbers worked out by hand."""
+"""analysis.scores.per_seed and analysis.scores.stats against numbers worked out by hand."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 from scipy import stats as sps
 
-from analysis.scores import (
+from analysis.scores.per_seed import (
     area_score,
     best_window_score,
     early_reports_score,
@@ -22,7 +22,7 @@ from analysis.scores import (
     score,
     seed_scores,
 )
-from analysis.stats import one_sample_p, spearman, welch_greater
+from analysis.scores.stats import one_sample_p, spearman, welch_greater
 from tune_configs.figures import CONDITION_KEYS
 
 STEPS = np.array([200, 400, 600, 800, 1000])

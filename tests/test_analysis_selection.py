@@ -10,8 +10,8 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from analysis.load import NoResultsError
-from analysis.selection import (
+from analysis.load.results import NoResultsError
+from analysis.studies.selection import (
     choose,
     held_out_verdict,
     learner_table,

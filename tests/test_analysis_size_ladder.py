@@ -1,4 +1,4 @@
-"""The size ladder (analysis.size_ladder): rungs in size order, means by hand, other conditions
+"""The size ladder (analysis.studies.size_ladder): rungs in size order, means by hand, other conditions
 left out, the Markdown tables, Welch p by hand, claims decided per rung."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 from scipy.stats import t as scipy_t
 
-from analysis.size_ladder import (
+from analysis.studies.size_ladder import (
     actor_weights,
     ladder_claims,
     ladder_claims_markdown,
@@ -148,7 +148,7 @@ def test_claims_are_decided_per_rung_on_that_rungs_trials_alone(tmp_path):
     """cp40_ar (CANDERE-COACH above w/o AR at 40 %): supported at the small rung, contradicted
     at the wide one (the reverse), missing where w/o AR was not run; the 30 % claims are
     missing everywhere (no 30 % trials)."""
-    from analysis.load import load_results
+    from analysis.load.results import load_results
 
     small = {"actor_hidden": [64, 64], "batch_size": 64, "overrides": ""}
     wide = {"actor_hidden": [1024], "batch_size": 256, "overrides": "actor_hidden=1024+batch_size=256"}
@@ -179,7 +179,7 @@ def test_claims_count_only_trials_that_ran_every_planned_step(tmp_path):
     """Two finished w/o AR seeds end low and four cut-off ones high: counting the cut-off ones
     would make cp40_ar inconclusive (w/o AR 10-1000, mean 671); without them it is supported
     (CANDERE-COACH 942 against 20), as the ladder table's finals count them."""
-    from analysis.load import load_results
+    from analysis.load.results import load_results
 
     wide = {"actor_hidden": [1024], "batch_size": 256, "overrides": "actor_hidden=1024+batch_size=256"}
     exp = tmp_path / "exp"

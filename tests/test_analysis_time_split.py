@@ -1,4 +1,4 @@
-"""analysis.time_split: trial seconds summed per experiment and algorithm."""
+"""analysis.studies.time_split: trial seconds summed per experiment and algorithm."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import pandas as pd
 import pytest
 
-from analysis.time_split import time_split, time_split_markdown
+from analysis.studies.time_split import time_split, time_split_markdown
 
 
 def rows(experiment: str, algorithm: str, reports: list[dict]) -> list[dict]:

@@ -16,8 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analysis import figures as analysis_figures
-from analysis import summary, synthetic
+from analysis import synthetic
+from analysis.claims import summary
+from analysis.draw import figures as analysis_figures
 from candere import config
 from candere.algorithms import ALGORITHM_COLORS, ALGORITHM_LABELS, ALGORITHMS
 from candere.config import RunConfig
@@ -135,7 +136,7 @@ def test_reading_facts_imports_no_environment_library_and_no_teacher():
     # The analysis of stored results reads labels and success returns from the domain records
     # without gymnasium, and candere.environments.domains does not import the teachers (torch).
     _, loaded = run_fresh("import candere.environments.domains, candere.config, tune_configs.figures, "
-                          "analysis.summary, analysis.figures",
+                          "analysis.claims.summary, analysis.draw.figures",
                           ("gymnasium", "torch", "candere.teachers"))
     assert loaded == []
 
@@ -147,13 +148,13 @@ OTHER_PER_DOMAIN_TABLES = {
     "candere/tune/cost.py": "seconds per step measured on this machine, not paper facts",
     "candere/teachers/hyperparameters.py": "the PPO recipe that trains each expert teacher",
     "tune_configs/presets.py": "each preset's horizon per domain (a fact of the preset)",
-    "analysis/paper_claims.py": "thresholds of the claim checks (how much of a drop is unlearning)",
+    "analysis/claims/paper.py": "thresholds of the claim checks (how much of a drop is unlearning)",
     "analysis/synthetic.py": "made-up curve shapes of fake results for tests",
 }
 """Modules allowed a dict keyed by domain names, and why it is not a second home of a fact."""
 OTHER_PER_ALGORITHM_TABLES = {
     "candere/algorithms.py": "the algorithm records themselves",
-    "analysis/figures.py": "line styles of the baselines (dashed) and references (dotted), a "
+    "analysis/draw/figures.py": "line styles of the baselines (dashed) and references (dotted), a "
                            "rule of the figures",
     "analysis/synthetic.py": "made-up skills of fake results for tests",
 }

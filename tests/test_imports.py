@@ -87,7 +87,7 @@ def _violations(source: str, forbidden: tuple[str, ...], kinds: set[str]) -> lis
 
 
 def test_the_reader_sees_the_packages_and_their_kinds_of_import():
-    assert {"candere.runs.run", "candere.environments.domains", "analysis.load"} <= set(MODULES)
+    assert {"candere.runs.run", "candere.environments.domains", "analysis.load.results"} <= set(MODULES)
     assert {TOP, FUNCTION, TYPE_CHECKING} <= {e.kind for e in EDGES}
     assert "candere.run" in SHIMS and "candere.runs.run" not in SHIMS
 

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from analysis.reading_study import (
+from analysis.studies.reading import (
     variant_claims,
     variant_effects,
     variant_scores,

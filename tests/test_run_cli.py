@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from analysis.run_logs import summarise
+from analysis.studies.run_logs import summarise
 from candere.config import RunConfig
 from candere.runs import cli as run_cli
 from candere.runs.run import Run
@@ -93,7 +93,7 @@ def test_first_json_line_is_the_config_header(tmp_path):
     assert header["commit"] is None or re.fullmatch(r"[0-9a-f]{40}(\+dirty)?", header["commit"])
     assert header["candere_version"] and header["command"].startswith("python -m candere.run --steps 400")
     assert [row["env/steps"] for row in reports] == [200, 400]
-    table = summarise([out])  # analysis.run_logs reads the header apart (seed 3 from it)
+    table = summarise([out])  # analysis.studies.run_logs reads the header apart (seed 3 from it)
     assert list(table["condition"]) == ["run"] and list(table["seeds"]) == [1]
 
 
@@ -159,7 +159,7 @@ def test_readme_run_command_uses_an_existing_folder():
 
 @pytest.mark.parametrize("module", ["candere.tune", "candere.teachers",
                                     "candere.diagnostics.classifier_shift", "analysis",
-                                    "analysis.run_logs", "analysis.redraw"])
+                                    "analysis.studies.run_logs", "analysis.draw.redraw"])
 def test_every_help_is_plain_text(module, capsys):
     import importlib
 

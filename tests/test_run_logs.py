@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from analysis.run_logs import main, read_run_log_with_header, summarise
+from analysis.studies.run_logs import main, read_run_log_with_header, summarise
 
 
 def _write(path, returns, pure=None):

@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.search_study import best_by_algorithm, plot_knobs, search_table
+from analysis.studies.search import best_by_algorithm, plot_knobs, search_table
 from candere.trials.configs import split_config
 from candere.tune import cli
 from candere.tune.equal_budget import SEARCH_KEY, EqualBudgetSearcher
@@ -237,7 +237,7 @@ def test_sigkill_of_a_search_then_the_same_command_completes_it(capsys):
 
 
 def test_the_search_report_writes_its_files_and_refuses_a_folder_without_a_search(tmp_path, capsys):
-    from analysis.search_study import main
+    from analysis.studies.search import main
 
     _fake_trial(tmp_path / "exp", "a1", "deep_coach", {"actor_lr": 0.001}, 100.0)
     assert main([str(tmp_path / "exp"), "--out", str(tmp_path / "out")]) == 0
@@ -249,7 +249,7 @@ def test_the_search_report_writes_its_files_and_refuses_a_folder_without_a_searc
 
 def test_python_m_analysis_draws_a_stored_search_beside_the_figures(tmp_path, capsys):
     from analysis.__main__ import main
-    from analysis.search_study import is_search
+    from analysis.studies.search import is_search
 
     _fake_trial(tmp_path / "search-x", "a1", "deep_coach", {"actor_lr": 0.001}, 100.0)
     assert is_search(tmp_path / "search-x") and not is_search(tmp_path)
@@ -261,7 +261,7 @@ def test_python_m_analysis_draws_a_stored_search_beside_the_figures(tmp_path, ca
 def test_the_tuned_view_keeps_each_condition_at_its_best_label(tmp_path):
     import pandas as pd
 
-    from analysis.search_study import tuned_labels, tuned_view
+    from analysis.studies.search import tuned_labels, tuned_view
 
     _fake_trial(tmp_path / "s", "a1", "deep_coach", {"actor_lr": 0.001}, 100.0)
     _fake_trial(tmp_path / "s", "a2", "deep_coach", {"actor_lr": 0.0001}, 300.0)
@@ -283,7 +283,7 @@ def test_the_tuned_view_keeps_each_condition_at_its_best_label(tmp_path):
 
 
 def test_tuned_labels_come_in_panel_and_algorithm_order_whatever_the_folder_order(tmp_path):
-    from analysis.search_study import tuned_labels
+    from analysis.studies.search import tuned_labels
 
     _fake_trial(tmp_path / "s40", "a1", "candere_coach", {"actor_lr": 0.001}, 100.0)
     _fake_trial(tmp_path / "s40", "a2", "deep_coach", {"actor_lr": 0.002}, 100.0)

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from analysis.scores import final_score, final_window
+from analysis.scores.per_seed import final_score, final_window
 from candere.metrics import TRIAL_METRICS
 from candere.trials.lanes import LANES
 from candere.trials.scores import TrialScores, final_window_reports, report_steps, summarise

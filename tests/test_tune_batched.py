@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from analysis.load import load_results
+from analysis.load.results import load_results
 from candere.metrics import without_time
 from candere.trials.configs import split_config
 from candere.trials.lanes import LANES, condition_key, group_seeds, trial_seeds

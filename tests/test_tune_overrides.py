@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from analysis.load import load_results
+from analysis.load.results import load_results
 from analysis.pipeline import Settings, run_analysis
 from candere.tune import cli
 

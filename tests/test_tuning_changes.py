@@ -1,4 +1,4 @@
-"""Defaults against tuned configurations (``analysis/tuning_changes.py``): the side-by-side
+"""Defaults against tuned configurations (``analysis/studies/tuning.py``): the side-by-side
 table and the claims that change, on hand-made finals."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from analysis.paper_claims import condition, paper_claims
-from analysis.tuning_changes import (
+from analysis.claims.paper import condition, paper_claims
+from analysis.studies.tuning import (
     default_view,
     tuned_vs_default,
     tuning_changes,

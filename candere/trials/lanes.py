@@ -9,7 +9,7 @@ one seed stays a plain single-seed trial, so ``per_trial=1`` runs the per-seed g
 handed out seed round by seed round across conditions, so a grid stopped part way has run the
 same seeds of every condition.
 Each iteration of a batched trial reports every seed's metrics under ``lanes/<seed>``;
-``analysis.load`` splits them into one per-seed trial each (docs/orchestration.md).
+``analysis.load.results`` splits them into one per-seed trial each (docs/orchestration.md).
 """
 
 from __future__ import annotations

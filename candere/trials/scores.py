@@ -9,7 +9,7 @@ and the solved share over the trial's seeds, of the latest evaluation return and
 
 The final-window return of a seed at a report is the mean of its ``eval/return_mean`` over
 the trailing reports as many as the run's final window holds (the reports in the last
-``last_frac`` of the planned steps, as :func:`analysis.scores.final_window` counts them);
+``last_frac`` of the planned steps, as :func:`analysis.scores.per_seed.final_window` counts them);
 at the last report it is exactly the seed's final score of ``python -m analysis``. Pure
 NumPy and SciPy: no Ray, no torch.
 """
@@ -23,7 +23,7 @@ import numpy as np
 from scipy import stats
 
 FINAL_FRAC = 0.1
-"""The final window's width: the last 10 % of the planned steps (``analysis.scores.FINAL_FRAC``)."""
+"""The final window's width: the last 10 % of the planned steps (``analysis.scores.per_seed.FINAL_FRAC``)."""
 
 
 def report_steps(steps: int, report_every: int) -> list[int]:

@@ -2,7 +2,7 @@
 
 - :mod:`candere.tune.cli`: the command line (grids, presets, ``--only``/``--seeds``, ``list``).
 - :mod:`candere.trials.configs`: completes and validates a trial's config dict (no Ray, no torch).
-- :mod:`candere.trials.lanes`: seed groups (``lane_seeds``); read by ``analysis.load``.
+- :mod:`candere.trials.lanes`: seed groups (``lane_seeds``); read by ``analysis.load.results``.
 - :mod:`candere.tune.cost`: the measured cost model (CPU-hours of a grid).
 - :mod:`candere.tune.trainable`: the Ray Tune adapter around :class:`candere.runs.run.Run`.
 - :mod:`candere.tune.experiment`, ``searcher``, ``results``, ``progress``, ``storage``,

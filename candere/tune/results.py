@@ -6,7 +6,7 @@ iterations after it, some of which may already be in ``result.json``. The re-rep
 replaces the stored one: the trial's later rows continue from the re-run, not from the run
 that was cut off, so the last copy is the one consistent with them (runs continue
 bit-for-bit from a checkpoint, so the two copies differ only in wall-clock fields, unless
-the code changed between the runs). ``analysis.load`` keeps the last copy by the same rule.
+the code changed between the runs). ``analysis.load.results`` keeps the last copy by the same rule.
 When a trial starts (or restarts), its file is also cleaned: lines that are not valid JSON
 (a write cut short by a kill) are removed and a repeated iteration keeps its last line. A trial
 retried inside the same driver keeps the rows its staging copy holds even when Tune restores an

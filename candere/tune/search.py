@@ -326,7 +326,7 @@ def _tuner(plan: SearchPlan, storage: str, max_concurrent: int | None, search_se
 def start_trials(table, first: dict[str, list[dict]]) -> list[bool]:
     """For each row of a search ``table``: whether its sampled point is one of its algorithm's
     ``first`` points (``--start-at-defaults``: the algorithm's own configuration)."""
-    from analysis.search_study import KNOB_PREFIX
+    from analysis.studies.search import KNOB_PREFIX
 
     def same(a, b) -> bool:
         if isinstance(a, (int, float)) and isinstance(b, (int, float)):
@@ -342,8 +342,8 @@ def report(plan: SearchPlan, folder: str, out=None) -> tuple[dict, object]:
     """Write ``search_trials.csv`` and ``search_best.json`` into the experiment ``folder``
     and print each algorithm's best trial with its rerun command; returns the best table
     ``{algorithm: {"score": ..., "settings": ..., "command": ...}}`` and the trial table
-    (:func:`analysis.search_study.search_table`) it was read from."""
-    from analysis.search_study import best_by_algorithm, search_table
+    (:func:`analysis.studies.search.search_table`) it was read from."""
+    from analysis.studies.search import best_by_algorithm, search_table
 
     out = out or sys.stdout
     table = search_table(folder)

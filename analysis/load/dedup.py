@@ -1,4 +1,4 @@
-"""Deduplication rules 2 and 3 of :mod:`analysis.load` and the warnings that compare copies.
+"""Deduplication rules 2 and 3 of :mod:`analysis.load.results` and the warnings that compare copies.
 
 Rule 2: one ``trial_id`` in several trial folders is counted once. Rule 3: one condition + seed
 + planned horizon in several experiments is counted once, and where the copies differ at the
@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from analysis.columns import STEP
+from analysis.load.columns import STEP
 from candere.metrics import METRICS
 from tune_configs.figures import CONDITION_KEYS
 

@@ -5,7 +5,7 @@ Rule (also in ``docs/analysis.md``). For one domain, noise rate (30%, 40%), vari
 :data:`~tune_configs.figures.SUMMARY_PRETRAIN_SIZES`, the conditions are those of the
 ``tab:summary`` panels (domain default budget, noise-free pretraining). Each seed's score is its
 *final return*: the mean of ``eval/return_mean`` over the last 10% of its steps
-(:func:`analysis.scores.final_performance`). The variant **outperforms at N** when, against
+(:func:`analysis.scores.per_seed.final_performance`). The variant **outperforms at N** when, against
 EACH baseline of :data:`~tune_configs.figures.SUMMARY_BASELINES` at the same N, a one-sided
 Welch t-test (``scipy.stats.ttest_ind(variant, baseline, equal_var=False,
 alternative="greater")``) gives p < ``alpha`` (0.05), and, where the domain names a success
@@ -26,8 +26,8 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from analysis.load import select_condition
-from analysis.stats import welch_greater
+from analysis.load.results import select_condition
+from analysis.scores.stats import welch_greater
 from candere.environments.domains import get_domain
 from tune_configs.figures import (
     ALGORITHM_LABELS,
@@ -52,7 +52,7 @@ def summary_comparisons(finals: pd.DataFrame, alpha: float = 0.05,
                         min_seeds: int = 2) -> pd.DataFrame:
     """Every (domain, noise, variant, size, baseline) test of the table.
 
-    ``finals``: :func:`analysis.scores.final_performance` of ``eval/return_mean``.
+    ``finals``: :func:`analysis.scores.per_seed.final_performance` of ``eval/return_mean``.
     Returns one row per test: ``domain``, ``noise``, ``pretrain_size``, ``variant``,
     ``baseline``, ``n_variant``, ``n_baseline``, ``mean_variant``, ``mean_baseline``
     (return units), ``t``, ``p``, ``significant``, ``success_return``, ``reaches_success``

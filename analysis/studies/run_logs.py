@@ -1,4 +1,4 @@
-"""``python -m analysis.run_logs FILE... [--csv OUT]``: summarise runs of ``python -m candere.run``.
+"""``python -m analysis.studies.run_logs FILE... [--csv OUT]``: summarise runs of ``python -m candere.run``.
 
 Diagnostic runs outside a Tune grid (a setting no figure varies, such as
 ``--set pretrain_sampler=mixed_policy``) write one JSON line per report with ``--out``, after a
@@ -6,11 +6,11 @@ header line (``{"config": {...}, "commit": ..., ...}``: what produced the file),
 apart from the reports. Files named ``<condition>_s<seed>.jsonl`` are grouped by
 ``<condition>``; a file named otherwise takes its seed from its header and its whole stem as
 the condition. Each group gets one row: the final return of every seed
-(:func:`analysis.scores.final_performance`, the rule of ``docs/analysis.md``: mean
+(:func:`analysis.scores.per_seed.final_performance`, the rule of ``docs/analysis.md``: mean
 ``eval/return_mean`` over the last 10 % of its steps), their mean, the area (mean over all
-reports, :func:`analysis.scores.area_score`), and the mean of a few filter metrics over the
-first and the last 30 % of the reports (:func:`analysis.scores.early_reports_score`,
-:func:`~analysis.scores.late_reports_score`).
+reports, :func:`analysis.scores.per_seed.area_score`), and the mean of a few filter metrics over the
+first and the last 30 % of the reports (:func:`analysis.scores.per_seed.early_reports_score`,
+:func:`~analysis.scores.per_seed.late_reports_score`).
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.load import ID_COLUMNS, STEP
-from analysis.scores import (
+from analysis.load.results import ID_COLUMNS, STEP
+from analysis.scores.per_seed import (
     FINAL_FRAC,
     LOG_PHASE_FRAC,
     area_score,
@@ -128,7 +128,7 @@ def markdown(table: pd.DataFrame) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Print the summary as markdown; ``--csv`` also writes it."""
-    parser = OneLineParser(prog="python -m analysis.run_logs", description=plain(__doc__),
+    parser = OneLineParser(prog="python -m analysis.studies.run_logs", description=plain(__doc__),
                                      formatter_class=HelpFormatter)
     parser.add_argument("files", nargs="+")
     parser.add_argument("--csv", default=None, help="also write the table here")

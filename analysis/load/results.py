@@ -17,7 +17,7 @@ Deduplication (the rules ``docs/analysis.md`` states):
    (ties: more iterations, then the experiment name sorted first). Where the two copies
    differ at the environment steps both reported (any metric but ``time/*``), a warning says
    so: the same seed should give the same curve, so a difference means different code or
-   settings (:func:`analysis.dedup.disagreeing_duplicate_warnings`).
+   settings (:func:`analysis.load.dedup.disagreeing_duplicate_warnings`).
 
 Nothing is raised for a bad file: each problem becomes one warning string naming the file, the
 rest is still loaded. Only "no results at all" raises :class:`NoResultsError`.
@@ -37,8 +37,8 @@ import numpy as np
 import pandas as pd
 import pyarrow.fs as pafs
 
-from analysis.columns import ID_COLUMNS, LONG_COLUMNS, STEP
-from analysis.dedup import disagreeing_duplicate_warnings, mark_duplicates, mixed_commit_warnings
+from analysis.load.columns import ID_COLUMNS, LONG_COLUMNS, STEP
+from analysis.load.dedup import disagreeing_duplicate_warnings, mark_duplicates, mixed_commit_warnings
 from candere.metrics import METRICS
 from candere.provenance import COMMIT_KEY
 from candere.trials.lanes import LANE_SEEDS, LANES
@@ -182,7 +182,7 @@ def _find_condition(config: dict) -> tuple[dict, list[str]]:
 
 
 def size_columns(config: dict) -> dict:
-    """The run size of a trial config, for the size ladder (:mod:`analysis.size_ladder`):
+    """The run size of a trial config, for the size ladder (:mod:`analysis.studies.size_ladder`):
     ``actor_hidden`` as ``"64x64"`` (``""`` if the config does not say), ``batch_size``
     (events; NaN if absent)."""
     widths = config.get("actor_hidden")

@@ -3,7 +3,7 @@
 The rule was written down before any result existed; this module only applies it:
 
 1. candidates: :data:`tune_configs.figures.BEYOND_LEARNERS`;
-2. per seed, the final return (:func:`analysis.scores.final_score`, the last 10 % of the steps)
+2. per seed, the final return (:func:`analysis.scores.per_seed.final_score`, the last 10 % of the steps)
    and the area under the curve, on the choosing seeds;
 3. screen at CartPole 30 %: a candidate passes unless Deep COACH's final returns are higher
    than its own by a one-sided Welch t-test at ``alpha``;
@@ -13,7 +13,7 @@ The rule was written down before any result existed; this module only applies it
    one-sided Welch t-test at ``alpha``, and at 30 % Deep COACH is not higher than it by the
    same test.
 
-Compute only (no plotting). ``python -m analysis.selection --choose DIR... --report DIR...
+Compute only (no plotting). ``python -m analysis.studies.selection --choose DIR... --report DIR...
 --out DIR`` writes ``selection.md`` and ``learners_choose.csv`` / ``learners_report.csv``;
 ``--hypothesis ALGORITHM --report DIR...`` tests one learner named in advance against the bar.
 """
@@ -29,10 +29,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.load import NoResultsError, load_results, select_condition
+from analysis.load.results import NoResultsError, load_results, select_condition
 from analysis.pipeline import complete_trials
-from analysis.scores import FINAL_FRAC, seed_scores
-from analysis.stats import interval_columns, welch_greater
+from analysis.scores.per_seed import FINAL_FRAC, seed_scores
+from analysis.scores.stats import interval_columns, welch_greater
 from tune_configs.figures import (
     ALGORITHM_LABELS,
     BEYOND_LEARNERS,
@@ -59,7 +59,7 @@ def cartpole_scores(wide: pd.DataFrame, algorithm: str, noise: float,
                     kind: str = "final") -> np.ndarray:
     """Per-seed ``kind`` scores (``"final"`` or ``"area"``, return units) of ``algorithm`` at
     CartPole ``noise`` (fig:all_plot's N = 30, budget 1000, the default variant), shape
-    ``(n_seeds,)``, from the wide frame of :class:`analysis.load.Results`."""
+    ``(n_seeds,)``, from the wide frame of :class:`analysis.load.results.Results`."""
     condition = {"domain": "cartpole", "algorithm": algorithm, "noise": noise,
                  **domain_defaults("cartpole"), "pretrain_noise": 0.0,
                  "variant": DEFAULT_VARIANT, "overrides": overrides}
@@ -99,7 +99,7 @@ def choose(wide: pd.DataFrame, candidates: Sequence[str] = BEYOND_LEARNERS,
            last_frac: float = FINAL_FRAC) -> Choice:
     """Apply steps 3-4 of the rule to the choosing seeds' rows ``wide``.
 
-    Raises :class:`analysis.load.NoResultsError` naming what is missing when Deep COACH at
+    Raises :class:`analysis.load.results.NoResultsError` naming what is missing when Deep COACH at
     30 % or a candidate at 30 % or 40 % has fewer than two seeds (the test is undefined)."""
     deep = cartpole_scores(wide, DEEP_COACH, SCREEN_NOISE, last_frac=last_frac)
     missing = [f"{DEEP_COACH} at {SCREEN_NOISE:.0%}"] if deep.size < 2 else []
@@ -251,7 +251,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """CLI: apply the rule to ``--choose`` experiments (or take ``--hypothesis``, one learner
     named before its results) and, given ``--report`` experiments, the held-out verdict; write
     ``selection.md`` and the learner tables under ``--out``."""
-    parser = argparse.ArgumentParser(prog="python -m analysis.selection", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m analysis.studies.selection",
+                                     description=__doc__.split("\n")[0])
     parser.add_argument("--choose", nargs="+", default=(), help="experiments of the choosing seeds")
     parser.add_argument("--hypothesis", metavar="ALGORITHM",
                         help="test this learner on --report instead of choosing one")

@@ -216,11 +216,11 @@ def write_search_report(folder: str | os.PathLike, out: str | os.PathLike) -> pd
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m analysis.search_study FOLDER --out DIR``; the exit code (2: no search there)."""
+    """``python -m analysis.studies.search FOLDER --out DIR``; the exit code (2: no search there)."""
     import argparse
     import sys
 
-    parser = argparse.ArgumentParser(prog="python -m analysis.search_study",
+    parser = argparse.ArgumentParser(prog="python -m analysis.studies.search",
                                      description="a stored search as a table and a figure")
     parser.add_argument("folder", help="the search's experiment folder")
     parser.add_argument("--out", default="figures/search", help="output folder")

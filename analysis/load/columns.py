@@ -1,4 +1,4 @@
-"""The column vocabulary of the analysis frames (:mod:`analysis.load` builds them)."""
+"""The column vocabulary of the analysis frames (:mod:`analysis.load.results` builds them)."""
 
 from __future__ import annotations
 

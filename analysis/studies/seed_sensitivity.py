@@ -1,7 +1,7 @@
 """Which verdicts change between a subset of the seeds and all stored seeds.
 
-``python -m analysis ... --compare-seeds 0-9`` decides every claim (:mod:`analysis.claims`,
-the same rule) and every tab:summary cell (:mod:`analysis.summary`) twice: on the trials of the
+``python -m analysis ... --compare-seeds 0-9`` decides every claim (:mod:`analysis.claims.checks`,
+the same rule) and every tab:summary cell (:mod:`analysis.claims.summary`) twice: on the trials of the
 named seeds only and on every stored seed, and writes ``seed_sensitivity.csv`` (one row per
 claim and cell, both verdicts and both sets of numbers) and ``seed_sensitivity.md`` (the rows
 whose verdict changes; if none does, it says so).
@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.claims import Claim, ClaimData, check_claims
-from analysis.columns import ID_COLUMNS
-from analysis.scores import final_performance
-from analysis.summary import summary_comparisons, summary_table
+from analysis.claims.checks import Claim, ClaimData, check_claims
+from analysis.claims.summary import summary_comparisons, summary_table
+from analysis.load.columns import ID_COLUMNS
+from analysis.scores.per_seed import final_performance
 from tune_configs.figures import ALGORITHM_LABELS, DOMAIN_LABELS, RETURN
 
 COLUMNS = ("kind", "id", "text", "verdict_subset", "verdict_all", "changed", "seeds_subset",

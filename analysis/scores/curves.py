@@ -1,18 +1,18 @@
-"""Across-seed statistics over the wide per-report frame of :mod:`analysis.load`.
+"""Across-seed statistics over the wide per-report frame of :mod:`analysis.load.results`.
 
 Curves: per condition (the keys of :data:`tune_configs.figures.CONDITION_KEYS`) and per
 ``step`` (environment steps; seeds are aligned on equal ``step`` values, so a step reported by
 only some seeds has fewer seeds), the mean and the interquartile mean (IQM, the mean of the
 middle 50%) over seeds, each with a 95% percentile-bootstrap confidence interval
-(:func:`analysis.stats.bootstrap_ci`, a fixed seed). One seed gives CI = NaN; constant data
+(:func:`analysis.scores.stats.bootstrap_ci`, a fixed seed). One seed gives CI = NaN; constant data
 gives CI = the point.
 
 Smoothing is **off by default** (``smooth=1``); ``smooth=k`` replaces each trial's metric by
 the trailing rolling mean over its last ``k`` reports (``min_periods=1``) before the
 statistics across seeds.
 
-Per-seed scores (final, area, ...) are in :mod:`analysis.scores`, the bootstrap and the tests
-in :mod:`analysis.stats`.
+Per-seed scores (final, area, ...) are in :mod:`analysis.scores.per_seed`, the bootstrap and the tests
+in :mod:`analysis.scores.stats`.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from analysis.stats import bootstrap_ci
+from analysis.scores.stats import bootstrap_ci
 from tune_configs.figures import CONDITION_KEYS
 
 CURVE_COLUMNS = ("step", "n_seeds", "mean", "mean_low", "mean_high", "iqm", "iqm_low",
@@ -54,7 +54,7 @@ def aggregate_curves(
 ) -> pd.DataFrame:
     """Mean and IQM across seeds with bootstrap CIs, per condition, metric and step.
 
-    ``wide``: the frame of :class:`analysis.load.Results` (one row per trial and report).
+    ``wide``: the frame of :class:`analysis.load.results.Results` (one row per trial and report).
     Returns one row per (condition, metric, step) with columns :data:`CONDITION_KEYS`,
     ``metric`` and :data:`CURVE_COLUMNS` (``n_seeds``: seeds with a finite value at that
     step). Units are those of the metric; ``step`` is environment steps.
@@ -107,7 +107,7 @@ def coverage(trials: pd.DataFrame) -> pd.DataFrame:
     """What was found per condition and planned horizon: seeds found vs expected, environment
     steps reached.
 
-    ``trials``: :attr:`analysis.load.Results.trials`. *Expected* seeds are the seeds of any
+    ``trials``: :attr:`analysis.load.results.Results.trials`. *Expected* seeds are the seeds of any
     trial folder in the experiments holding that condition (a grid runs every condition over
     the same seeds). A condition run at two horizons (the config's ``steps``) gets a row for
     each. Returns one row per condition and horizon: ``experiments`` (text), ``seeds_found``

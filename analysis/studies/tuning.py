@@ -1,16 +1,16 @@
 """Defaults against tuned configurations, on the same fresh seeds: what tuning changes.
 
 ``python -m analysis <reruns> --tuned <searches>`` reports on each algorithm at its tuned
-configuration (:func:`analysis.search_study.tuned_view`). Beside that report it writes two
+configuration (:func:`analysis.studies.search.tuned_view`). Beside that report it writes two
 comparisons with the default configuration of the same algorithms, panels and seeds (the
 reruns' trials without overrides, left to those seeds the tuned trials were run on):
 
 - ``tuned_vs_default.csv`` / ``.md``: one row per tuned ``(algorithm, domain, noise)``: each
   configuration's seeds, mean, interquartile mean and solved seeds of its final returns
-  (:func:`analysis.scores.final_performance`), the one-sided Welch p that tuning raised and
+  (:func:`analysis.scores.per_seed.final_performance`), the one-sided Welch p that tuning raised and
   that it lowered the mean, and P(tuned > default);
 - ``tuning_changes.csv`` / ``.md``: every claim decided by the package's rule
-  (:mod:`analysis.claims`) at the defaults and at the tuned configurations, and whether the
+  (:mod:`analysis.claims.checks`) at the defaults and at the tuned configurations, and whether the
   verdict changes.
 """
 
@@ -22,11 +22,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.bimodal import probability_of_improvement
-from analysis.claims import Claim, ClaimData, check_claims
-from analysis.scores import final_performance
-from analysis.search_study import panel_rows
-from analysis.stats import iqm, welch_greater
+from analysis.claims.checks import Claim, ClaimData, check_claims
+from analysis.scores.bimodal import probability_of_improvement
+from analysis.scores.per_seed import final_performance
+from analysis.scores.stats import iqm, welch_greater
+from analysis.studies.search import panel_rows
 from candere.environments.domains import get_domain
 from tune_configs.figures import ALGORITHM_LABELS, DOMAIN_LABELS, RETURN
 
@@ -97,7 +97,7 @@ def tuned_vs_default(defaults: pd.DataFrame, tuned: pd.DataFrame, keys: Sequence
 def tuning_changes(defaults: pd.DataFrame, tuned: pd.DataFrame, claims: Sequence[Claim],
                    last_frac: float = 0.1, alpha: float = 0.05) -> pd.DataFrame:
     """Every claim of ``claims`` decided on ``defaults`` and on ``tuned`` (wide frames) by
-    :func:`analysis.claims.check_claims`; one row each (:data:`CHANGE_COLUMNS`)."""
+    :func:`analysis.claims.checks.check_claims`; one row each (:data:`CHANGE_COLUMNS`)."""
     sides = [check_claims(claims, ClaimData(wide, last_frac, alpha)) for wide in (defaults, tuned)]
     rows = [{"id": d["id"], "text": d["text"], "verdict_default": d["status"],
              "verdict_tuned": t["status"], "changed": d["status"] != t["status"],

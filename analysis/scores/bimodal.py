@@ -2,7 +2,7 @@
 
 CartPole's final returns are bimodal (a seed ends near 1000 or below 250), so a mean over
 seeds mostly counts the seeds that balance. Beside the one-sided Welch t-test that decides a
-claim (:mod:`analysis.stats`), each compared pair of per-seed scores gets:
+claim (:mod:`analysis.scores.stats`), each compared pair of per-seed scores gets:
 
 - :func:`iqm`'s interquartile mean of each group with a bootstrap interval
   (:func:`iqm_interval`; rliable's ``metrics.aggregate_iqm``: ``trim_mean(x, 0.25)``);
@@ -28,7 +28,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy import optimize, stats
 
-from analysis.stats import iqm
+from analysis.scores.stats import iqm
 
 POWER = 0.8
 """Power at which :func:`min_detectable_difference` is computed."""

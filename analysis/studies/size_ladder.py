@@ -4,15 +4,15 @@ A *rung* is one (actor hidden widths, minibatch size, horizon) at which fig:all_
 conditions were run: the local preset (2x64, batch 64), or the same grid with overrides
 (``--set``, ``--size linear2`` = 1x1024 / 256, ``--size hidden2`` = 2x1024 / 256; see
 :mod:`tune_configs.overrides`). Per rung, algorithm and noise rate: the mean final return
-over seeds (:func:`analysis.scores.final_performance`, the last 10 % of each seed's steps) with
-its 95 % percentile-bootstrap interval (:func:`analysis.stats.bootstrap_ci`). Only complete
+over seeds (:func:`analysis.scores.per_seed.final_performance`, the last 10 % of each seed's steps) with
+its 95 % percentile-bootstrap interval (:func:`analysis.scores.stats.bootstrap_ci`). Only complete
 trials (every planned step) of the default variant count. Rungs are ordered by the actor's
 weight count (CartPole's 4 inputs and 2 actions), then batch, then horizon, so the figure
 reads from small to large: 2x64 / b64, 2x64 / b256, 1x1024 / b256, 2x256, 2x1024.
 
 :func:`ladder_tests` tests CANDERE-COACH against each other algorithm per rung and noise rate;
 :func:`ladder_claims` decides the paper's CartPole claims of those panels (:data:`LADDER_CLAIMS`)
-once per rung, with the claims table's own checks (:mod:`analysis.paper_claims`) on that rung's
+once per rung, with the claims table's own checks (:mod:`analysis.claims.paper`) on that rung's
 trials alone, so each claim's verdict can be read across the sizes.
 """
 
@@ -24,16 +24,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.claims import ClaimData, check_claims
-from analysis.load import finished
-from analysis.paper_claims import paper_claims
-from analysis.stats import interval_columns, welch_greater
+from analysis.claims.checks import ClaimData, check_claims
+from analysis.claims.paper import paper_claims
+from analysis.load.results import finished
+from analysis.scores.stats import interval_columns, welch_greater
 from tune_configs.figures import ALGORITHM_LABELS, MAIN_COMPARISON, NO_OVERRIDES
 from tune_configs.variants import DEFAULT_VARIANT
 
 LADDER_NOISES = (0.3, 0.4)
 LADDER_CLAIMS = ("cp30_candere", "cp30_no_ar", "cp40_ar")
-"""The claims of :mod:`analysis.paper_claims` that fig:all_plot's CartPole panels decide alone."""
+"""The claims of :mod:`analysis.claims.paper` that fig:all_plot's CartPole panels decide alone."""
 LADDER_CLAIM_COLUMNS = ("rung", "actor_hidden", "batch_size", "steps", "id", "text", "status",
                         "evidence")
 LADDER_LEADER = "candere_coach"
@@ -86,9 +86,9 @@ def ladder_table(trials: pd.DataFrame, finals: pd.DataFrame, n_resamples: int = 
                  seed: int = 0) -> pd.DataFrame:
     """One row per (rung, noise, algorithm) with columns :data:`LADDER_COLUMNS`.
 
-    ``trials``: :attr:`analysis.load.Results.trials` (its ``actor_hidden``, ``batch_size`` and
+    ``trials``: :attr:`analysis.load.results.Results.trials` (its ``actor_hidden``, ``batch_size`` and
     ``target_steps`` give each trial's rung); ``finals``: per-trial final returns
-    (:func:`analysis.scores.final_performance`) of complete trials; trials of other
+    (:func:`analysis.scores.per_seed.final_performance`) of complete trials; trials of other
     conditions are ignored."""
     rows = _ladder_rows(trials, finals)
     if rows.empty:
@@ -110,7 +110,7 @@ def ladder_table(trials: pd.DataFrame, finals: pd.DataFrame, n_resamples: int = 
 
 def ladder_tests(trials: pd.DataFrame, finals: pd.DataFrame) -> pd.DataFrame:
     """CANDERE-COACH against each other algorithm of the ladder, per rung and noise rate: the
-    one-sided Welch t-test (:func:`analysis.stats.welch_greater`, the claims table's test) that
+    one-sided Welch t-test (:func:`analysis.scores.stats.welch_greater`, the claims table's test) that
     its mean final return is higher (``p_higher``) and that it is lower (``p_lower``), over
     the seeds each has at that rung. Arguments as :func:`ladder_table`; one row per (rung,
     noise, other algorithm) where both have results, columns :data:`LADDER_TEST_COLUMNS`."""
@@ -167,7 +167,7 @@ def ladder_claims(trials: pd.DataFrame, wide: pd.DataFrame, last_frac: float,
                   alpha: float = 0.05) -> pd.DataFrame:
     """Each claim of :data:`LADDER_CLAIMS` decided on each rung's CartPole trials alone.
 
-    ``trials``: :attr:`analysis.load.Results.trials`; ``wide``: the loader's wide frame with
+    ``trials``: :attr:`analysis.load.results.Results.trials`; ``wide``: the loader's wide frame with
     every overrides label (a rung's rows are relabelled as run without overrides, so that the
     claims' conditions select them); ``last_frac`` and ``alpha`` as in the claims table. Only
     trials that ran every planned step count, as in :func:`ladder_table`'s finals. One row per

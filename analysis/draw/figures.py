@@ -2,7 +2,7 @@
 
 Every figure is drawn from its definition in :data:`tune_configs.figures.FIGURES`: each
 :class:`~tune_configs.figures.Panel` becomes one axis whose curves are the rows of the curve
-frame (:func:`analysis.aggregate.aggregate_curves`) matching ``panel.conditions()``; x is
+frame (:func:`analysis.scores.curves.aggregate_curves`) matching ``panel.conditions()``; x is
 environment steps, y is ``panel.metric``, hue is ``panel.hue``. Lines are the across-seed
 mean (or IQM) and the shaded band its 95% bootstrap CI.
 
@@ -34,7 +34,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure as MplFigure
 from matplotlib.ticker import FuncFormatter
 
-from analysis.load import select_condition
+from analysis.load.results import select_condition
 from candere.algorithms import ALGORITHM_COLORS
 from tune_configs.figures import (
     ALGORITHM_LABELS,
@@ -145,7 +145,7 @@ def plot_panel(ax: Axes, panel: Panel, curves: pd.DataFrame, stat: str = "mean",
                y_range: str = "domain") -> int:
     """Draw one panel on ``ax`` from the curve frame; returns the number of curves drawn.
 
-    ``curves``: rows of :func:`analysis.aggregate.aggregate_curves`. Conditions without rows
+    ``curves``: rows of :func:`analysis.scores.curves.aggregate_curves`. Conditions without rows
     appear in the legend as "no results"; an entirely empty panel is annotated. A curve of
     one seed is labelled "n = 1: no band"; curves that coincide are named on the panel.
     ``y_range``: ``"domain"`` (return panels span :func:`return_range`) or ``"data"``

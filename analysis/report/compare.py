@@ -1,6 +1,6 @@
 """What changed between two outputs of ``python -m analysis``: claims, tab:summary, finals.
 
-    python -m analysis.compare OLD_DIR NEW_DIR [--out changes.md]
+    python -m analysis.report.compare OLD_DIR NEW_DIR [--out changes.md]
 
 Both folders are ``--out`` folders of ``python -m analysis`` (``claims.csv``,
 ``summary_tests.csv``, ``final_returns.csv``). The page lists every claim whose status
@@ -18,8 +18,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.claims import STATUSES
-from analysis.summary import summary_table
+from analysis.claims.checks import STATUSES
+from analysis.claims.summary import summary_table
 from candere.cli import OneLineParser, bad_input, plain
 from tune_configs.figures import CONDITION_KEYS
 
@@ -45,7 +45,7 @@ def claim_changes(old: pd.DataFrame, new: pd.DataFrame) -> pd.DataFrame:
 
 
 def status_counts(claims: pd.DataFrame) -> dict[str, int]:
-    """Claims per status of :data:`analysis.claims.STATUSES` (zeros included)."""
+    """Claims per status of :data:`analysis.claims.checks.STATUSES` (zeros included)."""
     counts = claims["status"].value_counts().to_dict()
     return {status: int(counts.get(status, 0)) for status in STATUSES}
 
@@ -149,8 +149,9 @@ def changes_markdown(old_dir: str | Path, new_dir: str | Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command line: ``python -m analysis.compare OLD_DIR NEW_DIR [--out FILE]``."""
-    parser = OneLineParser(prog="python -m analysis.compare", description=plain(__doc__.split("\n\n")[0]))
+    """Command line: ``python -m analysis.report.compare OLD_DIR NEW_DIR [--out FILE]``."""
+    parser = OneLineParser(prog="python -m analysis.report.compare",
+                           description=plain(__doc__.split("\n\n")[0]))
     parser.add_argument("old", help="an earlier output folder of `python -m analysis`")
     parser.add_argument("new", help="a later one")
     parser.add_argument("--out", help="write the page here (default: standard output)")

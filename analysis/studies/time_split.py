@@ -21,7 +21,7 @@ WINDOW = "time/window_seconds"
 
 def time_split(wide: pd.DataFrame) -> pd.DataFrame:
     """Hours per part, per experiment and algorithm, from the wide frame of
-    :func:`analysis.load.load_results` (one row per trial and report).
+    :func:`analysis.load.results.load_results` (one row per trial and report).
 
     Columns: ``experiment``, ``algorithm``, ``hours`` (setup + windows + reporting: the time
     the trials measured, in trial-hours, i.e. CPU-hours at one thread per trial), then one

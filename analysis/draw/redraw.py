@@ -1,8 +1,8 @@
-"""``python -m analysis.redraw CURVES.csv --out DIR [--labels ...]``: draw figures again from
+"""``python -m analysis.draw.redraw CURVES.csv --out DIR [--labels ...]``: draw figures again from
 a ``curves.csv`` that ``python -m analysis`` wrote, without the raw results.
 
 ``curves.csv`` holds exactly what the figures are drawn from (the across-seed statistics of
-:func:`analysis.aggregate.aggregate_curves`, per condition, metric and step), so the figures
+:func:`analysis.scores.curves.aggregate_curves`, per condition, metric and step), so the figures
 drawn from it are the ones the full analysis would draw from the same results with the same
 settings (``--smooth``, bootstrap seed and resamples are already applied in it). What it cannot
 know: the experiments' names, so a smoke-preset ``curves.csv`` is not marked as one, and the
@@ -18,13 +18,13 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.aggregate import CURVE_COLUMNS
-from analysis.figures import draw_all, labels_with_results, resolve_labels
+from analysis.draw.figures import draw_all, labels_with_results, resolve_labels
+from analysis.scores.curves import CURVE_COLUMNS
 from candere.cli import HelpFormatter, OneLineParser, plain
 from tune_configs.figures import CONDITION_KEYS
 from tune_configs.variants import DEFAULT_VARIANT
 
-PROG = "python -m analysis.redraw"
+PROG = "python -m analysis.draw.redraw"
 
 
 def read_curves(path: str | Path) -> pd.DataFrame:

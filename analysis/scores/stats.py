@@ -1,6 +1,6 @@
 """Across-seed statistics: point estimates with bootstrap intervals, and the tests.
 
-Inputs are per-seed scores (:mod:`analysis.scores`) or per-step values across seeds, never
+Inputs are per-seed scores (:mod:`analysis.scores.per_seed`) or per-step values across seeds, never
 curves. Every test is one-sided and returns NaN where it is undefined (e.g. fewer than two
 values, or no variance and no difference); SciPy's warnings about that are silenced, since
 callers treat NaN as "not significant".

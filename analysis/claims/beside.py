@@ -1,11 +1,11 @@
 """The bimodal statistics beside each claim's rule: IQM, P(X > Y), detectable differences.
 
-A claim is decided by its check (:mod:`analysis.claims`: one-sided Welch at p < 0.05, etc.);
-nothing here changes a status. For every test a check ran (:class:`analysis.claims.TTest`)
+A claim is decided by its check (:mod:`analysis.claims.checks`: one-sided Welch at p < 0.05, etc.);
+nothing here changes a status. For every test a check ran (:class:`analysis.claims.checks.TTest`)
 :func:`ttest_rows` gives one row of ``claim_tests.csv``: the groups' means, SDs and IQMs (95 %
 bootstrap intervals), P(X > Y) with its stratified bootstrap interval at ``1 - 2 alpha`` (90 %:
 5 % on each side, the level of the one-sided Welch test), what each of Welch and P(X > Y) says
-(:data:`analysis.bimodal.DIRECTIONS`), and the minimum detectable difference (MDD) at ``alpha``
+(:data:`analysis.scores.bimodal.DIRECTIONS`), and the minimum detectable difference (MDD) at ``alpha``
 and power 0.8. :func:`claim_columns` sums these up per claim for ``claims.csv``: the largest
 MDD of the claim's tests (a claim needs every test, so its least powered one bounds what it can
 detect) and whether Welch and P(X > Y) disagree on any pair.
@@ -19,9 +19,9 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from analysis import bimodal
-from analysis.claims import Claim, ClaimData, ClaimResult, TTest, claims_frame, run_checks
-from analysis.stats import welch_greater
+from analysis.claims.checks import Claim, ClaimData, ClaimResult, TTest, claims_frame, run_checks
+from analysis.scores import bimodal
+from analysis.scores.stats import welch_greater
 
 CLAIM_COLUMNS = ("tests", "mdd", "mdd_test", "observed_diff", "mdd_note", "welch_vs_poi",
                  "disagreement")
@@ -94,13 +94,13 @@ SUMMARY_COLUMNS = ("iqm_variant", "iqm_baseline", "p_reverse", "poi", "poi_low",
 
 def summary_beside(comparisons: pd.DataFrame, finals: pd.DataFrame, alpha: float = 0.05,
                    n_resamples: int = 2000, seed: int = 0) -> pd.DataFrame:
-    """``comparisons`` (:func:`analysis.summary.summary_comparisons`, one row per variant,
+    """``comparisons`` (:func:`analysis.claims.summary.summary_comparisons`, one row per variant,
     size and baseline) with :data:`SUMMARY_COLUMNS` from the same per-seed finals
-    (:func:`analysis.scores.final_performance`): the IQMs, P(variant > baseline) with its
+    (:func:`analysis.scores.per_seed.final_performance`): the IQMs, P(variant > baseline) with its
     ``1 - 2 alpha`` interval, what Welch and P say, whether they agree, and the MDD (return
     units); ``p_reverse`` is the one-sided Welch p that the baseline is higher. Rows with a
     group of fewer than 2 seeds get NaN (``agree`` NaN)."""
-    from analysis.load import select_condition
+    from analysis.load.results import select_condition
     from tune_configs.figures import FIGURES
 
     conditions = {(p.fixed["domain"], p.fixed["noise"], p.fixed["pretrain_size"]):
@@ -180,7 +180,7 @@ def claim_columns(result: ClaimResult, rows: Sequence[dict]) -> dict:
 def check_claims_beside(claims: Sequence[Claim], data: ClaimData, n_resamples: int = 2000,
                         seed: int = 0) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Run every check once; returns ``(claims, tests)``: the claims frame of
-    :func:`analysis.claims.check_claims` with :data:`CLAIM_COLUMNS` added, and one row per
+    :func:`analysis.claims.checks.check_claims` with :data:`CLAIM_COLUMNS` added, and one row per
     test (:func:`ttest_rows`, ``claim_tests.csv``)."""
     results = run_checks(claims, data)
     frame = claims_frame(claims, results)

@@ -16,11 +16,11 @@ a score with no finite value in its window is NaN.
   long as the final window's (unlearning checks);
 - *early* / *late by reports* (:func:`early_reports_score`, :func:`late_reports_score`): mean
   over the first / last ``ceil(frac * n)`` reports (default :data:`LOG_PHASE_FRAC`, 30 %;
-  ``python -m analysis.run_logs``).
+  ``python -m analysis.studies.run_logs``).
 
 Frame-level helpers apply them per trial: :func:`seed_scores` (an array, as the claim checks and
 the reading study take them) and :func:`final_performance` (a frame, as ``final_returns.csv``
-and tab:summary take them). Across-seed statistics are in :mod:`analysis.stats`.
+and tab:summary take them). Across-seed statistics are in :mod:`analysis.scores.stats`.
 """
 
 from __future__ import annotations
@@ -30,14 +30,14 @@ import math
 import numpy as np
 import pandas as pd
 
-from analysis.load import ID_COLUMNS
+from analysis.load.results import ID_COLUMNS
 
 FINAL_FRAC = 0.1
 """Default width of the final window: the last 10 % of a seed's steps (``--last-frac``)."""
 TREND_FRAC = 0.25
 """Default width of the early / late windows of the trend checks: 25 % of the step span."""
 LOG_PHASE_FRAC = 0.3
-"""Default width of the early / late phases of ``analysis.run_logs``: 30 % of the reports."""
+"""Default width of the early / late phases of ``analysis.studies.run_logs``: 30 % of the reports."""
 SCORE_KINDS = ("final", "area", "early", "late", "best")
 """The ``kind`` values of :func:`score` and :func:`seed_scores`."""
 
@@ -150,8 +150,8 @@ def seed_scores(frame: pd.DataFrame, metric: str, kind: str = "final",
     """:func:`score` of every trial in ``frame`` on its reports where ``metric`` is finite,
     shape ``(n_trials with a value,)``, in ``trial_id`` order.
 
-    ``frame``: rows of the wide per-report frame (:class:`analysis.load.Results`), usually
-    one condition's (:func:`analysis.load.select_condition`). Trials without a finite value
+    ``frame``: rows of the wide per-report frame (:class:`analysis.load.results.Results`), usually
+    one condition's (:func:`analysis.load.results.select_condition`). Trials without a finite value
     are left out; an absent ``metric`` gives an empty array. Since the curve is the measured
     reports only, the windows are set by the steps where the metric has a value.
     """

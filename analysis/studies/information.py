@@ -30,7 +30,7 @@ they are the first labels of the budget; 1 bit each, or ``1 - H2(q)`` with
 number of labels is the run's own count (``feedback/used`` at its last report); for a plan,
 ``min(budget, steps // frequency)`` (:func:`planned_labels`).
 
-``python -m analysis.information GRID [--preset P]`` prints the planned bits of a grid's
+``python -m analysis.studies.information GRID [--preset P]`` prints the planned bits of a grid's
 conditions; :func:`write_information` (part of ``python -m analysis``) writes
 ``teacher_information.csv`` and the figure ``teacher_information.png`` / ``.pdf``: final
 return and area under the curve against teacher bits, one point per condition.
@@ -52,8 +52,8 @@ import pandas as pd
 from scipy.optimize import minimize_scalar
 from scipy.special import comb, entr
 
-from analysis.scores import FINAL_FRAC, area_score, final_score
-from analysis.stats import interval_columns
+from analysis.scores.per_seed import FINAL_FRAC, area_score, final_score
+from analysis.scores.stats import interval_columns
 from candere.algorithms import ALGORITHM_COLORS, ALGORITHM_LABELS, get_algorithm
 from candere.environments.domains import get_domain
 from tune_configs.figures import CONDITION_KEYS, RETURN
@@ -258,7 +258,7 @@ def teacher_bits(condition: Mapping, labels: int | None = None) -> TeacherBits:
 
 def information_table(wide: pd.DataFrame, last_frac: float = FINAL_FRAC, n_resamples: int = 2000,
                       seed: int = 0) -> pd.DataFrame:
-    """One row per condition of ``wide`` (the wide per-report frame of :mod:`analysis.load`,
+    """One row per condition of ``wide`` (the wide per-report frame of :mod:`analysis.load.results`,
     complete trials): :data:`CONDITION_KEYS`, :data:`BITS_COLUMNS` (labels: the largest
     ``feedback/used`` among the seeds) and :data:`SCORE_COLUMNS` (final return and area under
     the curve of ``eval/return_mean``, return units, over seeds)."""
@@ -294,7 +294,7 @@ def plot_information(table: pd.DataFrame, note: str | None = None) -> tuple[MplF
     from matplotlib.lines import Line2D
     from matplotlib.ticker import FuncFormatter, LogFormatter
 
-    from analysis.figures import ordered_marker
+    from analysis.draw.figures import ordered_marker
 
     domains = sorted(table["domain"].unique()) if len(table) else []
     present = [a for a in ALGORITHM_LABELS if a in set(table.get("algorithm", ()))]
@@ -392,11 +392,11 @@ def bits_markdown(table: pd.DataFrame) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m analysis.information GRID [--preset P]``: the planned bits of a grid's
+    """``python -m analysis.studies.information GRID [--preset P]``: the planned bits of a grid's
     conditions as a Markdown table; bad input exits with code 2 and one line."""
     from candere.cli import OneLineParser
 
-    parser = OneLineParser(prog="python -m analysis.information",
+    parser = OneLineParser(prog="python -m analysis.studies.information",
                            description="Planned teacher bits of a grid's conditions.")
     parser.add_argument("grid", help="a grid of python -m candere.tune (e.g. beyond, fig:all_plot)")
     parser.add_argument("--preset", default="local", help="run size (default local)")

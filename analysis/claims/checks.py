@@ -6,13 +6,13 @@ whose ``status`` is ``"supported"``, ``"contradicted"``, ``"inconclusive"`` (a t
 significant in neither direction: the seeds cannot tell) or ``"missing"`` (too few seeds) and
 whose ``evidence`` gives the numbers. This module holds the check kinds (factories such as
 :func:`outperforms`) and :func:`check_claims`; the paper's claim list, the data, is
-:func:`analysis.paper_claims.paper_claims`.
+:func:`analysis.claims.paper.paper_claims`.
 
-Checks read per-seed scores (:mod:`analysis.scores`, rules in ``docs/analysis.md``): *final*
+Checks read per-seed scores (:mod:`analysis.scores.per_seed`, rules in ``docs/analysis.md``): *final*
 (last ``last_frac``, 10 %, of the steps), *area* (every report; where the paper speaks of
 learning speed), *early*/*late* (first/last 25 % of the step span; trends) and *best* (the best
 window as wide as the final one; unlearning), each on the reports where the metric has a
-value. Comparisons are one-sided tests at ``alpha`` = 0.05 (:mod:`analysis.stats`); "reaches x"
+value. Comparisons are one-sided tests at ``alpha`` = 0.05 (:mod:`analysis.scores.stats`); "reaches x"
 compares the across-seed mean of the final scores with x.
 """
 
@@ -24,9 +24,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from analysis import scores
-from analysis.load import select_condition
-from analysis.stats import one_sample_p, spearman, welch_greater
+from analysis.load.results import select_condition
+from analysis.scores import per_seed as scores
+from analysis.scores.stats import one_sample_p, spearman, welch_greater
 from tune_configs.figures import ALGORITHM_LABELS, PURE_RATIO, RETURN
 
 MIN_SEEDS = 2
@@ -47,7 +47,7 @@ def _decide(supports: bool, contradicts: bool) -> str:
 
 @dataclass
 class ClaimData:
-    """What checks read: the wide per-report frame of :class:`analysis.load.Results`."""
+    """What checks read: the wide per-report frame of :class:`analysis.load.results.Results`."""
 
     wide: pd.DataFrame
     last_frac: float = scores.FINAL_FRAC
@@ -56,7 +56,7 @@ class ClaimData:
 
 @dataclass(frozen=True)
 class TTest:
-    """One test a check ran, kept so that :mod:`analysis.claim_stats` can set the bimodal
+    """One test a check ran, kept so that :mod:`analysis.claims.beside` can set the bimodal
     statistics beside it: per-seed scores ``a`` (shape ``(n,)``) against ``b`` (``(m,)``,
     one-sided Welch), or ``b = None`` for a one-sample t-test of ``a`` against 0 (paired
     differences: a trend, a drop). ``p`` is the one-sided p-value in the claim's direction,
@@ -77,7 +77,7 @@ class ClaimResult:
     """Outcome of one check: ``status`` in :data:`STATUSES`. ``tests``: the t-tests it ran
     (none when no test could run; an :func:`all_of` keeps those of its parts that ran);
     ``untested``: why a part has no test (threshold checks, rank correlations), for
-    :mod:`analysis.claim_stats`."""
+    :mod:`analysis.claims.beside`."""
 
     status: str
     evidence: str
@@ -106,7 +106,7 @@ def describe(cond: dict) -> str:
 def seed_scores(data: ClaimData, cond: dict, metric: str = RETURN,
                 kind: str = "final") -> np.ndarray:
     """Per-seed scores of one condition, shape ``(n_seeds,)`` (finite values only):
-    :func:`analysis.scores.seed_scores` of ``kind`` (:data:`analysis.scores.SCORE_KINDS`)
+    :func:`analysis.scores.per_seed.seed_scores` of ``kind`` (:data:`analysis.scores.per_seed.SCORE_KINDS`)
     on the condition's rows, with ``data.last_frac``."""
     return scores.seed_scores(select_condition(data.wide, cond), metric, kind, data.last_frac)
 
@@ -310,5 +310,5 @@ def claims_frame(claims: Sequence[Claim], results: Sequence[ClaimResult]) -> pd.
 def check_claims(claims: Sequence[Claim], data: ClaimData) -> pd.DataFrame:
     """Run every check (:func:`run_checks`); returns :func:`claims_frame`. The statistics
     beside the rule (IQM, P(X > Y), detectable differences) are
-    :func:`analysis.claim_stats.check_claims_beside`."""
+    :func:`analysis.claims.beside.check_claims_beside`."""
     return claims_frame(claims, run_checks(claims, data))

@@ -24,16 +24,16 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from analysis.claims import ClaimData, check_claims
-from analysis.load import select_condition
-from analysis.paper_claims import paper_claims
-from analysis.scores import FINAL_FRAC, seed_scores
-from analysis.stats import interval_columns, welch_two_sided
+from analysis.claims.checks import ClaimData, check_claims
+from analysis.claims.paper import paper_claims
+from analysis.load.results import select_condition
+from analysis.scores.per_seed import FINAL_FRAC, seed_scores
+from analysis.scores.stats import interval_columns, welch_two_sided
 from tune_configs.figures import ALGORITHM_LABELS, FIGURES, RETURN
 from tune_configs.variants import DEFAULT_VARIANT, VARIANTS
 
 READING_CLAIMS = ("cp30_candere", "cp30_no_ar", "cp40_ar")
-"""The claims of fig:all_plot's CartPole panels (``analysis.paper_claims.paper_claims`` ids)."""
+"""The claims of fig:all_plot's CartPole panels (``analysis.claims.paper.paper_claims`` ids)."""
 EFFECT_COLUMNS = ("variant", "noise", "algorithm", "n_variant", "n_default", "variant_final",
                   "default_final", "delta", "p")
 SCORE_COLUMNS = ("variant", "noise", "algorithm", "n_seeds", "final", "final_low", "final_high",

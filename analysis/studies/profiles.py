@@ -1,7 +1,7 @@
 """Performance profiles of fig:all_plot's final returns: the share of seeds above tau.
 
 For each fig:all_plot panel (domain x noise) and algorithm, the profile is ``F(tau)`` = the
-share of seeds whose final return (:func:`analysis.scores.final_performance`, the last 10 % of
+share of seeds whose final return (:func:`analysis.scores.per_seed.final_performance`, the last 10 % of
 the seed's steps) exceeds ``tau``, over a grid of ``tau`` (:func:`tau_grid`), with a 95 %
 bootstrap band from resampling that algorithm's seeds with replacement (rliable's performance
 profile with its stratified bootstrap; one task, so the strata are the algorithms). With
@@ -24,7 +24,7 @@ import pandas as pd
 from matplotlib.figure import Figure as MplFigure
 from scipy import stats
 
-from analysis.load import select_condition
+from analysis.load.results import select_condition
 from tune_configs.figures import ALGORITHM_LABELS, FIGURES, RETURN
 
 LABEL = "fig:all_plot"
@@ -92,7 +92,7 @@ def performance_profile(scores: np.ndarray, taus: np.ndarray, confidence: float 
 
 def profile_table(finals: pd.DataFrame, n_resamples: int = 2000, seed: int = 0) -> pd.DataFrame:
     """Every fig:all_plot panel's profiles from per-seed finals
-    (:func:`analysis.scores.final_performance` of ``eval/return_mean``): one row per
+    (:func:`analysis.scores.per_seed.final_performance` of ``eval/return_mean``): one row per
     (panel, algorithm, tau) with ``panel`` (its index), ``title``, ``domain``, ``noise``,
     ``algorithm``, ``n_seeds``, ``tau``, ``share``, ``share_low``, ``share_high``.
     Algorithms without finals have no rows."""
@@ -127,7 +127,7 @@ def plot_profiles(table: pd.DataFrame, note: str | None = None) -> tuple[MplFigu
     step line per algorithm with its 95 % band, a dashed line at the domain's success return
     (Lunar Lander 200); legend: name and ``n``. Returns ``(fig,
     axes)``, ``axes`` flat, one per panel. ``note``: written across the figure (smoke runs)."""
-    from analysis.figures import ALGORITHM_COLORS, ALGORITHM_LINESTYLES
+    from analysis.draw.figures import ALGORITHM_COLORS, ALGORITHM_LINESTYLES
     from candere.environments.domains import get_domain
 
     panels = FIGURES[LABEL].panels

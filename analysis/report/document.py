@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.figures import figure_filename
-from analysis.load import select_condition
+from analysis.draw.figures import figure_filename
+from analysis.load.results import select_condition
 from tune_configs.figures import ALGORITHM_LABELS, FIGURES
 
 STATUS_MARK = {"supported": "✅ supported", "contradicted": "❌ contradicted",
@@ -33,14 +33,14 @@ class ReportInputs:
     notes: Sequence[str] = ()
     """Shown in bold under the inputs (e.g. that smoke runs are not results)."""
     time_split_markdown: str = ""
-    """The table of :func:`analysis.time_split.time_split_markdown` (empty: no section)."""
+    """The table of :func:`analysis.studies.time_split.time_split_markdown` (empty: no section)."""
     claim_tests_markdown: str = ""
-    """:func:`analysis.claim_stats.tests_markdown` of the claims' tests (empty: no section)."""
+    """:func:`analysis.claims.beside.tests_markdown` of the claims' tests (empty: no section)."""
     profiles: Sequence[Path] = ()
-    """fig:all_plot's performance-profile files (:func:`analysis.profiles.write_profiles`)."""
+    """fig:all_plot's performance-profile files (:func:`analysis.studies.profiles.write_profiles`)."""
     summary_disagreements: Sequence[str] = ()
     """tab:summary tests where Welch and P(X > Y) disagree
-    (:func:`analysis.claim_stats.summary_disagreements`)."""
+    (:func:`analysis.claims.beside.summary_disagreements`)."""
     seed_sensitivity_markdown: str = ""
     """``seed_sensitivity.md``'s text (empty: ``--compare-seeds`` not given, no section)."""
 

@@ -1,8 +1,8 @@
 """The paper's claims, as data: what each says, where, and which check decides it.
 
 :func:`paper_claims` lists the claims of the paper's results sections and appendix; each is a
-:class:`analysis.claims.Claim` whose check is built from the check kinds of
-:mod:`analysis.claims` with the conditions taken from :data:`tune_configs.figures.FIGURES`
+:class:`analysis.claims.checks.Claim` whose check is built from the check kinds of
+:mod:`analysis.claims.checks` with the conditions taken from :data:`tune_configs.figures.FIGURES`
 (:func:`condition`), never retyped, and the thresholds that read the paper's words (500 =
 "learns", 900 = "almost perfect", 950 = "maximum", :data:`UNLEARN_MIN_DROP`), stated in
 ``docs/analysis.md`` so they can be argued with.
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-from analysis.claims import (
+from analysis.claims.checks import (
     Claim,
     ClaimData,
     ClaimResult,

@@ -1,0 +1,1 @@
+"""Drawing: functions that take frames and return ``(fig, ax)``; they compute nothing."""

@@ -1,0 +1,1 @@
+"""Loading: stored Tune experiments -> one tidy frame (folders, dedup rules, column names)."""
