@@ -11,8 +11,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from analysis.load.results import NoResultsError
-from analysis.pipeline import Settings, claims_overview, run_analysis
+from analysis.pipeline import claims_overview, run_analysis
 from analysis.scores.per_seed import FINAL_FRAC
+from analysis.settings import Settings
 from candere.cli import HelpFormatter, OneLineParser
 
 PROG = "python -m analysis"
@@ -72,7 +73,7 @@ def build_parser() -> OneLineParser:
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     """Parse and check the command line; bad values exit with code 2 and one line."""
-    from analysis.draw.figures import resolve_labels
+    from analysis.draw.labels import resolve_labels
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -125,7 +126,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         formats=args.formats, labels=args.labels, y_range=args.y_range,
                         overrides=args.overrides, preset=args.preset, tuned=args.tuned,
                         compare_seeds=args.compare_seeds)
-    from analysis.studies.search import is_search, write_search_report
+    from analysis.studies.registry import write_search_report
+    from analysis.studies.search import is_search
 
     searches = [path for path in args.paths if is_search(path)]
     for path in searches:  # a stored search: its table and knob figure, not a figure's curves
@@ -146,12 +148,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"report: {out['report']}")
     drawn = ", ".join(out["figures"]) or "none (no figure's conditions in the results)"
     print(f"figures: {len(out['figures'])} ({drawn}); claims of these figures: "
-          f"{claims_overview(out['claims'])}")
+          f"{claims_overview(out['claims'], out['not_run'])}")
     compared = int((out["summary"]["ours"] != "missing").sum())
     if compared:
         print(f"tab:summary cells agreeing with the paper: {int(out['summary']['agrees'].sum())}"
               f"/{compared} compared")
-    table = out["seed_sensitivity_table"]
+    table = out.get("seed_sensitivity_table")
     if table is not None:
         print(f"seed sensitivity: {int(table['changed'].sum()) if len(table) else 0} of "
               f"{len(table)} verdicts change ({out['seed_sensitivity'][1]})")

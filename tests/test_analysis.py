@@ -17,7 +17,8 @@ from analysis.__main__ import main
 from analysis.claims.checks import ClaimData, check_claims, outperforms
 from analysis.claims.paper import paper_claims
 from analysis.claims.summary import summary_comparisons, summary_table, verdict
-from analysis.draw.figures import ALGORITHM_COLORS, FIGURE_FUNCTIONS, paper_figure_labels
+from analysis.draw.figures import ALGORITHM_COLORS, FIGURE_FUNCTIONS
+from analysis.draw.labels import paper_figure_labels
 from analysis.load.results import NoResultsError, load_results, select_condition
 from analysis.scores.curves import aggregate_curves
 from analysis.scores.per_seed import final_performance
@@ -387,7 +388,8 @@ def test_the_preset_choices_are_the_presets() -> None:
 def test_the_report_counts_trials_cut_off_before_their_planned_steps(tmp_path: Path) -> None:
     # The DoorKey panel's finished trials and one that stopped at step 500 of 1000: the report
     # says so and which outputs leave it out; the same grid without it gets no such note.
-    from analysis.pipeline import Settings, run_analysis
+    from analysis.pipeline import run_analysis
+    from analysis.settings import Settings
 
     settings = Settings(formats=("png",), n_resamples=100, labels=())
     whole = write_summary_experiment(tmp_path, effect=0.5, name="whole")

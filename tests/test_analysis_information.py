@@ -10,7 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.pipeline import Settings, run_analysis
+from analysis.pipeline import run_analysis
+from analysis.settings import Settings
 from analysis.studies.information import (
     asymmetric_capacity,
     binary_entropy,

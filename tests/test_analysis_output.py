@@ -20,10 +20,10 @@ from analysis.claims.paper import paper_claims
 from analysis.draw.figures import (
     FIGURE_FUNCTIONS,
     hue_colors,
-    labels_with_results,
     ordered_color,
     plot_figure,
 )
+from analysis.draw.labels import labels_with_results
 from analysis.draw.redraw import main as redraw_main
 from analysis.draw.redraw import read_curves
 from analysis.load.results import load_results

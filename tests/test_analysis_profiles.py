@@ -13,8 +13,9 @@ import pytest
 from analysis.__main__ import main
 from analysis.claims.paper import paper_claims
 from analysis.draw.figures import FIGURE_FUNCTIONS, legend_title
+from analysis.draw.profiles import plot_profiles
 from analysis.load.results import load_results
-from analysis.studies.profiles import performance_profile, plot_profiles, profile_table, tau_grid
+from analysis.studies.profiles import LABEL, performance_profile, profile_table, tau_grid
 from analysis.studies.seed_sensitivity import parse_seeds, seed_sensitivity, seeds_text, sensitivity_markdown
 from tests.test_analysis_bimodal import write_cartpole30
 from tune_configs.figures import FIGURES
@@ -59,7 +60,7 @@ def test_profile_table_and_figure_per_fig_all_plot_panel(tmp_path: Path) -> None
     candere = table[table["algorithm"] == "candere_coach"].set_index("tau")
     assert candere.loc[50.0, "share"] == 1.0 and candere.loc[500.0, "share"] == pytest.approx(2 / 3)
     assert candere.loc[1000.0, "share"] == 0.0
-    fig, axes = plot_profiles(table)
+    fig, axes = plot_profiles(table, FIGURES[LABEL])
     assert len(axes) == len(FIGURES["fig:all_plot"].panels)
     labels = [line.get_label() for line in axes[0].get_lines()]
     assert "CANDERE-COACH (n=3)" in labels and "Deep COACH (Preload) (n=3)" in labels

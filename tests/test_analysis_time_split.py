@@ -40,7 +40,7 @@ def test_parts_are_shares_of_the_measured_trial_time():
                   "other"]].sum() == pytest.approx(1.0)
     assert table.loc["deep_coach", "hours"] == pytest.approx(0.1)
     text = time_split_markdown(time_split(wide))
-    assert "| grid | deep_coach | 0.10 | 0% | 10% | 80% | 0% | 0% | 0% | 10% |" in text
+    assert "| grid | deep_coach | 0.1 | 0% | 10% | 80% | 0% | 0% | 0% | 10% |" in text
 
 
 def test_results_without_time_metrics_give_an_empty_table():

@@ -258,3 +258,47 @@ def test_python_m_candere_run_stays_the_entry_point_without_a_warning():
                            "--help"], capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "python -m candere.run" in done.stdout
+
+
+# --- analysis/ by stage ----------------------------------------------------------------------
+
+ANALYSIS_STAGES = {
+    "load": set(),
+    "scores": {"load"},
+    "claims": {"load", "scores"},
+    "draw": {"load", "scores"},
+    "report": {"load", "claims", "draw"},
+    "studies": {"load", "scores", "claims", "report"},
+}
+"""Which stages of ``analysis/`` each stage may import (docs/package_map.md, "analysis/ by
+stage"); ``analysis.studies.registry`` composes them all and the root modules run them."""
+
+
+def test_the_analysis_stages_import_down_their_flow_only():
+    found = []
+    for e in EDGES:
+        source, target = e.source.split("."), e.target.split(".")
+        if source[0] != "analysis" or target[0] != "analysis" or len(source) < 3:
+            continue
+        stage, other = source[1], target[1]
+        if stage not in ANALYSIS_STAGES or e.source == "analysis.studies.registry" or other == stage:
+            continue
+        if other not in ANALYSIS_STAGES[stage]:
+            found.append(f"{e.path}:{e.line} ({e.kind}) {e.source} imports {e.target}")
+    assert found == []
+
+
+def test_only_the_draw_stage_imports_matplotlib():
+    """Code that computes never draws: matplotlib is imported under ``analysis/draw/`` only."""
+    import ast
+
+    found = []
+    for path in sorted((ROOT / "analysis").rglob("*.py")):
+        if path.parent.name == "draw":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            found += [f"{path.relative_to(ROOT)}:{node.lineno}" for n in names
+                      if n.split(".")[0] == "matplotlib"]
+    assert found == []

@@ -11,8 +11,8 @@ from analysis.studies.reading import (
     variant_effects,
     variant_scores,
     variant_view,
-    write_reading_study,
 )
+from analysis.studies.registry import write_reading_study
 from tune_configs.figures import FIGURES
 
 ALGORITHMS = ("candere_coach", "candere_coach_no_ar", "deep_coach", "deep_coach_preload")
@@ -97,7 +97,7 @@ def test_nothing_is_written_for_results_of_the_defaults_only(tmp_path):
 def test_only_trials_that_ran_every_step_enter_the_study():
     from types import SimpleNamespace
 
-    from analysis.pipeline import complete_trials
+    from analysis.load.views import complete_trials
 
     wide = frame(levels())
     ids = sorted(wide["trial_id"].unique())

@@ -20,7 +20,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.studies.search import best_by_algorithm, plot_knobs, search_table
+from analysis.draw.search import plot_knobs
+from analysis.studies.search import KNOB_PREFIX, best_by_algorithm, search_table
 from candere.trials.configs import split_config
 from candere.tune import cli
 from candere.tune.equal_budget import SEARCH_KEY, EqualBudgetSearcher
@@ -177,7 +178,7 @@ def test_search_table_and_best_by_hand(tmp_path):
     assert best["deep_coach"]["trial_id"] == "a2" and best["deep_coach"]["score"] == 300.0
     assert json.loads(best["deep_coach"]["settings"]) == {"actor_lr": 0.0001}
     assert best["candere_coach"]["trial_id"] == "b1"
-    fig, axes = plot_knobs(table)
+    fig, axes = plot_knobs(table, KNOB_PREFIX)
     assert axes.shape == (2, 1)
     assert search_table(tmp_path / "missing").empty
 

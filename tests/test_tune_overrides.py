@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from analysis.load.results import load_results
-from analysis.pipeline import Settings, run_analysis
+from analysis.pipeline import run_analysis
+from analysis.settings import Settings
 from candere.tune import cli
 
 LINEAR2 = "actor_hidden=1024+batch_size=256+classifier_hidden=64"

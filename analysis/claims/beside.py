@@ -138,6 +138,8 @@ def summary_disagreements(beside: pd.DataFrame) -> list[str]:
 
 
 def _number(value: float) -> str:
+    """A p-value or P(X > Y) (both in [0, 1]) in the ``disagreement`` text: 3 significant
+    digits, ``-`` when missing (:func:`analysis.report.markdown.number` agrees below 10)."""
     return f"{value:.3g}" if isinstance(value, float) and math.isfinite(value) else "-"
 
 
@@ -191,26 +193,3 @@ def check_claims_beside(claims: Sequence[Claim], data: ClaimData, n_resamples: i
         all_rows += rows
     frame = pd.concat([frame, pd.DataFrame(extra, columns=list(CLAIM_COLUMNS))], axis=1)
     return frame, pd.DataFrame(all_rows, columns=list(TEST_COLUMNS))
-
-
-def tests_markdown(tests: pd.DataFrame) -> str:
-    """The claims' tests as a Markdown table: groups, n, mean, IQM [95 %], P(X > Y) [90 %],
-    what Welch and P(X > Y) say, and the MDD against the observed difference."""
-    if tests.empty:
-        return "No claim ran a test.\n"
-    lines = ["| claim | A | B | n (A/B) | mean (A/B) | IQM A [95%] | IQM B [95%] | "
-             "P(A>B) [90%] | Welch says | P(A>B) says | observed diff | MDD (0.05, 0.8) |",
-             "|" + "---|" * 12]
-    for _, r in tests.iterrows():
-        flag = " ⚠" if r["agree"] is False or r["agree"] == 0.0 else ""
-        iqm_b = ("-" if not math.isfinite(r["iqm_b"]) else
-                 f"{_number(r['iqm_b'])} [{_number(r['iqm_b_low'])}, {_number(r['iqm_b_high'])}]")
-        poi = ("-" if not math.isfinite(r["poi"]) else
-               f"{_number(r['poi'])} [{_number(r['poi_low'])}, {_number(r['poi_high'])}]")
-        lines.append(
-            f"| {r['claim']} | {r['a']} | {r['b']} | {r['n_a']}/{r['n_b']} | "
-            f"{_number(r['mean_a'])}/{_number(r['mean_b'])} | {_number(r['iqm_a'])} "
-            f"[{_number(r['iqm_a_low'])}, {_number(r['iqm_a_high'])}] | {iqm_b} | {poi} | "
-            f"{r['welch']} | {r['poi_says'] or '-'}{flag} | {_number(r['diff'])} | "
-            f"{_number(r['mdd'])} |")
-    return "\n".join(lines) + "\n"

@@ -83,6 +83,9 @@ class ClaimResult:
     evidence: str
     tests: tuple[TTest, ...] = ()
     untested: tuple[str, ...] = ()
+    absent: tuple[dict, ...] = ()
+    """For a ``missing`` result whose every short condition has no seed at all: those
+    conditions (they were not run; :mod:`analysis.claims.not_run`). Empty otherwise."""
 
 
 @dataclass(frozen=True)
@@ -115,15 +118,19 @@ def _fmt(values: np.ndarray) -> str:
     return f"{values.mean():.3g} (n={values.size})" if values.size else "no data"
 
 
-def _missing(*groups: tuple[str, np.ndarray]) -> ClaimResult | None:
-    """``missing`` if a group has fewer than :data:`MIN_SEEDS` seeds: the evidence starts
-    with ``no results`` when no group has any, else with ``too few seeds``."""
-    short = [f"{name}: {values.size} seed(s)" for name, values in groups
+def _missing(*groups: tuple[dict, str, np.ndarray]) -> ClaimResult | None:
+    """``missing`` if a group ``(condition, name, per-seed scores)`` has fewer than
+    :data:`MIN_SEEDS` seeds: the evidence starts with ``no results`` when no group has any,
+    else with ``too few seeds``; ``absent`` holds the short conditions when none of them has a
+    seed."""
+    short = [(cond, f"{name}: {values.size} seed(s)", values.size) for cond, name, values in groups
              if values.size < MIN_SEEDS]
     if short:
-        reason = "no results" if all(values.size == 0 for _, values in groups) else "too few seeds"
+        reason = ("no results" if all(values.size == 0 for _, _, values in groups)
+                  else "too few seeds")
+        absent = tuple(cond for cond, _, _ in short) if all(n == 0 for _, _, n in short) else ()
         return ClaimResult("missing", f"{reason} (a test needs >= {MIN_SEEDS} per condition): "
-                           + "; ".join(short))
+                           + "; ".join(text for _, text, _ in short), absent=absent)
     return None
 
 
@@ -136,12 +143,12 @@ def outperforms(better: dict, worse: Sequence[dict], kind: str = "final",
 
     def check(data: ClaimData) -> ClaimResult:
         ours = seed_scores(data, better, metric, kind)
-        others = [(describe(c), seed_scores(data, c, metric, kind)) for c in worse]
-        missing = _missing((describe(better), ours), *others)
+        others = [(c, describe(c), seed_scores(data, c, metric, kind)) for c in worse]
+        missing = _missing((better, describe(better), ours), *others)
         if missing:
             return missing
         parts, ok, reversed_, tests = [], True, False, []
-        for name, theirs in others:
+        for _, name, theirs in others:
             _, p = welch_greater(ours, theirs)
             _, p_reverse = welch_greater(theirs, ours)
             ok &= bool(p < data.alpha)
@@ -161,7 +168,7 @@ def reaches(cond: dict, threshold: float, above: bool = True,
 
     def check(data: ClaimData) -> ClaimResult:
         ours = seed_scores(data, cond, metric)
-        missing = _missing((describe(cond), ours))
+        missing = _missing((cond, describe(cond), ours))
         if missing:
             return missing
         ok = (ours.mean() >= threshold) == above
@@ -179,7 +186,7 @@ def near(cond: dict, target: float, tolerance: float,
 
     def check(data: ClaimData) -> ClaimResult:
         ours = seed_scores(data, cond, metric)
-        missing = _missing((describe(cond), ours))
+        missing = _missing((cond, describe(cond), ours))
         if missing:
             return missing
         ok = abs(ours.mean() - target) <= tolerance
@@ -198,7 +205,7 @@ def trend(cond: dict, direction: str, metric: str = PURE_RATIO
     def check(data: ClaimData) -> ClaimResult:
         early = seed_scores(data, cond, metric, "early")
         late = seed_scores(data, cond, metric, "late")
-        missing = _missing((describe(cond), late))
+        missing = _missing((cond, describe(cond), late))
         if missing or early.size != late.size:
             return missing or ClaimResult("missing", "early/late windows differ in seeds")
         change = late - early
@@ -221,7 +228,7 @@ def unlearns(cond: dict, min_drop: float) -> Callable[[ClaimData], ClaimResult]:
     def check(data: ClaimData) -> ClaimResult:
         best = seed_scores(data, cond, kind="best")
         final = seed_scores(data, cond, kind="final")
-        missing = _missing((describe(cond), final))
+        missing = _missing((cond, describe(cond), final))
         if missing:
             return missing
         drop = best - final
@@ -250,8 +257,8 @@ def decreases_with_noise(conds: Sequence[dict], kind: str = "final"
             noise += [cond["noise"]] * values.size
             pooled += list(values)
             parts.append(f"{cond['noise']:.0%}: {_fmt(values)}")
-            groups.append((f"{cond['noise']:.0%} noise", values))
-        tested = [(name, values) for name, values in groups if values.size]
+            groups.append((cond, f"{cond['noise']:.0%} noise", values))
+        tested = [group for group in groups if group[2].size]
         missing = _missing(*tested) if tested else _missing(*groups)
         if missing:  # one seed per level: rho would be a rank of single runs (or NaN)
             return missing
@@ -279,9 +286,12 @@ def all_of(*checks: Callable[[ClaimData], ClaimResult]) -> Callable[[ClaimData],
         status = ("missing" if "missing" in statuses else
                   "supported" if statuses == {"supported"} else
                   "contradicted" if "contradicted" in statuses else "inconclusive")
+        short = [r for r in results if r.status == "missing"]
+        absent = (tuple(c for r in short for c in r.absent)
+                  if short and all(r.absent for r in short) else ())
         return ClaimResult(status, " | ".join(f"[{r.status}] {r.evidence}" for r in results),
                            tuple(t for r in results for t in r.tests),
-                           tuple(dict.fromkeys(u for r in results for u in r.untested)))
+                           tuple(dict.fromkeys(u for r in results for u in r.untested)), absent)
 
     return check
 

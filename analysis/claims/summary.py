@@ -30,8 +30,6 @@ from analysis.load.results import select_condition
 from analysis.scores.stats import welch_greater
 from candere.environments.domains import get_domain
 from tune_configs.figures import (
-    ALGORITHM_LABELS,
-    DOMAIN_LABELS,
     FIGURES,
     PAPER_SUMMARY,
     SUMMARY_BASELINES,
@@ -142,76 +140,3 @@ def summary_table(comparisons: pd.DataFrame) -> pd.DataFrame:
             rows.append({"domain": domain, "noise": noise, "variant": variant, "ours": ours,
                          "note": note, "paper": paper, "agrees": ours == paper})
     return pd.DataFrame(rows)
-
-
-def _row_label(domain: str, noise: float) -> str:
-    return f"{DOMAIN_LABELS.get(domain, domain)}, {noise:.0%}"
-
-
-def summary_markdown(table: pd.DataFrame) -> str:
-    """The table as Markdown: per variant our cell (marked agree / differ) and the paper's."""
-    header = ["Domain & noise"]
-    for variant in SUMMARY_VARIANTS:
-        header += [f"{ALGORITHM_LABELS[variant]}: ours", "paper"]
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for (domain, noise), group in table.groupby(["domain", "noise"], sort=False):
-        cells = [_row_label(domain, noise)]
-        for variant in SUMMARY_VARIANTS:
-            row = group[group["variant"] == variant].iloc[0]
-            mark = ("⬜ not compared" if row["ours"] == "missing" else
-                    "✅ agrees" if row["agrees"] else "❌ differs")
-            note = f" ({row['note']})" if row["note"] else ""
-            cells += [f"{row['ours']}{note} {mark}", row["paper"]]
-        lines.append("| " + " | ".join(cells) + " |")
-    agree = int(table["agrees"].sum())
-    compared = int((table["ours"] != "missing").sum())
-    lines.append("")
-    lines.append(f"{agree} of {compared} compared cells agree with the paper "
-                 f"({len(table) - compared} of {len(table)} not compared: no data).")
-    return "\n".join(lines) + "\n"
-
-
-def _latex_escape(text: str) -> str:
-    return text.replace("%", r"\%").replace("&", r"\&").replace("_", r"\_")
-
-
-def summary_latex(table: pd.DataFrame) -> str:
-    """The table as a LaTeX ``tabular``: per row, our cells then the paper's; agreeing cells
-    carry ``\\checkmark``."""
-    names = " & ".join(_latex_escape(ALGORITHM_LABELS[v]) for v in SUMMARY_VARIANTS)
-    lines = [
-        r"\begin{tabular}{|l|l|c|c|c|}",
-        r"\hline",
-        rf"Domain \& noise & & {names} \\",
-        r"\hline",
-    ]
-    for (domain, noise), group in table.groupby(["domain", "noise"], sort=False):
-        ours, paper = [], []
-        for variant in SUMMARY_VARIANTS:
-            row = group[group["variant"] == variant].iloc[0]
-            mark = r" \checkmark" if row["agrees"] else ""
-            ours.append(_latex_escape(row["ours"]) + mark)
-            paper.append(_latex_escape(row["paper"]))
-        label = _latex_escape(_row_label(domain, noise))
-        lines.append(rf"{label} & ours & " + " & ".join(ours) + r" \\")
-        lines.append(r" & paper & " + " & ".join(paper) + r" \\")
-        lines.append(r"\hline")
-    lines.append(r"\end{tabular}")
-    return "\n".join(lines) + "\n"
-
-
-def comparisons_markdown(comparisons: pd.DataFrame) -> str:
-    """The tests behind the table as a Markdown table (means in return units, p one-sided)."""
-    if comparisons.empty:
-        return "No tests could be run.\n"
-    lines = ["| domain | noise | size | variant | baseline | n (var/base) | final mean (var/base)"
-             " | Welch t | p | outcome |", "|" + "---|" * 10]
-    for _, r in comparisons.iterrows():
-        lines.append(
-            f"| {DOMAIN_LABELS.get(r['domain'], r['domain'])} | {r['noise']:.0%} | "
-            f"{r['pretrain_size']} | {ALGORITHM_LABELS[r['variant']]} | "
-            f"{ALGORITHM_LABELS[r['baseline']]} | {r['n_variant']}/{r['n_baseline']} | "
-            f"{r['mean_variant']:.3g}/{r['mean_baseline']:.3g} | {r['t']:.2f} | "
-            f"{r['p']:.3g} | {r['outcome']} |"
-        )
-    return "\n".join(lines) + "\n"

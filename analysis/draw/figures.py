@@ -34,6 +34,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure as MplFigure
 from matplotlib.ticker import FuncFormatter
 
+from analysis.draw.labels import figure_filename, panels_with_results, paper_figure_labels
 from analysis.load.results import select_condition
 from candere.algorithms import ALGORITHM_COLORS
 from tune_configs.figures import (
@@ -231,25 +232,28 @@ def _domain_ylim(ax: Axes, domain: str | None) -> None:
 
 def plot_figure(figure: Figure, curves: pd.DataFrame, stat: str = "mean",
                 max_columns: int = 3, y_range: str = "domain",
-                note: str | None = None) -> tuple[MplFigure, np.ndarray]:
-    """Draw every panel of ``figure`` (a :class:`~tune_configs.figures.Figure`).
+                note: str | None = None,
+                panels: Sequence[Panel] | None = None) -> tuple[MplFigure, np.ndarray]:
+    """Draw ``panels`` of ``figure`` (a :class:`~tune_configs.figures.Figure`; default: every
+    panel; :func:`analysis.draw.labels.panels_with_results` chooses those the curves hold).
 
-    Returns ``(fig, axes)`` with ``axes`` a flat array of one axis per panel.
+    Returns ``(fig, axes)`` with ``axes`` a flat array of one axis per panel drawn.
     ``stat``: ``"mean"`` or ``"iqm"`` (the line; the band is its 95% CI). ``y_range``: see
     :func:`plot_panel`. ``note``: a warning written across the figure (e.g. that smoke runs
     are not results); ``None`` for none.
     """
-    n = len(figure.panels)
+    panels = list(figure.panels if panels is None else panels)
+    n = len(panels)
     columns = 2 if n == 4 else min(n, max_columns)
     rows = math.ceil(n / columns)
     fig = MplFigure(figsize=(4.6 * columns, 3.7 * rows + (1.2 if note else 0.8)))
     axes = fig.subplots(rows, columns, squeeze=False)
     flat = axes.ravel()
-    for ax, panel in zip(flat, figure.panels, strict=False):
+    for ax, panel in zip(flat, panels, strict=False):
         plot_panel(ax, panel, curves, stat, y_range)
     for ax in flat[n:]:
         ax.set_visible(False)
-    _share_y(flat[:n], figure.panels)
+    _share_y(flat[:n], panels)
     what = "mean" if stat == "mean" else "IQM"
     width = int(11 * 4.6 * columns)
     lines = textwrap.wrap(f"{figure.label}: {figure.caption}", width)
@@ -280,11 +284,6 @@ def _share_y(axes: Sequence[Axes], panels: Sequence[Panel]) -> None:
                 ax.set_ylim(low, high)
 
 
-def figure_filename(label: str) -> str:
-    """File stem of a figure: ``"fig:exp1"`` -> ``"fig_exp1"``."""
-    return label.replace(":", "_")
-
-
 def save_figure(fig: MplFigure, out_dir: str | Path, label: str,
                 formats: Sequence[str] = ("png", "pdf"), dpi: int = 120) -> list[Path]:
     """Write ``fig`` as ``<out_dir>/<fig_label>.<format>`` for each format; returns the paths."""
@@ -296,11 +295,6 @@ def save_figure(fig: MplFigure, out_dir: str | Path, label: str,
         fig.savefig(path, dpi=dpi)
         paths.append(path)
     return paths
-
-
-def paper_figure_labels() -> list[str]:
-    """Labels of every figure (not table) in :data:`tune_configs.figures.FIGURES`."""
-    return [label for label, fig in FIGURES.items() if "table" not in fig.tags]
 
 
 def _entry(label: str) -> Callable[..., tuple[MplFigure, np.ndarray]]:
@@ -319,48 +313,16 @@ FIGURE_FUNCTIONS: dict[str, Callable[..., tuple[MplFigure, np.ndarray]]] = {
 ``plot_figure(FIGURES["fig:exp1"], curves, stat, **options)``, named ``fig_exp1``."""
 
 
-def labels_with_results(curves: pd.DataFrame) -> list[str]:
-    """The figure labels (:func:`paper_figure_labels` order) with at least one condition that
-    has a curve in ``curves``: what the results can show."""
-    if curves.empty:
-        return []
-    found = []
-    for label in paper_figure_labels():
-        figure = FIGURES[label]
-        for panel in figure.panels:
-            rows = curves[curves["metric"] == panel.metric]
-            if any(not select_condition(rows, c).empty for c in panel.conditions()):
-                found.append(label)
-                break
-    return found
-
-
-def resolve_labels(names: Sequence[str]) -> list[str]:
-    """Figure labels from names as typed: ``fig:exp1`` or ``fig_exp1``; ``all`` for every
-    figure. ``ValueError`` naming the unknown name and listing the known labels."""
-    known = paper_figure_labels()
-    by_stem = {figure_filename(label): label for label in known}
-    out: list[str] = []
-    for name in names:
-        if name == "all":
-            out.extend(known)
-            continue
-        label = name if name in known else by_stem.get(name)
-        if label is None:
-            raise ValueError(f"unknown figure label {name!r}; known: all, {', '.join(known)}")
-        out.append(label)
-    return list(dict.fromkeys(out))
-
-
 def draw_all(curves: pd.DataFrame, out_dir: str | Path, stat: str = "mean",
              formats: Sequence[str] = ("png", "pdf"), labels: Sequence[str] | None = None,
              dpi: int = 120, y_range: str = "domain",
              note: str | None = None) -> dict[str, list[Path]]:
-    """Draw and save the figures ``labels`` (default: every paper figure); returns
+    """Draw and save the figures ``labels`` (default: every paper figure), each with the
+    panels the curves hold (:func:`analysis.draw.labels.panels_with_results`); returns
     ``{label: [written paths]}``. ``y_range`` and ``note``: see :func:`plot_figure`."""
     written = {}
     for label in paper_figure_labels() if labels is None else labels:
-        draw = FIGURE_FUNCTIONS.get(label) or _entry(label)  # a table label is drawn too
-        fig, _ = draw(curves, stat=stat, y_range=y_range, note=note)
+        fig, _ = plot_figure(FIGURES[label], curves, stat, y_range=y_range, note=note,
+                             panels=panels_with_results(FIGURES[label], curves))
         written[label] = save_figure(fig, out_dir, label, formats, dpi)
     return written

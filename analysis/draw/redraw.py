@@ -18,7 +18,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.draw.figures import draw_all, labels_with_results, resolve_labels
+from analysis.draw.figures import draw_all
+from analysis.draw.labels import labels_with_results, resolve_labels
 from analysis.scores.curves import CURVE_COLUMNS
 from candere.cli import HelpFormatter, OneLineParser, plain
 from tune_configs.figures import CONDITION_KEYS

@@ -20,6 +20,7 @@ import pandas as pd
 
 from analysis.claims.checks import STATUSES
 from analysis.claims.summary import summary_table
+from analysis.report.markdown import number, table
 from candere.cli import OneLineParser, bad_input, plain
 from tune_configs.figures import CONDITION_KEYS
 
@@ -91,18 +92,9 @@ def final_changes(old: pd.DataFrame, new: pd.DataFrame) -> pd.DataFrame:
     return out.sort_values(keys).reset_index(drop=True)
 
 
-def _number(value: float) -> str:
-    """A mean or change as a table cell: ``-`` for NaN, whole numbers from 10 on."""
-    if math.isnan(value):
-        return "-"
-    return f"{value:.0f}" if abs(value) >= 10 else f"{value:.3g}"
-
-
 def _table(header: list[str], rows: list[list[str]]) -> list[str]:
-    if not rows:
-        return ["none"]
-    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header),
-            *("| " + " | ".join(row) + " |" for row in rows)]
+    """:func:`analysis.report.markdown.table` as lines; ``none`` for no rows."""
+    return table(header, rows).rstrip("\n").split("\n") if rows else ["none"]
 
 
 def _key(value) -> str:
@@ -126,13 +118,10 @@ def changes_markdown(old_dir: str | Path, new_dir: str | Path) -> str:
     before, after = status_counts(old_claims), status_counts(new_claims)
     (agree_old, compared_old), (agree_new, compared_new) = agreement(cells, "old"), agreement(cells, "new")
     lines = [f"# Changes from `{old_dir}` to `{new_dir}`", "",
-             "| | " + " | ".join(STATUSES) + " | tab:summary agrees |",
-             "|---|" + "---|" * (len(STATUSES) + 1),
-             "| before | " + " | ".join(str(before[s]) for s in STATUSES)
-             + f" | {agree_old} of {compared_old} |",
-             "| after | " + " | ".join(str(after[s]) for s in STATUSES)
-             + f" | {agree_new} of {compared_new} |", "",
-             f"## Claims whose status changed ({int(claims['changed'].sum())} of {len(claims)})", ""]
+             *_table(["", *STATUSES, "tab:summary agrees"],
+                     [["before", *(before[s] for s in STATUSES), f"{agree_old} of {compared_old}"],
+                      ["after", *(after[s] for s in STATUSES), f"{agree_new} of {compared_new}"]]),
+             "", f"## Claims whose status changed ({int(claims['changed'].sum())} of {len(claims)})", ""]
     lines += _table(["claim", "where", "before", "after"],
                     [[r.id, r.source, r.old, r.new] for r in claims[claims["changed"]].itertuples()])
     lines += ["", f"## tab:summary cells that changed ({int(cells['changed'].sum())} of {len(cells)})", ""]
@@ -143,8 +132,8 @@ def changes_markdown(old_dir: str | Path, new_dir: str | Path) -> str:
     lines += ["", "## Mean final return per condition, before and after", ""]
     lines += _table([*keys, "before (n)", "after (n)", "change"],
                     [[_key(getattr(r, k)) for k in keys]
-                     + [f"{_number(r.old_mean)} ({r.old_n})", f"{_number(r.new_mean)} ({r.new_n})",
-                        _number(r.delta)] for r in finals.itertuples()])
+                     + [f"{number(r.old_mean)} ({r.old_n})", f"{number(r.new_mean)} ({r.new_n})",
+                        number(r.delta)] for r in finals.itertuples()])
     return "\n".join(lines) + "\n"
 
 

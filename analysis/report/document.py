@@ -4,17 +4,21 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
 
-from analysis.draw.figures import figure_filename
+from analysis.draw.labels import figure_filename
 from analysis.load.results import select_condition
+from analysis.report.claims import beside_text
+from analysis.report.markdown import cell, number, table
 from tune_configs.figures import ALGORITHM_LABELS, FIGURES
 
 STATUS_MARK = {"supported": "✅ supported", "contradicted": "❌ contradicted",
-               "inconclusive": "🟡 inconclusive", "missing": "⬜ missing"}
+               "inconclusive": "🟡 inconclusive", "missing": "⬜ missing",
+               "not run": "⬛ not run"}
+"""How the report shows a status (``not run``: :mod:`analysis.claims.not_run`)."""
 
 
 @dataclass(frozen=True)
@@ -35,14 +39,19 @@ class ReportInputs:
     time_split_markdown: str = ""
     """The table of :func:`analysis.studies.time_split.time_split_markdown` (empty: no section)."""
     claim_tests_markdown: str = ""
-    """:func:`analysis.claims.beside.tests_markdown` of the claims' tests (empty: no section)."""
+    """:func:`analysis.report.claims.tests_markdown` of the claims' tests (empty: no section)."""
     profiles: Sequence[Path] = ()
-    """fig:all_plot's performance-profile files (:func:`analysis.studies.profiles.write_profiles`)."""
+    """fig:all_plot's performance-profile files (the ``profiles`` study of
+    :mod:`analysis.studies.registry`)."""
     summary_disagreements: Sequence[str] = ()
     """tab:summary tests where Welch and P(X > Y) disagree
     (:func:`analysis.claims.beside.summary_disagreements`)."""
     seed_sensitivity_markdown: str = ""
     """``seed_sensitivity.md``'s text (empty: ``--compare-seeds`` not given, no section)."""
+    not_run: Mapping[str, str] = field(default_factory=dict)
+    """``{claim id: command}`` of the missing claims whose conditions were not run at all
+    (:func:`analysis.claims.not_run.not_run_commands`): shown as ``not run`` with the command
+    that runs them."""
 
 
 def missing_conditions(wide: pd.DataFrame, label: str) -> list[dict]:
@@ -63,10 +72,6 @@ def _condition_text(cond: Mapping) -> str:
     return text
 
 
-def _cell(text: object) -> str:
-    return str(text).replace("|", "\\|").replace("\n", " ")
-
-
 def relative_to_cwd(text: str) -> str:
     """``text`` with every path under the working directory written relative to it, so a
     report made from ``results/...`` names ``results/...`` and not one machine's folders (the
@@ -75,26 +80,13 @@ def relative_to_cwd(text: str) -> str:
     return text.replace(root + "/", "") if root != "/" else text
 
 
-def beside_text(row: Mapping) -> str:
-    """The claims table's "beside the rule" cell of one ``claims.csv`` row: ``"MDD 312
-    (observed 150)"`` or the reason there is none, and a warning where Welch and P(X > Y)
-    disagree; empty for a row without those columns."""
-    if "mdd" not in row:
-        return ""
-    mdd = row["mdd"]
-    if isinstance(mdd, float) and math.isfinite(mdd):
-        text = f"MDD {mdd:.3g} (observed {row['observed_diff']:.3g})"
-    else:
-        text = f"no MDD: {row['mdd_note']}"
-    if row.get("welch_vs_poi") == "disagree":
-        text += "; ⚠ Welch and P(X>Y) disagree"
-    return text
-
-
 def render_report(inputs: ReportInputs) -> str:
     """The report as Markdown text (links are relative to the output folder)."""
     claims = inputs.claims
-    counts = claims["status"].value_counts().to_dict() if len(claims) else {}
+    statuses = claims["status"].where(~claims["id"].isin(list(inputs.not_run)), "not run") \
+        if len(claims) else claims.get("status", pd.Series(dtype=str))
+    counts = statuses.value_counts().to_dict() if len(claims) else {}
+    not_run = f", not run: {counts['not run']}" if counts.get("not run") else ""
     lines = [
         "# CANDERE-COACH reproduction: results report",
         "",
@@ -113,7 +105,7 @@ def render_report(inputs: ReportInputs) -> str:
         "",
         f"Supported: {counts.get('supported', 0)}, contradicted: "
         f"{counts.get('contradicted', 0)}, inconclusive: {counts.get('inconclusive', 0)}, "
-        f"missing: {counts.get('missing', 0)} (the claims of the figures drawn: "
+        f"missing: {counts.get('missing', 0)}{not_run} (the claims of the figures drawn: "
         f"{', '.join(inputs.figures) or 'none'}). "
         "Rules: `docs/analysis.md` (final = mean over the last 10% of each seed's steps; "
         "one-sided Welch t-tests at p < 0.05; inconclusive = significant in neither "
@@ -124,22 +116,24 @@ def render_report(inputs: ReportInputs) -> str:
         "largest over its tests), against the observed difference of that test; and a ⚠ "
         "where Welch and P(X > Y) disagree (section \"Beside the rule\").",
         "",
-        "| status | claim | where | evidence | beside the rule |",
-        "|---|---|---|---|---|",
     ]
-    for _, row in claims.iterrows():
+    rows = []
+    for (_, row), status in zip(claims.iterrows(), statuses, strict=True):
         source = row["source"]
         link = (f"[{source}](#{figure_filename(source).lower()})" if source in FIGURES
                 else source)
-        lines.append(f"| {STATUS_MARK.get(row['status'], row['status'])} | "
-                     f"{_cell(row['text'])} | {link} | {_cell(row['evidence'])} | "
-                     f"{_cell(beside_text(row))} |")
+        evidence = (f"its conditions were not run: `{inputs.not_run[row['id']]}`"
+                    if status == "not run" else row["evidence"])
+        rows.append([STATUS_MARK.get(status, status), row["text"], link, evidence,
+                     beside_text(row) if status != "not run" else ""])
+    lines.append(table(["status", "claim", "where", "evidence", "beside the rule"], rows)
+                 .rstrip("\n"))
     disagree = (claims[claims["welch_vs_poi"] == "disagree"]
                 if "welch_vs_poi" in claims else claims.iloc[:0])
     if len(disagree):
         lines += ["", f"**Welch and P(X > Y) disagree on {len(disagree)} claim(s)** (the "
                   "status stays Welch's):", ""]
-        lines += [f"- {row['id']}: {_cell(row['disagreement'])}" for _, row in disagree.iterrows()]
+        lines += [f"- {row['id']}: {cell(row['disagreement'])}" for _, row in disagree.iterrows()]
     if inputs.claim_tests_markdown:
         lines += ["", "### Beside the rule: IQM, P(X > Y), detectable differences", "",
                   "Every test behind the claims (claim_tests.csv). A and B are per-seed scores "
@@ -168,7 +162,7 @@ def render_report(inputs: ReportInputs) -> str:
          f"{len(inputs.summary_disagreements)} of the table's tests"
          + (":" if inputs.summary_disagreements else ".")),
         "",
-        *(f"- {_cell(line)}" for line in inputs.summary_disagreements),
+        *(f"- {cell(line)}" for line in inputs.summary_disagreements),
         *([""] if inputs.summary_disagreements else []),
         "<details><summary>Tests behind the table</summary>",
         "",
@@ -209,16 +203,13 @@ def render_report(inputs: ReportInputs) -> str:
         ]
         lines.append(f"{len(coverage) - len(incomplete)} of {len(coverage)} conditions have "
                      "every expected seed at its target step count.")
-        lines += ["", "| condition | experiments | seeds found / expected | missing seeds | "
-                  "last env step (min-max) | target steps |", "|---|---|---|---|---|---|"]
-        for _, row in coverage.iterrows():
-            cond = row.to_dict()
-            lines.append(
-                f"| {_condition_text(cond)} | {row['experiments']} | {row['seeds_found']} / "
-                f"{row['seeds_expected']} | {row['missing_seeds'] or '-'} | "
-                f"{row['min_last_step']:.0f}-{row['max_last_step']:.0f} | "
-                f"{row['target_steps']} |"
-            )
+        rows = [[_condition_text(row.to_dict()), row["experiments"],
+                 f"{row['seeds_found']} / {row['seeds_expected']}", row["missing_seeds"] or "-",
+                 f"{number(row['min_last_step'])}-{number(row['max_last_step'])}",
+                 row["target_steps"]] for _, row in coverage.iterrows()]
+        lines += ["", table(["condition", "experiments", "seeds found / expected",
+                             "missing seeds", "last env step (min-max)", "target steps"],
+                            rows).rstrip("\n")]
     if inputs.seed_sensitivity_markdown:
         text = inputs.seed_sensitivity_markdown.split("\n", 2)[-1].strip("\n")
         lines += ["", "## Seed sensitivity", "", text]
@@ -229,7 +220,7 @@ def render_report(inputs: ReportInputs) -> str:
                   "without Ray's start and each trial process's own start) and each part's "
                   "share.", "", inputs.time_split_markdown.rstrip("\n")]
     lines += ["", "## Warnings", ""]
-    lines += [f"- {_cell(relative_to_cwd(w))}" for w in inputs.warnings] or ["None."]
+    lines += [f"- {cell(relative_to_cwd(w))}" for w in inputs.warnings] or ["None."]
     return "\n".join(lines) + "\n"
 
 

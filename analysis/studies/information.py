@@ -31,9 +31,10 @@ number of labels is the run's own count (``feedback/used`` at its last report); 
 ``min(budget, steps // frequency)`` (:func:`planned_labels`).
 
 ``python -m analysis.studies.information GRID [--preset P]`` prints the planned bits of a grid's
-conditions; :func:`write_information` (part of ``python -m analysis``) writes
-``teacher_information.csv`` and the figure ``teacher_information.png`` / ``.pdf``: final
-return and area under the curve against teacher bits, one point per condition.
+conditions; the ``information`` study of :mod:`analysis.studies.registry` (part of
+``python -m analysis``) writes ``teacher_information.csv`` and the figure
+``teacher_information.png`` / ``.pdf``: final return and area under the curve against teacher
+bits, one point per condition.
 """
 
 from __future__ import annotations
@@ -43,8 +44,6 @@ import math
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -52,15 +51,14 @@ import pandas as pd
 from scipy.optimize import minimize_scalar
 from scipy.special import comb, entr
 
+from analysis.report.markdown import number
+from analysis.report.markdown import table as markdown_table
 from analysis.scores.per_seed import FINAL_FRAC, area_score, final_score
 from analysis.scores.stats import interval_columns
-from candere.algorithms import ALGORITHM_COLORS, ALGORITHM_LABELS, get_algorithm
+from candere.algorithms import ALGORITHM_LABELS, get_algorithm
 from candere.environments.domains import get_domain
 from tune_configs.figures import CONDITION_KEYS, RETURN
 from tune_configs.variants import variant_settings
-
-if TYPE_CHECKING:
-    from matplotlib.figure import Figure as MplFigure
 
 LN2 = math.log(2.0)
 USED = "feedback/used"
@@ -68,8 +66,6 @@ USED = "feedback/used"
 BITS_COLUMNS = ("labels", "clean_labels", "noisy_labels", "bits_per_noisy_label", "pretraining_bits",
                 "clean_label_bits", "noisy_label_bits", "teacher_bits")
 """Columns of :func:`teacher_bits` (label counts; bits)."""
-DODGE = 1.03
-"""The largest sideways spread (a factor on the bits axis) of points that share their bits."""
 SCORE_COLUMNS = ("n_seeds", "final", "final_low", "final_high", "area", "area_low", "area_high")
 """Return scores of :func:`information_table`: mean and 95 % bootstrap CI over seeds."""
 
@@ -284,80 +280,6 @@ def information_table(wide: pd.DataFrame, last_frac: float = FINAL_FRAC, n_resam
     return pd.DataFrame(rows, columns=columns)
 
 
-def plot_information(table: pd.DataFrame, note: str | None = None) -> tuple[MplFigure, np.ndarray]:
-    """Final return (left) and area under the curve (right) against teacher bits (log axis),
-    one row of panels per domain, one point per condition with its 95 % CI; colour = algorithm
-    (:data:`candere.algorithms.ALGORITHM_COLORS`), marker = noise rate; points of equal bits are
-    spread sideways by at most :data:`DODGE` (a display offset, not data). Returns ``(fig,
-    axes)`` (``axes`` shape ``(domains, 2)``)."""
-    from matplotlib.figure import Figure as MplFigure
-    from matplotlib.lines import Line2D
-    from matplotlib.ticker import FuncFormatter, LogFormatter
-
-    from analysis.draw.figures import ordered_marker
-
-    domains = sorted(table["domain"].unique()) if len(table) else []
-    present = [a for a in ALGORITHM_LABELS if a in set(table.get("algorithm", ()))]
-    # points at the same bits (e.g. every filter of one condition) are spread sideways by a
-    # fixed factor per algorithm, at most DODGE either way, so that none hides another
-    dodge = {a: DODGE ** ((2 * i - (len(present) - 1)) / max(1, len(present) - 1))
-             for i, a in enumerate(present)}
-    fig = MplFigure(figsize=(11.0, 3.6 * max(1, len(domains)) + 1.0))
-    axes = fig.subplots(max(1, len(domains)), 2, squeeze=False)
-    for row, domain in zip(axes, domains, strict=False):
-        data = table[table["domain"] == domain]
-        for ax, score in zip(row, ("final", "area"), strict=True):
-            for _, point in data.iterrows():
-                if not np.isfinite(point[score]):
-                    continue
-                low = point[score] - point[f"{score}_low"]
-                high = point[f"{score}_high"] - point[score]
-                ax.errorbar(point["teacher_bits"] * dodge.get(point["algorithm"], 1.0), point[score],
-                            yerr=[[np.nan_to_num(low)], [np.nan_to_num(high)]],
-                            fmt=ordered_marker("noise", point["noise"]), ms=5, capsize=2,
-                            color=ALGORITHM_COLORS.get(point["algorithm"], "0.3"))
-            ax.set_xscale("log")
-            ax.xaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
-            # within a decade only minor ticks fall in range: label them too, plainly
-            ax.xaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(2, 0.4)))
-            ax.set_xlabel("Teacher bits (pretraining + clean labels + noisy labels' capacity)")
-            ax.set_ylabel(f"{'Final return' if score == 'final' else 'Area under the curve (mean return)'}")
-            what = "final return" if score == "final" else "area under the curve"
-            ax.set_title(f"{get_domain(domain).label}: {what} against teacher bits", fontsize=10)
-            ax.grid(True, alpha=0.3, which="both")
-    noises = sorted(set(table.get("noise", ())))
-    handles = [Line2D([], [], color=ALGORITHM_COLORS[a], marker="o", linestyle="", label=ALGORITHM_LABELS[a])
-               for a in present]
-    handles += [Line2D([], [], color="0.3", marker=ordered_marker("noise", n), linestyle="",
-                       label=f"{n:.0%} noise") for n in noises]
-    if handles:
-        fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=7, frameon=False)
-    title = "Return against the information the teacher gave (docs/analysis.md, teacher information)"
-    fig.suptitle(title + (f"\n{note}" if note else ""), fontsize=11,
-                 color="firebrick" if note else "black")
-    fig.tight_layout(rect=(0, 0.04 + 0.018 * math.ceil(len(handles) / 4), 1, 1))
-    return fig, axes
-
-
-def write_information(wide: pd.DataFrame, out_dir: str | Path, last_frac: float = FINAL_FRAC,
-                      n_resamples: int = 2000, seed: int = 0,
-                      formats: Sequence[str] = ("png", "pdf"), dpi: int = 120,
-                      note: str | None = None) -> list[Path]:
-    """Write ``teacher_information.csv`` and the figure ``teacher_information.<format>`` into
-    ``out_dir``; returns the written paths (none when ``wide`` holds no return)."""
-    table = information_table(wide, last_frac, n_resamples, seed)
-    if table.empty:
-        return []
-    out_dir = Path(out_dir)
-    paths = [out_dir / "teacher_information.csv"]
-    table.to_csv(paths[0], index=False)
-    fig, _ = plot_information(table, note)
-    for fmt in formats:
-        paths.append(out_dir / f"teacher_information.{fmt}")
-        fig.savefig(paths[-1], dpi=dpi)
-    return paths
-
-
 # --- planned bits of a grid ------------------------------------------------------------------
 
 
@@ -378,17 +300,17 @@ def grid_information(grid: str, preset: str = "local") -> pd.DataFrame:
 
 def bits_markdown(table: pd.DataFrame) -> str:
     """A Markdown table of :func:`grid_information`'s rows."""
-    lines = ["| domain | noise | N | budget | algorithm | labels (clean + noisy) | bits/noisy label | "
-             "pretraining bits | clean bits | noisy bits | teacher bits |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    rows = []
     for _, r in table.iterrows():
         budget = "unlimited" if r["budget"] is None or r["budget"] != r["budget"] else f"{r['budget']:g}"
-        lines.append(f"| {r['domain']} | {r['noise']:.0%} | {r['pretrain_size']} | {budget} | "
-                     f"{ALGORITHM_LABELS.get(r['algorithm'], r['algorithm'])} | {r['labels']} "
-                     f"({r['clean_labels']} + {r['noisy_labels']}) | {r['bits_per_noisy_label']:.3f} | "
-                     f"{r['pretraining_bits']:.1f} | {r['clean_label_bits']:.0f} | "
-                     f"{r['noisy_label_bits']:.1f} | {r['teacher_bits']:.1f} |")
-    return "\n".join(lines) + "\n"
+        rows.append([r["domain"], f"{r['noise']:.0%}", r["pretrain_size"], budget,
+                     ALGORITHM_LABELS.get(r["algorithm"], r["algorithm"]),
+                     f"{r['labels']} ({r['clean_labels']} + {r['noisy_labels']})",
+                     *(number(r[c]) for c in ("bits_per_noisy_label", "pretraining_bits",
+                                              "clean_label_bits", "noisy_label_bits", "teacher_bits"))])
+    return markdown_table(["domain", "noise", "N", "budget", "algorithm", "labels (clean + noisy)",
+                           "bits/noisy label", "pretraining bits", "clean bits", "noisy bits",
+                           "teacher bits"], rows)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

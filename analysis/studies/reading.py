@@ -15,18 +15,12 @@ one-sided Welch p-values. Compute never plots, plotting never computes.
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
-import numpy as np
 import pandas as pd
 
 from analysis.claims.checks import ClaimData, check_claims
 from analysis.claims.paper import paper_claims
 from analysis.load.results import select_condition
+from analysis.report.markdown import interval, number, table
 from analysis.scores.per_seed import FINAL_FRAC, seed_scores
 from analysis.scores.stats import interval_columns, welch_two_sided
 from tune_configs.figures import ALGORITHM_LABELS, FIGURES, RETURN
@@ -125,93 +119,26 @@ def variant_effects(wide: pd.DataFrame, last_frac: float = FINAL_FRAC) -> pd.Dat
     return pd.DataFrame(rows, columns=list(EFFECT_COLUMNS))
 
 
-def _interval(point: float, low: float, high: float) -> str:
-    if not np.isfinite(point):
-        return "no data"
-    if not np.isfinite(low):
-        return f"{point:.0f}"
-    return f"{point:.0f} [{low:.0f}, {high:.0f}]"
-
-
 def reading_study_markdown(scores: pd.DataFrame, claims: pd.DataFrame,
                            effects: pd.DataFrame | None = None) -> str:
     """Markdown tables: scores per variant (final and area, 95 % CI), claim verdicts and, if
     given, each variant's effect on the final return against the defaults."""
-    lines = ["| variant | noise | algorithm | seeds | final [95 % CI] | area [95 % CI] |",
-             "| --- | --- | --- | --- | --- | --- |"]
-    for row in scores.itertuples(index=False):
-        label = ALGORITHM_LABELS.get(row.algorithm, row.algorithm)
-        final = _interval(row.final, row.final_low, row.final_high)
-        lines.append(f"| {row.variant} | {row.noise:.0%} | {label} | {row.n_seeds} | {final} "
-                     f"| {_interval(row.area, row.area_low, row.area_high)} |")
-    lines += ["", "| variant | claim | verdict | evidence |", "| --- | --- | --- | --- |"]
-    for row in claims.itertuples(index=False):
-        lines.append(f"| {row.variant} | {row.id} | {row.status} | {row.evidence} |")
+    text = table(["variant", "noise", "algorithm", "seeds", "final [95 % CI]", "area [95 % CI]"],
+                 [[row.variant, f"{row.noise:.0%}", ALGORITHM_LABELS.get(row.algorithm, row.algorithm),
+                   row.n_seeds, interval(row.final, row.final_low, row.final_high),
+                   interval(row.area, row.area_low, row.area_high)]
+                  for row in scores.itertuples(index=False)])
+    text += "\n" + table(["variant", "claim", "verdict", "evidence"],
+                         [[row.variant, row.id, row.status, row.evidence]
+                          for row in claims.itertuples(index=False)])
     if effects is not None and not effects.empty:
-        lines += ["", "| variant | noise | algorithm | final, variant | final, defaults | change "
-                  "| p (two-sided Welch) |", "| --- | --- | --- | --- | --- | --- | --- |"]
-        for row in effects.itertuples(index=False):
-            label = ALGORITHM_LABELS.get(row.algorithm, row.algorithm)
-            lines.append(f"| {row.variant} | {row.noise:.0%} | {label} | {row.variant_final:.0f} "
-                         f"| {row.default_final:.0f} | {row.delta:+.0f} | {row.p:.3g} |")
-    return "\n".join(lines) + "\n"
-
-
-def plot_reading_study(scores: pd.DataFrame, colors: dict[str, str] | None = None,
-                       metric: str = "final") -> tuple[plt.Figure, np.ndarray]:
-    """One panel per noise level: ``metric`` (``final`` or ``area``) per variant (rows) and
-    algorithm (colour), with the 95 % bootstrap interval as a bar. Returns ``(fig, axes)``."""
-    noises = sorted(scores["noise"].unique())
-    variants = list(dict.fromkeys(scores["variant"]))
-    algorithms = list(dict.fromkeys(scores["algorithm"]))
-    fig, axes = plt.subplots(1, max(1, len(noises)), figsize=(6.0 * max(1, len(noises)),
-                                                             0.45 * len(variants) + 1.6),
-                             sharey=True, squeeze=False)
-    offsets = np.linspace(-0.25, 0.25, len(algorithms)) if len(algorithms) > 1 else np.zeros(1)
-    for ax, noise in zip(axes[0], noises, strict=False):
-        panel = scores[np.isclose(scores["noise"], noise)]
-        for offset, algorithm in zip(offsets, algorithms, strict=True):
-            rows = panel[panel["algorithm"] == algorithm].set_index("variant").reindex(variants)
-            y = np.arange(len(variants)) + offset
-            point = rows[metric].to_numpy(float)
-            low = point - rows[f"{metric}_low"].to_numpy(float)
-            high = rows[f"{metric}_high"].to_numpy(float) - point
-            ax.errorbar(point, y, xerr=np.vstack([np.nan_to_num(low), np.nan_to_num(high)]), fmt="o",
-                        ms=4, capsize=2, label=ALGORITHM_LABELS.get(algorithm, algorithm),
-                        color=(colors or {}).get(algorithm))
-        ax.set_yticks(np.arange(len(variants)), variants)
-        ax.set_ylim(len(variants) - 0.5, -0.5)  # first variant on top, each row's band whole
-        ax.set_xlim(0, 1000)
-        ax.set_xlabel(f"{metric} return (CartPole, max 1000), mean and 95 % CI over seeds")
-        ax.set_title(f"CartPole, {noise:.0%} noise, N = 30, budget 1000")
-        ax.grid(axis="x", alpha=0.3)
-    axes[0][0].legend(loc="lower right", fontsize=7)
-    fig.tight_layout()
-    return fig, axes[0]
-
-
-def write_reading_study(wide: pd.DataFrame, out_dir: str | Path, last_frac: float = FINAL_FRAC,
-                        alpha: float = 0.05, n_resamples: int = 2000, seed: int = 0,
-                        colors: dict[str, str] | None = None) -> list[Path]:
-    """Write ``reading_study.md``, ``reading_study_scores.csv``, ``reading_study_claims.csv``,
-    ``reading_study_effects.csv`` and ``reading_study.png`` into ``out_dir`` when ``wide`` holds
-    a variant other than the defaults; returns the written paths (none otherwise)."""
-    if set(variants_present(wide)) <= {DEFAULT_VARIANT}:
-        return []
-    out_dir = Path(out_dir)
-    scores = variant_scores(wide, last_frac, n_resamples, seed)
-    claims = variant_claims(wide, last_frac, alpha)
-    effects = variant_effects(wide, last_frac)
-    paths = [out_dir / "reading_study.md", out_dir / "reading_study_scores.csv",
-             out_dir / "reading_study_claims.csv", out_dir / "reading_study.png",
-             out_dir / "reading_study_effects.csv"]
-    paths[0].write_text(reading_study_markdown(scores, claims, effects), encoding="utf-8")
-    scores.to_csv(paths[1], index=False)
-    claims.to_csv(paths[2], index=False)
-    effects.to_csv(paths[4], index=False)
-    fig, _ = plot_reading_study(scores, colors)
-    fig.savefig(paths[3], dpi=120)
-    plt.close(fig)
-    return paths
+        text += "\n" + table(
+            ["variant", "noise", "algorithm", "final, variant", "final, defaults", "change",
+             "p (two-sided Welch)"],
+            [[row.variant, f"{row.noise:.0%}", ALGORITHM_LABELS.get(row.algorithm, row.algorithm),
+              number(row.variant_final), number(row.default_final), number(row.delta, signed=True),
+              number(row.p)]
+             for row in effects.itertuples(index=False)])
+    return text
 
 

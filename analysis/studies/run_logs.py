@@ -24,6 +24,8 @@ import numpy as np
 import pandas as pd
 
 from analysis.load.results import ID_COLUMNS, STEP
+from analysis.report.markdown import number
+from analysis.report.markdown import table as markdown_table
 from analysis.scores.per_seed import (
     FINAL_FRAC,
     LOG_PHASE_FRAC,
@@ -46,20 +48,20 @@ def read_run_log_with_header(path: str | Path) -> tuple[dict | None, pd.DataFram
     written before headers existed) and its reports as a frame, one row per report, in step
     order. ``ValueError`` naming the file if a line is not JSON or there are no reports."""
     header, rows = None, []
-    for number, line in enumerate(Path(path).read_text().splitlines(), start=1):
+    for line_no, line in enumerate(Path(path).read_text().splitlines(), start=1):
         if not line.strip():
             continue
         try:
             row = json.loads(line)
         except json.JSONDecodeError as error:
-            raise ValueError(f"{path}: line {number} is not JSON ({error.msg})") from None
-        if number == 1 and isinstance(row, dict) and isinstance(row.get("config"), dict) \
+            raise ValueError(f"{path}: line {line_no} is not JSON ({error.msg})") from None
+        if line_no == 1 and isinstance(row, dict) and isinstance(row.get("config"), dict) \
                 and STEP not in row:
             header = row
         elif isinstance(row, dict) and STEP in row:
             rows.append(row)
         else:
-            raise ValueError(f"{path}: line {number} is neither a header nor a report "
+            raise ValueError(f"{path}: line {line_no} is neither a header nor a report "
                              f"(no '{STEP}')")
     if not rows:
         raise ValueError(f"{path}: no report lines")
@@ -117,13 +119,11 @@ def summarise(paths: list[str | Path], last_frac: float = FINAL_FRAC,
 
 
 def markdown(table: pd.DataFrame) -> str:
-    """The table as a markdown pipe table, numbers to three significant digits."""
-    def cell(value) -> str:
-        return f"{value:.3g}" if isinstance(value, float) else str(value)
-
-    lines = ["| " + " | ".join(table.columns) + " |", "|" + " --- |" * len(table.columns)]
-    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in table.itertuples(index=False)]
-    return "\n".join(lines)
+    """The table as a Markdown table, floats by :func:`analysis.report.markdown.number` (no
+    newline at the end)."""
+    return markdown_table(list(table.columns),
+                          [[number(v) if isinstance(v, float) else v for v in row]
+                           for row in table.itertuples(index=False)]).rstrip("\n")
 
 
 def main(argv: list[str] | None = None) -> int:

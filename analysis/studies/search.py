@@ -1,4 +1,5 @@
-"""A stored search (``python -m candere.tune search``) as a table and a figure.
+"""A stored search (``python -m candere.tune search``) as a table; its figure is
+:func:`analysis.draw.search.plot_knobs`.
 
 :func:`search_table` reads an experiment folder of the search (each trial folder's
 ``params.json`` and ``result.json``; nothing is rerun) into one row per trial: the algorithm,
@@ -7,8 +8,8 @@ the trial-level scores of its last report (``score`` = ``trial/final_return_mean
 objective; ``iqm``, ``solved``), the objective's mean over all the trial's reports
 (``curve``: the area under its learning curve per report), the steps it reached and whether it
 ran to the end. :func:`best_by_algorithm` picks each algorithm's best finished trial;
-:func:`plot_knobs` draws every trial's score against each knob, one row of panels per
-algorithm (compute never plots: it takes the table).
+:func:`analysis.draw.search.plot_knobs` draws every trial's score against each knob from that
+table.
 """
 
 from __future__ import annotations
@@ -149,92 +150,3 @@ def best_by_algorithm(table: pd.DataFrame) -> dict[str, pd.Series]:
     return best
 
 
-def plot_knobs(table: pd.DataFrame, title: str = ""):
-    """Every trial's score against each knob: one row per algorithm, one column per knob of
-    any algorithm (log x for knobs whose sampled values span over a factor of 20 and are
-    positive); returns ``(fig, axes)``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    knobs = [c for c in table.columns if c.startswith(KNOB_PREFIX)]
-    algorithms = list(dict.fromkeys(table["algorithm"]))
-    if not knobs or not algorithms:
-        raise ValueError("the search table holds no trial with sampled knobs")
-    fig, axes = plt.subplots(len(algorithms), len(knobs), squeeze=False,
-                             figsize=(2.6 * len(knobs), 2.2 * len(algorithms)), sharey=True)
-    for i, algorithm in enumerate(algorithms):
-        rows = table[table["algorithm"] == algorithm]
-        for j, knob in enumerate(knobs):
-            ax = axes[i][j]
-            values = rows[knob]
-            ok = values.notna() & np.isfinite(rows["score"])
-            if not ok.any():
-                ax.set_visible(False)
-                continue
-            x = values[ok]
-            numeric = pd.api.types.is_numeric_dtype(x)
-            if numeric:
-                ax.scatter(x.astype(float), rows["score"][ok], s=12,
-                           c=np.where(rows["finished"][ok], "C0", "C7"))
-                positive = x.astype(float) > 0
-                if positive.all() and x.max() / max(x.min(), 1e-300) > 20:
-                    ax.set_xscale("log")
-            else:
-                labels = sorted(x.astype(str).unique())
-                ax.scatter([labels.index(v) for v in x.astype(str)], rows["score"][ok], s=12)
-                ax.set_xticks(range(len(labels)), labels)
-            ax.set_xlabel(knob[len(KNOB_PREFIX):], fontsize=8)
-            ax.tick_params(labelsize=7)
-            if j == 0:
-                ax.set_ylabel(f"{algorithm}\nmean final return")
-    fig.suptitle(title or "each trial's mean final return over its tuning seeds "
-                 "(grey: stopped early)", fontsize=9)
-    fig.tight_layout()
-    return fig, axes
-
-
-def write_search_report(folder: str | os.PathLike, out: str | os.PathLike) -> pd.DataFrame:
-    """Write ``search_trials.csv``, ``search_best.csv`` and ``search_knobs.png`` of the
-    stored search in ``folder`` into ``out``; returns the table."""
-    import matplotlib.pyplot as plt
-
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    table = search_table(folder)
-    if table.empty:
-        raise ValueError(f"{folder} holds no searched trial (no params.json with a 'search' key)")
-    table.to_csv(out / "search_trials.csv", index=False)
-    best = best_by_algorithm(table)
-    pd.DataFrame([row for row in best.values()]).to_csv(out / "search_best.csv", index=False)
-    fig, _ = plot_knobs(table, title=f"{Path(folder).name}: each trial's mean final return "
-                        "over its tuning seeds (grey: unfinished)")
-    fig.savefig(out / "search_knobs.png", dpi=110)
-    plt.close(fig)
-    return table
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m analysis.studies.search FOLDER --out DIR``; the exit code (2: no search there)."""
-    import argparse
-    import sys
-
-    parser = argparse.ArgumentParser(prog="python -m analysis.studies.search",
-                                     description="a stored search as a table and a figure")
-    parser.add_argument("folder", help="the search's experiment folder")
-    parser.add_argument("--out", default="figures/search", help="output folder")
-    args = parser.parse_args(argv)
-    try:
-        table = write_search_report(args.folder, args.out)
-    except (ValueError, FileNotFoundError) as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
-    finished = int(table["finished"].sum())
-    print(f"{len(table)} trials ({finished} finished) -> {args.out}/search_trials.csv, "
-          "search_best.csv, search_knobs.png")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

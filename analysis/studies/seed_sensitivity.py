@@ -19,6 +19,7 @@ import pandas as pd
 from analysis.claims.checks import Claim, ClaimData, check_claims
 from analysis.claims.summary import summary_comparisons, summary_table
 from analysis.load.columns import ID_COLUMNS
+from analysis.report.markdown import table as markdown_table
 from analysis.scores.per_seed import final_performance
 from tune_configs.figures import ALGORITHM_LABELS, DOMAIN_LABELS, RETURN
 
@@ -124,15 +125,12 @@ def sensitivity_markdown(table: pd.DataFrame, seeds: Sequence[int]) -> str:
     if changed.empty:
         lines.append(f"No verdict changes between seeds {seeds_text(seeds)} and all stored seeds.")
         return "\n".join(lines) + "\n"
-    lines += [f"{len(changed)} verdicts change:", "",
-              f"| what | verdict on seeds {seeds_text(seeds)} | verdict on all seeds | "
-              f"numbers on seeds {seeds_text(seeds)} | numbers on all seeds |",
-              "|---|---|---|---|---|"]
-    for _, r in changed.iterrows():
-        cells_ = [f"{r['id']}: {r['text']}", r["verdict_subset"], r["verdict_all"],
-                  r["evidence_subset"], r["evidence_all"]]
-        lines.append("| " + " | ".join(str(c).replace("|", "\\|") for c in cells_) + " |")
-    return "\n".join(lines) + "\n"
+    lines += [f"{len(changed)} verdicts change:", ""]
+    header = ["what", f"verdict on seeds {seeds_text(seeds)}", "verdict on all seeds",
+              f"numbers on seeds {seeds_text(seeds)}", "numbers on all seeds"]
+    rows = [[f"{r['id']}: {r['text']}", r["verdict_subset"], r["verdict_all"], r["evidence_subset"],
+             r["evidence_all"]] for _, r in changed.iterrows()]
+    return "\n".join(lines) + "\n" + markdown_table(header, rows)
 
 
 def write_seed_sensitivity(wide: pd.DataFrame, claims: Sequence[Claim], seeds: Sequence[int],

@@ -21,7 +21,6 @@ Compute only (no plotting). ``python -m analysis.studies.selection --choose DIR.
 from __future__ import annotations
 
 import argparse
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +29,9 @@ import numpy as np
 import pandas as pd
 
 from analysis.load.results import NoResultsError, load_results, select_condition
-from analysis.pipeline import complete_trials
+from analysis.load.views import complete_trials
+from analysis.report.markdown import interval, number
+from analysis.report.markdown import table as markdown_table
 from analysis.scores.per_seed import FINAL_FRAC, seed_scores
 from analysis.scores.stats import interval_columns, welch_greater
 from tune_configs.figures import (
@@ -199,34 +200,26 @@ def learner_table(wide: pd.DataFrame, last_frac: float = FINAL_FRAC, n_resamples
     return pd.DataFrame(rows, columns=list(LEARNER_COLUMNS))
 
 
-def _number(value: float) -> str:
-    return "n/a" if not math.isfinite(value) else f"{value:.0f}" if abs(value) >= 10 else f"{value:.2f}"
-
-
 def learners_markdown(table: pd.DataFrame) -> str:
     """:func:`learner_table` as a Markdown table, one row per panel and algorithm."""
-    lines = ["| domain | noise | N (pretraining noise) | overrides | algorithm | seeds | "
-             "final return [95 % CI] | area [95 % CI] |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for row in table.itertuples():
-        lines.append(
-            f"| {row.domain} | {row.noise:.0%} | {row.pretrain_size} ({row.pretrain_noise:.0%}) | "
-            f"{row.overrides or '-'} | "
-            f"{ALGORITHM_LABELS.get(row.algorithm, row.algorithm)} | {row.n_seeds} | "
-            f"{_number(row.final)} [{_number(row.final_low)}, {_number(row.final_high)}] | "
-            f"{_number(row.area)} [{_number(row.area_low)}, {_number(row.area_high)}] |")
-    return "\n".join(lines) + "\n"
+    return markdown_table(
+        ["domain", "noise", "N (pretraining noise)", "overrides", "algorithm", "seeds",
+         "final return [95 % CI]", "area [95 % CI]"],
+        [[row.domain, f"{row.noise:.0%}", f"{row.pretrain_size} ({row.pretrain_noise:.0%})",
+          row.overrides or "-", ALGORITHM_LABELS.get(row.algorithm, row.algorithm), row.n_seeds,
+          interval(row.final, row.final_low, row.final_high),
+          interval(row.area, row.area_low, row.area_high)] for row in table.itertuples()])
 
 
 def choice_markdown(choice: Choice) -> str:
     """Steps 3-4 as text: every candidate's screen and 40 % scores, then the choice."""
-    lines = ["| candidate | final 30 % (seeds) | Deep COACH 30 % | p (Deep COACH higher) | "
-             "screen | final 40 % (seeds) | area 40 % |", "| --- | --- | --- | --- | --- | --- | --- |"]
-    for c in choice.candidates:
-        lines.append(f"| {ALGORITHM_LABELS.get(c.algorithm, c.algorithm)} | {c.final_30:.0f} "
-                     f"({c.n_30}) | {c.deep_coach_30:.0f} | {c.p_screen:.3f} | "
-                     f"{'passes' if c.passes else 'fails'} | {c.final_40:.0f} ({c.n_40}) | "
-                     f"{c.area_40:.0f} |")
+    lines = [markdown_table(
+        ["candidate", "final 30 % (seeds)", "Deep COACH 30 %", "p (Deep COACH higher)", "screen",
+         "final 40 % (seeds)", "area 40 %"],
+        [[ALGORITHM_LABELS.get(c.algorithm, c.algorithm), f"{number(c.final_30)} ({c.n_30})",
+          number(c.deep_coach_30), number(c.p_screen), "passes" if c.passes else "fails",
+          f"{number(c.final_40)} ({c.n_40})", number(c.area_40)] for c in choice.candidates]
+    ).rstrip("\n")]
     marked = "" if choice.passed_screen else " (no candidate passed the screen; carried on, marked)"
     lines += ["", f"Chosen: **{ALGORITHM_LABELS.get(choice.chosen, choice.chosen)}** "
               f"(`{choice.chosen}`){marked}."]
@@ -238,11 +231,11 @@ def verdict_markdown(verdict: Verdict) -> str:
     name = ALGORITHM_LABELS.get(verdict.chosen, verdict.chosen)
     (f40, n40), (p40, np40) = verdict.final_40, verdict.preload_40
     (f30, n30), (d30, nd30) = verdict.final_30, verdict.deep_coach_30
-    return (f"- 40 %: {name} {f40:.0f} (n = {n40}) vs Deep COACH (Preload) {p40:.0f} (n = {np40}), "
-            f"one-sided Welch p = {verdict.p_beats_preload:.3f}: "
+    return (f"- 40 %: {name} {number(f40)} (n = {n40}) vs Deep COACH (Preload) {number(p40)} "
+            f"(n = {np40}), one-sided Welch p = {number(verdict.p_beats_preload)}: "
             f"{'beats' if verdict.beats_preload else 'does not beat'} Preload.\n"
-            f"- 30 %: {name} {f30:.0f} (n = {n30}) vs Deep COACH {d30:.0f} (n = {nd30}), "
-            f"p (Deep COACH higher) = {verdict.p_deep_coach_higher:.3f}: "
+            f"- 30 %: {name} {number(f30)} (n = {n30}) vs Deep COACH {number(d30)} (n = {nd30}), "
+            f"p (Deep COACH higher) = {number(verdict.p_deep_coach_higher)}: "
             f"{'not worse' if verdict.not_worse_at_30 else 'worse'} than Deep COACH.\n"
             f"- The bar is **{'met' if verdict.met else 'not met'}**.\n")
 

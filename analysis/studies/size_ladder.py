@@ -18,15 +18,13 @@ trials alone, so each claim's verdict can be read across the sizes.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from pathlib import Path
-
-import numpy as np
 import pandas as pd
 
 from analysis.claims.checks import ClaimData, check_claims
 from analysis.claims.paper import paper_claims
 from analysis.load.results import finished
+from analysis.report.markdown import interval, number
+from analysis.report.markdown import table as markdown_table
 from analysis.scores.stats import interval_columns, welch_greater
 from tune_configs.figures import ALGORITHM_LABELS, MAIN_COMPARISON, NO_OVERRIDES
 from tune_configs.variants import DEFAULT_VARIANT
@@ -66,7 +64,7 @@ def _cartpole_weights(actor_hidden: str) -> int:
     return actor_weights(actor_hidden, cartpole.obs_dim, cartpole.n_actions)
 
 
-def _ladder_rows(trials: pd.DataFrame, finals: pd.DataFrame) -> pd.DataFrame:
+def ladder_rows(trials: pd.DataFrame, finals: pd.DataFrame) -> pd.DataFrame:
     """``finals`` of the ladder's conditions (fig:all_plot CartPole, N = 30, budget 1000,
     default variant, :data:`LADDER_NOISES`) with each trial's ``actor_hidden``,
     ``batch_size`` and ``target_steps``."""
@@ -90,7 +88,7 @@ def ladder_table(trials: pd.DataFrame, finals: pd.DataFrame, n_resamples: int = 
     ``target_steps`` give each trial's rung); ``finals``: per-trial final returns
     (:func:`analysis.scores.per_seed.final_performance`) of complete trials; trials of other
     conditions are ignored."""
-    rows = _ladder_rows(trials, finals)
+    rows = ladder_rows(trials, finals)
     if rows.empty:
         return pd.DataFrame(columns=LADDER_COLUMNS)
     records = []
@@ -114,7 +112,7 @@ def ladder_tests(trials: pd.DataFrame, finals: pd.DataFrame) -> pd.DataFrame:
     its mean final return is higher (``p_higher``) and that it is lower (``p_lower``), over
     the seeds each has at that rung. Arguments as :func:`ladder_table`; one row per (rung,
     noise, other algorithm) where both have results, columns :data:`LADDER_TEST_COLUMNS`."""
-    rows = _ladder_rows(trials, finals)
+    rows = ladder_rows(trials, finals)
     if rows.empty:
         return pd.DataFrame(columns=LADDER_TEST_COLUMNS)
     records = []
@@ -144,16 +142,16 @@ def ladder_tests_markdown(table: pd.DataFrame) -> str:
     if table.empty:
         return "No rung has CANDERE-COACH beside another algorithm.\n"
     others = [a for a in MAIN_COMPARISON if a in set(table["against"])]
-    lines = ["| rung | noise | " + " | ".join(f"vs {ALGORITHM_LABELS.get(a, a)}" for a in others) + " |",
-             "| --- | --- |" + " --- |" * len(others)]
+    rows = []
     for (rung, noise), group in table.groupby(["rung", "noise"], sort=False):
-        cells = []
+        cells = [rung, f"{noise:.0%}"]
         for other in others:
             row = group[group["against"] == other]
             cells.append("" if row.empty else
-                         f"{row['p_higher'].iloc[0]:.3g} / {row['p_lower'].iloc[0]:.3g}")
-        lines.append(f"| {rung} | {noise:.0%} | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+                         f"{number(row['p_higher'].iloc[0])} / {number(row['p_lower'].iloc[0])}")
+        rows.append(cells)
+    return markdown_table(["rung", "noise", *(f"vs {ALGORITHM_LABELS.get(a, a)}" for a in others)],
+                          rows)
 
 
 def _rung_order(table: pd.DataFrame, *extra: str) -> pd.DataFrame:
@@ -197,59 +195,12 @@ def ladder_claims_markdown(table: pd.DataFrame) -> str:
     if table.empty:
         return "No rung decides a claim.\n"
     rungs = list(dict.fromkeys(table["rung"]))
-    lines = ["| claim | " + " | ".join(rungs) + " |", "| --- |" + " --- |" * len(rungs)]
+    rows = []
     for claim_id in dict.fromkeys(table["id"]):
         part = table[table["id"] == claim_id].set_index("rung")["status"]
         text = table.loc[table["id"] == claim_id, "text"].iloc[0]
-        lines.append(f"| `{claim_id}`: {text} | " + " | ".join(part.get(r, "") for r in rungs) + " |")
-    return "\n".join(lines) + "\n"
-
-
-def draw_ladder(table: pd.DataFrame, out_dir: str | Path, colors: dict[str, str],
-                formats: Sequence[str] = ("png",), dpi: int = 120) -> list[Path]:
-    """``size_ladder.<format>``: one panel per noise rate, rungs on x, mean final return with its
-    interval per algorithm (offset sideways so the intervals do not hide each other). Returns
-    the written files ([] for an empty table)."""
-    if table.empty:
-        return []
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rungs = list(dict.fromkeys(table["rung"]))
-    fig, axes = plt.subplots(1, len(LADDER_NOISES), figsize=(5.2 * len(LADDER_NOISES), 3.8),
-                             sharey=True, squeeze=False)
-    algorithms = [a for a in MAIN_COMPARISON if a in set(table["algorithm"])]
-    width = 0.8 / max(1, len(algorithms))
-    for ax, noise in zip(axes[0], LADDER_NOISES, strict=True):
-        part = table[np.isclose(table["noise"], noise)]
-        for i, algorithm in enumerate(algorithms):
-            rows = part[part["algorithm"] == algorithm]
-            x = np.array([rungs.index(r) for r in rows["rung"]]) + (i - (len(algorithms) - 1) / 2) * width
-            errors = [rows["mean"] - rows["mean_low"], rows["mean_high"] - rows["mean"]]
-            ax.errorbar(x, rows["mean"], yerr=errors,
-                        fmt="o", capsize=3, color=colors.get(algorithm),
-                        label=ALGORITHM_LABELS.get(algorithm, algorithm))
-            for xi, n in zip(x, rows["n_seeds"], strict=True):
-                ax.annotate(f"{n}", (xi, 0), xytext=(0, 2), textcoords="offset points",
-                            ha="center", fontsize=6, color="0.4")
-        ax.set_xticks(range(len(rungs)), rungs, rotation=20, ha="right", fontsize=8)
-        ax.set_title(f"CartPole, {noise:.0%} noise (N = 30, budget 1000)")
-        ax.set_ylim(0, 1050)
-        ax.grid(axis="y", alpha=0.3)
-    axes[0][0].set_ylabel("Final return (mean, 95% CI)")
-    axes[0][-1].legend(fontsize=7, loc="upper right")
-    fig.suptitle("Size ladder: actor / minibatch / horizon (numbers at the bottom: seeds)", fontsize=9)
-    fig.tight_layout()
-    out_dir = Path(out_dir)
-    paths = []
-    for fmt in formats:
-        path = out_dir / f"size_ladder.{fmt}"
-        fig.savefig(path, dpi=dpi)
-        paths.append(path)
-    plt.close(fig)
-    return paths
+        rows.append([f"`{claim_id}`: {text}", *(part.get(r, "") for r in rungs)])
+    return markdown_table(["claim", *rungs], rows)
 
 
 def ladder_markdown(table: pd.DataFrame) -> str:
@@ -258,17 +209,15 @@ def ladder_markdown(table: pd.DataFrame) -> str:
     if table.empty:
         return "No fig:all_plot CartPole results with a known size.\n"
     algorithms = [a for a in MAIN_COMPARISON if a in set(table["algorithm"])]
-    lines = ["| rung | noise | " + " | ".join(ALGORITHM_LABELS.get(a, a) for a in algorithms) + " |",
-             "| --- | --- |" + " --- |" * len(algorithms)]
+    rows = []
     for (rung, noise), group in table.groupby(["rung", "noise"], sort=False):
-        cells = []
+        cells = [rung, f"{noise:.0%}"]
         for algorithm in algorithms:
             row = group[group["algorithm"] == algorithm]
             if row.empty:
                 cells.append("")
                 continue
             r = row.iloc[0]
-            interval = "" if np.isnan(r["mean_low"]) else f" [{r['mean_low']:.0f}, {r['mean_high']:.0f}]"
-            cells.append(f"{r['mean']:.0f}{interval} ({r['n_seeds']})")
-        lines.append(f"| {rung} | {noise:.0%} | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+            cells.append(f"{interval(r['mean'], r['mean_low'], r['mean_high'])} ({r['n_seeds']})")
+        rows.append(cells)
+    return markdown_table(["rung", "noise", *(ALGORITHM_LABELS.get(a, a) for a in algorithms)], rows)

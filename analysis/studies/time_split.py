@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import pandas as pd
 
+from analysis.report.markdown import number
+from analysis.report.markdown import table as markdown_table
+
 PARTS = {"setup": "time/setup_seconds", "env steps": "time/env_seconds",
          "update": "time/update_seconds", "filter": "time/filter_seconds",
          "evaluation": "time/eval_seconds", "reporting": "time/report_seconds"}
@@ -44,14 +47,11 @@ def time_split(wide: pd.DataFrame) -> pd.DataFrame:
 
 
 def time_split_markdown(table: pd.DataFrame) -> str:
-    """:func:`time_split` as a Markdown table (hours with 2 decimals, shares in percent); a
-    line saying so when it is empty."""
+    """:func:`time_split` as a Markdown table (hours by :func:`analysis.report.markdown.number`,
+    shares in percent); a line saying so when it is empty."""
     if table.empty:
         return "No time split in these results (written before the `time/*` seconds existed).\n"
     header = ["experiment", "algorithm", "trial-hours", *PARTS, "other"]
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for _, row in table.iterrows():
-        shares = [f"{row[name]:.0%}" for name in (*PARTS, "other")]
-        lines.append(f"| {row['experiment']} | {row['algorithm']} | {row['hours']:.2f} | "
-                     + " | ".join(shares) + " |")
-    return "\n".join(lines) + "\n"
+    rows = [[row["experiment"], row["algorithm"], number(row["hours"]),
+             *(f"{row[name]:.0%}" for name in (*PARTS, "other"))] for _, row in table.iterrows()]
+    return markdown_table(header, rows)

@@ -23,6 +23,8 @@ import numpy as np
 import pandas as pd
 
 from analysis.claims.checks import Claim, ClaimData, check_claims
+from analysis.report.markdown import number
+from analysis.report.markdown import table as markdown_table
 from analysis.scores.bimodal import probability_of_improvement
 from analysis.scores.per_seed import final_performance
 from analysis.scores.stats import iqm, welch_greater
@@ -106,10 +108,6 @@ def tuning_changes(defaults: pd.DataFrame, tuned: pd.DataFrame, claims: Sequence
     return pd.DataFrame(rows, columns=list(CHANGE_COLUMNS))
 
 
-def _cell(value: float, digits: str = ".0f") -> str:
-    return "-" if not np.isfinite(value) else format(value, digits)
-
-
 def tuning_markdown(table: pd.DataFrame, changes: pd.DataFrame) -> str:
     """``tuning_changes.md``: the default-against-tuned table and the claims with data,
     the changed ones first."""
@@ -117,16 +115,14 @@ def tuning_markdown(table: pd.DataFrame, changes: pd.DataFrame) -> str:
              "Final return on the same seeds (mean, interquartile mean, seeds solved of n); "
              "p: one-sided Welch that tuning raised / lowered the mean; P: P(tuned > default). "
              "tuned_vs_default.csv and tuning_changes.csv have every number.", "",
-             "| algorithm | panel | default | tuned | p raised | p lowered | P |",
-             "|---|---|---|---|---|---|---|"]
-    for _, r in table.iterrows():
-        side = {name: f"{_cell(r[f'mean_{name}'])} (IQM {_cell(r[f'iqm_{name}'])}; "
-                      f"{_cell(r[f'solved_{name}'])} of {r[f'n_{name}']})"
-                for name in ("default", "tuned")}
-        lines.append(f"| {ALGORITHM_LABELS.get(r['algorithm'], r['algorithm'])} | "
-                     f"{DOMAIN_LABELS.get(r['domain'], r['domain'])} {r['noise']:.0%} | "
-                     f"{side['default']} | {side['tuned']} | {_cell(r['p_raised'], '.2g')} | "
-                     f"{_cell(r['p_lowered'], '.2g')} | {_cell(r['p_tuned_above'], '.2f')} |")
+             markdown_table(
+                 ["algorithm", "panel", "default", "tuned", "p raised", "p lowered", "P"],
+                 [[ALGORITHM_LABELS.get(r["algorithm"], r["algorithm"]),
+                   f"{DOMAIN_LABELS.get(r['domain'], r['domain'])} {r['noise']:.0%}",
+                   *(f"{number(r[f'mean_{name}'])} (IQM {number(r[f'iqm_{name}'])}; "
+                     f"{number(r[f'solved_{name}'])} of {r[f'n_{name}']})" for name in ("default", "tuned")),
+                   number(r["p_raised"]), number(r["p_lowered"]), number(r["p_tuned_above"])]
+                  for _, r in table.iterrows()]).rstrip("\n")]
     decided = changes[(changes["verdict_default"] != "missing")
                       | (changes["verdict_tuned"] != "missing")]
     n_changed = int(decided["changed"].sum())
@@ -134,12 +130,11 @@ def tuning_markdown(table: pd.DataFrame, changes: pd.DataFrame) -> str:
     if decided.empty:
         lines.append("No claim has results on these panels.")
         return "\n".join(lines) + "\n"
-    lines += ["| claim | at the defaults | tuned | changed | numbers, tuned |", "|---|---|---|---|---|"]
-    for _, r in decided.sort_values("changed", ascending=False, kind="stable").iterrows():
-        cells = [f"{r['id']}: {r['text']}", r["verdict_default"], r["verdict_tuned"],
-                 "yes" if r["changed"] else "no", r["evidence_tuned"]]
-        lines.append("| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |")
-    return "\n".join(lines) + "\n"
+    rows = [[f"{r['id']}: {r['text']}", r["verdict_default"], r["verdict_tuned"],
+             "yes" if r["changed"] else "no", r["evidence_tuned"]]
+            for _, r in decided.sort_values("changed", ascending=False, kind="stable").iterrows()]
+    return "\n".join(lines) + "\n" + markdown_table(
+        ["claim", "at the defaults", "tuned", "changed", "numbers, tuned"], rows)
 
 
 def write_tuning_changes(defaults: pd.DataFrame, tuned: pd.DataFrame, keys: Sequence[Key],
