@@ -61,11 +61,14 @@ def test_profile_table_and_figure_per_fig_all_plot_panel(tmp_path: Path) -> None
     assert candere.loc[50.0, "share"] == 1.0 and candere.loc[500.0, "share"] == pytest.approx(2 / 3)
     assert candere.loc[1000.0, "share"] == 0.0
     fig, axes = plot_profiles(table, FIGURES[LABEL])
-    assert len(axes) == len(FIGURES["fig:all_plot"].panels)
+    assert len(axes) == 1  # the one panel the results hold (CartPole 30 %)
+    assert axes[0].get_title().startswith(FIGURES[LABEL].panels[0].title[:20])
     labels = [line.get_label() for line in axes[0].get_lines()]
     assert "CANDERE-COACH (n=3)" in labels and "Deep COACH (Preload) (n=3)" in labels
-    assert "no results" in [t.get_text() for t in axes[1].texts]
     assert "95% bootstrap CI" in fig._suptitle.get_text()
+    _, every = plot_profiles(table.iloc[:0], FIGURES[LABEL])  # no results: every panel
+    assert len(every) == len(FIGURES[LABEL].panels)
+    assert "no results" in [t.get_text() for t in every[1].texts]
 
 
 def test_fig_all_plot_legends_name_n_and_the_statistic() -> None:

@@ -18,17 +18,19 @@ from tune_configs.figures import ALGORITHM_LABELS, Figure
 def plot_profiles(table: pd.DataFrame, figure: Figure,
                   note: str | None = None) -> tuple[MplFigure, np.ndarray]:
     """Draw :func:`analysis.studies.profiles.profile_table`'s rows (the profiles of
-    ``figure``'s panels, by ``panel`` number), one axis per panel of ``figure`` (its layout and
+    ``figure``'s panels, by ``panel`` number), one axis per panel of ``figure`` that the table
+    holds (every panel for an empty table; its layout and
     titles): x = tau (final return), y = share of seeds with a final return above tau, one
     step line per algorithm with its 95 % band, a dashed line at the domain's success return
     (Lunar Lander 200); legend: name and ``n``. Returns ``(fig,
     axes)``, ``axes`` flat, one per panel. ``note``: written across the figure (smoke runs)."""
-    panels = figure.panels
+    held = sorted(set(table["panel"])) if len(table) else range(len(figure.panels))
+    panels = [figure.panels[i] for i in held]
     columns = min(3, len(panels))
     rows_n = math.ceil(len(panels) / columns)
     fig = MplFigure(figsize=(4.6 * columns, 3.5 * rows_n + 1.0))
     axes = fig.subplots(rows_n, columns, squeeze=False).ravel()
-    for index, (ax, panel) in enumerate(zip(axes, panels, strict=False)):
+    for index, ax, panel in zip(held, axes, panels, strict=False):
         data = table[table["panel"] == index] if len(table) else table
         for algorithm in panel.hue_values:
             curve = data[data["algorithm"] == algorithm] if len(data) else data
