@@ -136,8 +136,9 @@ def _notes(settings: Settings, smoke: Sequence[str], unfinished: int, shown: int
 
 def claims_overview(claims: pd.DataFrame, not_run: Mapping[str, str] | None = None) -> str:
     """One line: how many claims have each status of :data:`analysis.claims.checks.STATUSES`
-    (a missing claim of ``not_run`` counted as ``not run``), with the reason of the missing
-    ones (``5 missing: too few seeds``); ``none`` for no claims."""
+    (a missing claim of ``not_run`` counted as ``not run``, its command left to the report),
+    with the reason of the missing ones (``5 missing: too few seeds``); ``none`` for no
+    claims."""
     if claims.empty:
         return "none"
     not_run = not_run or {}
@@ -155,5 +156,5 @@ def claims_overview(claims: pd.DataFrame, not_run: Mapping[str, str] | None = No
         parts[index] += ": " + ", ".join(f"{reason}" if len(reasons) == 1 else f"{n} {reason}"
                                          for reason, n in reasons.items())
     if is_not_run.any():
-        parts.append(f"{int(is_not_run.sum())} not run ({'; '.join(sorted(set(not_run.values())))})")
+        parts.append(f"{int(is_not_run.sum())} not run (report.md has the commands that run them)")
     return ", ".join(parts)
