@@ -1,4 +1,4 @@
-"""analysis/profiles.py (fig:all_plot's performance profiles), analysis/seed_sensitivity.py
+"""analysis/studies/profiles.py (fig:all_plot's performance profiles), analysis/studies/seed_sensitivity.py
 (``--compare-seeds``) and the legends that name the statistic, on hand-made results."""
 
 from __future__ import annotations
@@ -11,11 +11,12 @@ import pandas as pd
 import pytest
 
 from analysis.__main__ import main
-from analysis.figures import FIGURE_FUNCTIONS, legend_title
-from analysis.load import load_results
-from analysis.paper_claims import paper_claims
-from analysis.profiles import performance_profile, plot_profiles, profile_table, tau_grid
-from analysis.seed_sensitivity import parse_seeds, seed_sensitivity, seeds_text, sensitivity_markdown
+from analysis.claims.paper import paper_claims
+from analysis.draw.figures import FIGURE_FUNCTIONS, legend_title
+from analysis.draw.profiles import plot_profiles
+from analysis.load.results import load_results
+from analysis.studies.profiles import LABEL, performance_profile, profile_table, tau_grid
+from analysis.studies.seed_sensitivity import parse_seeds, seed_sensitivity, seeds_text, sensitivity_markdown
 from tests.test_analysis_bimodal import write_cartpole30
 from tune_configs.figures import FIGURES
 
@@ -50,7 +51,7 @@ def test_tau_grid_spans_the_domain_or_the_data_and_the_success_line() -> None:
 
 @pytest.mark.integration
 def test_profile_table_and_figure_per_fig_all_plot_panel(tmp_path: Path) -> None:
-    from analysis.scores import final_performance
+    from analysis.scores.per_seed import final_performance
 
     finals = {"candere_coach": [1000.0, 1000, 100], "candere_coach_no_ar": [500.0, 520, 480],
               "deep_coach": [100.0, 150, 200], "deep_coach_preload": [300.0, 320, 310]}
@@ -60,12 +61,15 @@ def test_profile_table_and_figure_per_fig_all_plot_panel(tmp_path: Path) -> None
     candere = table[table["algorithm"] == "candere_coach"].set_index("tau")
     assert candere.loc[50.0, "share"] == 1.0 and candere.loc[500.0, "share"] == pytest.approx(2 / 3)
     assert candere.loc[1000.0, "share"] == 0.0
-    fig, axes = plot_profiles(table)
-    assert len(axes) == len(FIGURES["fig:all_plot"].panels)
+    fig, axes = plot_profiles(table, FIGURES[LABEL])
+    assert len(axes) == 1  # the one panel the results hold (CartPole 30 %)
+    assert axes[0].get_title().startswith(FIGURES[LABEL].panels[0].title[:20])
     labels = [line.get_label() for line in axes[0].get_lines()]
     assert "CANDERE-COACH (n=3)" in labels and "Deep COACH (Preload) (n=3)" in labels
-    assert "no results" in [t.get_text() for t in axes[1].texts]
     assert "95% bootstrap CI" in fig._suptitle.get_text()
+    _, every = plot_profiles(table.iloc[:0], FIGURES[LABEL])  # no results: every panel
+    assert len(every) == len(FIGURES[LABEL].panels)
+    assert "no results" in [t.get_text() for t in every[1].texts]
 
 
 @pytest.mark.integration

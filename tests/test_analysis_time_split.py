@@ -1,4 +1,4 @@
-"""analysis.time_split: trial seconds summed per experiment and algorithm."""
+"""analysis.studies.time_split: trial seconds summed per experiment and algorithm."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import pandas as pd
 import pytest
 
-from analysis.time_split import time_split, time_split_markdown
+from analysis.studies.time_split import time_split, time_split_markdown
 
 
 def rows(experiment: str, algorithm: str, reports: list[dict]) -> list[dict]:
@@ -40,7 +40,7 @@ def test_parts_are_shares_of_the_measured_trial_time():
                   "other"]].sum() == pytest.approx(1.0)
     assert table.loc["deep_coach", "hours"] == pytest.approx(0.1)
     text = time_split_markdown(time_split(wide))
-    assert "| grid | deep_coach | 0.10 | 0% | 10% | 80% | 0% | 0% | 0% | 10% |" in text
+    assert "| grid | deep_coach | 0.1 | 0% | 10% | 80% | 0% | 0% | 0% | 10% |" in text
 
 
 def test_results_without_time_metrics_give_an_empty_table():

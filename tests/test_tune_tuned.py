@@ -122,7 +122,7 @@ def test_the_stored_picks_are_the_bests_of_the_stored_searches_they_name(tmp_pat
     reads the same labels from the archives), at the commit and with the score it names."""
     import tarfile
 
-    from analysis.search_study import search_table, tuned_labels
+    from analysis.studies.search import search_table, tuned_labels
     from candere.tune.cli import tuned_sources
 
     argv = ["fig:all_plot", "--tuned", "--only", "domain=cartpole"]

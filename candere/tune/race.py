@@ -185,7 +185,7 @@ def search_order(folder: str | os.PathLike) -> dict[str, int]:
 
 def select_candidates(table, top: int, order: dict[str, int]) -> dict[str, list[dict]]:
     """Each algorithm's ``top`` finished trials of ``table`` (a search table:
-    :func:`analysis.search_study.search_table`) by the tuning score ``score``, ties by
+    :func:`analysis.studies.search.search_table`) by the tuning score ``score``, ties by
     ``curve`` (higher first, NaN last), then by ``order`` (earlier first); ``{algorithm:
     [row, ...]}`` in the order of :data:`candere.algorithms.ALGORITHMS`. :class:`InputError`
     if an algorithm has fewer than ``top`` finished, scored trials."""
@@ -233,7 +233,7 @@ def race_trials(candidates: list[Candidate], seeds: tuple[int, ...], per_trial: 
 
 def plan_race(args: argparse.Namespace) -> RacePlan:
     """Validate the command line into a :class:`RacePlan`; :class:`InputError` if bad."""
-    from analysis.search_study import search_table
+    from analysis.studies.search import search_table
 
     search = Path(args.search)
     if args.top < 1:
