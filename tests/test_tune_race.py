@@ -332,3 +332,18 @@ def test_a_real_race_runs_then_the_same_command_resumes_it_and_it_packs():
     finally:
         kill_sessions(sids)
         shutil.rmtree(base, ignore_errors=True)
+
+
+def test_a_race_stopped_before_a_candidate_reported_still_writes_its_report(search, capsys):
+    """A race stopped part way (Ctrl-C) reports what it has: a candidate none of whose race
+    trials has reported yet prints ``-`` for its scores, and no algorithm gets a pick without it."""
+    plan = _plan(search)
+    folder = Path(plan.folder)
+    for number, config in enumerate(plan.trials):
+        if config[RACE_KEY] != "d4":
+            returns = RACED[config[RACE_KEY]]
+            _race_trial(folder, number, config, {seed: returns[seed - 300] for seed in trial_seeds(config)})
+    table = write_report(plan, folder)
+    assert table.set_index("trial_id").loc["d4", "race_seeds"] == 0
+    assert not table.loc[table["algorithm"] == "deep_coach", "pick"].any()
+    assert "d4 (rank 3): tuning 800.0, race - (area -, 0 of 4 seeds)" in capsys.readouterr().out

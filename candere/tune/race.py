@@ -385,6 +385,11 @@ def _seeds_text(seeds: tuple[int, ...]) -> str:
     return seeds_suffix(seeds)[len("-seeds"):]
 
 
+def _number(value: float | None) -> str:
+    """A score for the race's printout: one decimal, ``-`` before any race seed has reported."""
+    return "-" if value is None or value != value else f"{value:.1f}"
+
+
 def write_report(plan: RacePlan, folder: str | os.PathLike, out=None):
     """Write ``race_table.csv`` and ``race_table.json`` into the race ``folder`` and print
     each algorithm's candidates and pick; returns the race table (:func:`race_table`)."""
@@ -424,8 +429,8 @@ def write_report(plan: RacePlan, folder: str | os.PathLike, out=None):
         print(f"{algorithm}:", file=out)
         for row in entry["candidates"]:
             print(f"  {'*' if row['pick'] else ' '} {row['trial_id']} (rank {row['rank']}): "
-                  f"tuning {row['tuning_score']:.1f}, race {row['race_score']:.1f} "
-                  f"(area {row['race_area']:.1f}, {row['race_seeds']} of {len(plan.seeds)} seeds)",
+                  f"tuning {_number(row['tuning_score'])}, race {_number(row['race_score'])} "
+                  f"(area {_number(row['race_area'])}, {row['race_seeds']} of {len(plan.seeds)} seeds)",
                   file=out)
         if entry["command"]:
             print(f"  pick on the fresh seeds: {entry['command']}", file=out)
