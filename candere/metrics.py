@@ -123,9 +123,11 @@ TIME_PARTS = ("time/env_seconds", "time/update_seconds", "time/filter_seconds", 
 
 
 def without_time(metrics: dict) -> dict:
-    """A copy of a report ``metrics`` without its :data:`TIME_METRICS` keys (to compare the
-    reports of two runs of the same seed, which must be equal but for these)."""
-    return {key: value for key, value in metrics.items() if not key.startswith("time/")}
+    """A copy of a report ``metrics`` without its :data:`TIME_METRICS` keys and a trial's
+    ``trial/cpu_seconds`` (:data:`TRIAL_COST_METRICS`), to compare the reports of two runs of the
+    same seed, which must be equal but for these."""
+    return {key: value for key, value in metrics.items()
+            if not key.startswith("time/") and key != "trial/cpu_seconds"}
 
 
 TRIAL_METRICS: dict[str, str] = {

@@ -238,15 +238,16 @@ def test_sigkill_of_a_search_then_the_same_command_completes_it(capsys):
         shutil.rmtree(base, ignore_errors=True)
 
 
-def test_the_search_report_writes_its_files_and_refuses_a_folder_without_a_search(tmp_path, capsys):
-    from analysis.studies.search import main
+def test_the_search_report_writes_its_files_and_refuses_a_folder_without_a_search(tmp_path):
+    from analysis.studies.registry import write_search_report
 
     _fake_trial(tmp_path / "exp", "a1", "deep_coach", {"actor_lr": 0.001}, 100.0)
-    assert main([str(tmp_path / "exp"), "--out", str(tmp_path / "out")]) == 0
+    table = write_search_report(tmp_path / "exp", tmp_path / "out")
+    assert list(table["trial_id"]) == ["a1"]
     assert {p.name for p in (tmp_path / "out").iterdir()} == {
         "search_trials.csv", "search_best.csv", "search_knobs.png"}
-    assert main([str(tmp_path / "out"), "--out", str(tmp_path / "x")]) == 2
-    assert "holds no searched trial" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="holds no searched trial"):
+        write_search_report(tmp_path / "out", tmp_path / "x")
 
 
 def test_python_m_analysis_draws_a_stored_search_beside_the_figures(tmp_path, capsys):

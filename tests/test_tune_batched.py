@@ -128,6 +128,7 @@ def test_batched_trainable_reports_every_seed_and_restores_exactly(tmp_path):
     for seed in ("0", "1", "2"):
         expected[LANES][seed] = without_time(expected[LANES][seed])
         again[LANES][seed] = without_time(again[LANES][seed])
+    expected, again = without_time(expected), without_time(again)  # the trial's own CPU seconds
     assert json.dumps(expected, sort_keys=True) == json.dumps(again, sort_keys=True)
     assert trainable.reset_config(get_grid("fig:ablation_ot_n30").trials(get_preset("smoke"))[1])
     assert "learner/loss" in trainable.step()  # back to a single-seed trial
