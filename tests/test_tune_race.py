@@ -262,14 +262,17 @@ def test_an_algorithm_with_an_unfinished_race_seed_has_no_pick_yet(search):
     (["--seeds", "x"], r"--seeds 'x'"),
     (["--seeds-per-trial", "0"], r"--seeds-per-trial must be >= 1"),
 ])
-def test_bad_input_is_one_line_and_exit_2_before_ray(search, capsys, extra, message):
-    import ray
+def test_bad_input_is_one_line_and_exit_2_before_ray(search, capsys, monkeypatch, extra, message):
+    import candere.tune.cluster
 
+    def no_ray(*args, **kwargs):  # another test of the session may have started Ray already
+        raise AssertionError("the race connected to Ray before refusing its input")
+
+    monkeypatch.setattr(candere.tune.cluster, "connect", no_ray)
     assert cli.main(["race", str(search), *extra]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("error: "), err
     assert re.search(message, err), err
-    assert not ray.is_initialized()
     assert not list(search.parent.glob("race-*"))
 
 

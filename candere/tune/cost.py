@@ -97,6 +97,7 @@ stay on the bench's table."""
 
 BATCHED_MS_PER_STEP: dict[str, tuple[float, float]] = {
     "cartpole": (0.107, 1.152),
+    "lunarlander": (0.0, 1.290),
 }
 """Per domain, a seed-batched trial at the local preset's width (2x64, batch 64, window 10) as
 a whole trial costs ``batch + seed * S`` CPU milliseconds per environment step: the batch's own
@@ -105,7 +106,10 @@ at 30 % and 40 % noise (10 and 30 seeds) timed by ``bench/bench_whole_trial.py``
 (docs/performance.md, "Whole trials"; their ``trial/cpu_seconds``, the worker's own CPU). Where
 a domain has an entry it replaces :data:`MS_PER_STEP` times :func:`batch_factor` for batched
 trials of actors up to 128 wide; another minibatch scales the seeds' part linearly (as
-:func:`ms_per_step`)."""
+:func:`ms_per_step`). LunarLander and DoorKey were timed at 10 seeds only: their batch's own part
+is taken as 0 (CartPole's is 1 % of a 10-seed trial) and their seeds' part is the mean 10-seed
+trial's CPU per seed and step: LunarLander 416.7 s (CANDERE-COACH) and 346-369 s (Deep COACH,
+three trials), 387 s on average for 30,000 steps."""
 BATCHED_WIDTHS = (16, 128)
 """Actor widths (widest hidden layer) that :data:`BATCHED_MS_PER_STEP` prices."""
 
