@@ -127,11 +127,6 @@ class _StackedNetwork:
         factory = optimizer_factory or (lambda params: build_stacked_optimizer(optimizer, params, lr))
         self.optimizer = factory(self.params)
 
-    def step_optimizer(self, total_loss: torch.Tensor) -> None:
-        self.optimizer.zero_grad()
-        total_loss.backward()
-        self.optimizer.step()
-
     def lane_states(self) -> list[dict]:
         """Per-seed optimiser state dicts, in the format of a single seed's optimiser (its
         implementation flags, not the stacked one's: :data:`IMPLEMENTATION_FLAGS`)."""
@@ -224,38 +219,12 @@ class StackedCoach(_StackedWindowLearner):
         x = torch.as_tensor(inputs, dtype=torch.float32).to(self.device)
         return torch.softmax(self.network(x), dim=-1).cpu().numpy()
 
-    def losses(self, batches: list | LanesBatch, current_obs: np.ndarray | None = None
-               ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Per-seed regularised COACH losses ``(S,)`` and the batch rows' mean entropies ``(S,)``
-        (as :meth:`candere.learners.CoachLearner.loss` per seed; ``current_obs`` ``(S, in)``)."""
-        t = self.batch_tensors(batches)
-        at_current = self.entropy_coef > 0.0 and self.entropy_placement == "current"
-        states = t["states"]
-        if at_current:
-            if current_obs is None:
-                raise ValueError("entropy_placement 'current' needs the current observations")
-            current = torch.as_tensor(np.asarray(current_obs, dtype=np.float32)).to(self.device)
-            states = torch.cat([states, current.reshape(states.shape[0], 1, -1)], dim=1)
-        log_probs_all = F.log_softmax(self.network(states), dim=-1)
-        if at_current:
-            log_probs_all, log_probs_current = log_probs_all[:, :-1], log_probs_all[:, -1]
-        log_probs = log_probs_all.gather(2, t["actions"][:, :, None]).squeeze(2)
-        ratios = torch.exp(log_probs - t["log_behaviour"])
-        losses = -(t["signed"] * ratios).sum(dim=1) / t["events"]
-        entropy_rows = -(log_probs_all.exp() * log_probs_all).sum(dim=2)
-        batch_entropy = (entropy_rows * t["mask"]).sum(dim=1) / t["mask"].sum(dim=1)
-        if at_current:
-            current_entropy = -(log_probs_current.exp() * log_probs_current).sum(dim=1)
-            losses = losses - self.entropy_coef * current_entropy
-        elif self.entropy_coef > 0.0:
-            losses = losses - self.entropy_coef * batch_entropy
-        return losses, batch_entropy.detach()
-
     @torch.no_grad()
     def update(self, batches: list | LanesBatch, current_obs: np.ndarray | None = None) -> LanesUpdateResult:
         """One optimiser step for every seed; each seed's loss and entropy ``(S,)``.
 
-        The losses of :meth:`losses`, with their gradient with respect to the logits written
+        Each seed's regularised COACH loss (as :meth:`candere.learners.CoachLearner.loss`;
+        ``current_obs`` ``(S, in)``), with its gradient with respect to the logits written
         out (:meth:`candere.networks.StackedMLP.backward` takes it from there) instead of
         autograd's graph: for ``L = -sum_r w_r exp(log pi(a_r|s_r) - log b_r) / n`` the
         logits' gradient is ``g_r (onehot(a_r) - pi(.|s_r))`` with ``g_r = -w_r ratio_r / n``;
@@ -307,16 +276,11 @@ class StackedTamer(_StackedWindowLearner):
         super().__init__(learners, device)
         self.epsilon = learners[0].epsilon
 
-    def losses(self, batches: list | LanesBatch) -> torch.Tensor:
-        """Per-seed credit-weighted squared errors ``(S,)``."""
-        t = self.batch_tensors(batches)
-        predicted = self.network(t["states"]).gather(2, t["actions"][:, :, None]).squeeze(2)
-        return (t["trace"] * (predicted - t["labels"]) ** 2).sum(dim=1) / t["events"]
-
     @torch.no_grad()
     def update(self, batches: list | LanesBatch, current_obs: np.ndarray | None = None) -> LanesUpdateResult:
-        """One optimiser step for every seed; each seed's loss ``(S,)``, entropy NaN. The
-        losses of :meth:`losses` with their output gradient written out, ``2 c_r (H(s_r, a_r)
+        """One optimiser step for every seed; each seed's loss ``(S,)``, entropy NaN: its
+        credit-weighted squared error (as :meth:`candere.learners.TamerLearner.loss`), with
+        the output gradient written out, ``2 c_r (H(s_r, a_r)
         - f_r) / n`` in the column of ``a_r`` (as :meth:`StackedCoach.update`)."""
         t = self.batch_tensors(batches)
         outputs, inputs = self.network.forward_saving(t["states"])
