@@ -53,3 +53,12 @@ def cartpole_teacher():
     from candere.teachers import Teacher
 
     return Teacher.load("cartpole")
+
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Run the integration tests first, in file order, and the unit tests after them: the long
+    kill-and-resume Ray tests then start while the short tests are still queued, so two
+    pytest-xdist workers end together instead of one waiting on the last long test
+    (scripts/test.sh; docs/performance.md has the timings)."""
+    items.sort(key=lambda item: item.get_closest_marker("integration") is None)

@@ -193,6 +193,7 @@ def test_cost_model_prices_the_measured_whole_cartpole_trials():
         assert trial_seconds(trial) == pytest.approx(cpu, rel=0.25), (algorithm, noise, seeds)
 
 
+@pytest.mark.slow  # the default suite's sibling: test_tune_loggers' SIGKILL-and-resume of a batched grid
 @pytest.mark.integration
 def test_sigkill_of_a_batched_grid_then_resume_reports_every_seeds_iterations_once():
     from tests.test_tune_ray import _start_and_await_results, kill_sessions

@@ -104,6 +104,7 @@ def _start_and_await_results(command: list[str], experiment: Path, n_results: in
     return driver
 
 
+@pytest.mark.slow  # default-suite siblings: the SIGKILL-and-resume tests of test_tune_loggers and test_search
 def test_sigkill_of_the_driver_mid_grid_then_the_same_command_completes_it():
     base = tempfile.mkdtemp(prefix="rk", dir="/tmp")
     storage = f"{base}/results"

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
-from candere.teachers.expert import Teacher, expert_path
+from candere.teachers import expert as experts
 from candere.teachers.hyperparameters import expert_settings
 
 if TYPE_CHECKING:
@@ -46,7 +46,7 @@ class FrozenFeatures:
 def frozen_features(expert: str) -> FrozenFeatures:
     """The frozen CNN of the committed expert ``expert`` (loaded once per process, hash-checked)."""
     domain, _ = expert_settings(expert)
-    teacher = Teacher.load(domain, expert_path(expert))
+    teacher = experts.Teacher.load(domain, experts.expert_path(expert))
     return FrozenFeatures(teacher.policy.features_extractor)
 
 
