@@ -13,6 +13,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from analysis.load.results import load_results
@@ -171,6 +172,27 @@ def test_cost_model_knows_batched_trials():
     assert trial_seconds(trial) < trial_seconds(batched) < 10 * trial_seconds(trial)
     assert batch_factor(64, 1) == 1.0 and batch_factor(64, 10) < batch_factor(1024, 10) < 10
 
+
+
+def test_cost_model_prices_the_measured_whole_doorkey_trials():
+    """cost.BATCHED_MS_PER_STEP's DoorKey entry against the 10-seed local DoorKey trials it was
+    fitted to (their trial/cpu_seconds at 7bd2cf9, docs/performance.md): CANDERE-COACH 161.3 and
+    300.3 s, Deep COACH 241.8, 288.7 and 295.5 s. Each algorithm's mean within 15 %, and the
+    price is the mean of the two means (253.1 s) to the rounding of the fitted term."""
+    from candere.tune.cost import ITERATION_OVERHEAD_SECONDS
+    from tune_configs.figures import domain_defaults
+
+    measured = {"candere_coach": [161.3, 300.3], "deep_coach": [241.8, 288.7, 295.5]}
+    prices = {}
+    for algorithm, cpus in measured.items():
+        condition = {"domain": "doorkey", "algorithm": algorithm, "noise": 0.3,
+                     **domain_defaults("doorkey"), "pretrain_noise": 0.0, "variant": "default"}
+        trial = {**get_preset("local").trial_config(condition, 0), "batch_seeds": list(range(10))}
+        prices[algorithm] = trial_seconds(trial)
+        assert prices[algorithm] == pytest.approx(np.mean(cpus), rel=0.15), algorithm
+    by_hand = (np.mean(measured["candere_coach"]) + np.mean(measured["deep_coach"])) / 2
+    reports = 20  # 20,000 steps, a report every 1,000
+    assert prices["deep_coach"] - reports * ITERATION_OVERHEAD_SECONDS == pytest.approx(by_hand, rel=0.002)
 
 def test_cost_model_prices_the_measured_whole_cartpole_trials():
     """The calibration points of cost.BATCHED_MS_PER_STEP and MS_PER_STEP at CartPole's local

@@ -98,6 +98,7 @@ stay on the bench's table."""
 BATCHED_MS_PER_STEP: dict[str, tuple[float, float]] = {
     "cartpole": (0.107, 1.152),
     "lunarlander": (0.0, 1.290),
+    "doorkey": (0.0, 1.265),
 }
 """Per domain, a seed-batched trial at the local preset's width (2x64, batch 64, window 10) as a
 whole trial costs ``batch + seed * S`` CPU milliseconds per environment step: the batch's own
@@ -107,9 +108,13 @@ at 30 % and 40 % noise (10 and 30 seeds) timed by ``bench/bench_whole_trial.py``
 own CPU). Where a domain has an entry it replaces :data:`MS_PER_STEP` times :func:`batch_factor`
 for batched trials of actors up to 128 wide; another minibatch scales the seeds' part linearly
 (as :func:`ms_per_step`). LunarLander and DoorKey were timed at 10 seeds only: their batch's own
-part is taken as 0 (CartPole's is 1 % of a 10-seed trial) and their seeds' part is the mean
-10-seed trial's CPU per seed and step: LunarLander 416.7 s (CANDERE-COACH) and 346-369 s (Deep
-COACH, three trials), 387 s on average for 30,000 steps."""
+part is taken as 0 (CartPole's is 1 % of a 10-seed trial) and their seeds' part is the mean of
+the two algorithms' mean 10-seed trial CPU, per seed and step: LunarLander 416.7 s
+(CANDERE-COACH) and 346-369 s (Deep COACH, three trials), 387 s on average for 30,000 steps;
+DoorKey (at ``7bd2cf9``) 161.3 and 300.3 s (CANDERE-COACH, two trials, the second beside a test
+run) and 241.8, 288.7 and 295.5 s (Deep COACH, three trials), 253.1 s on average for 20,000
+steps. DoorKey was priced by :data:`MS_PER_STEP` before, fitted before its evaluation moved to
+NumPy and its encoder to one call: about 2.9x these trials."""
 BATCHED_WIDTHS = (16, 128)
 """Actor widths (widest hidden layer) that :data:`BATCHED_MS_PER_STEP` prices."""
 
