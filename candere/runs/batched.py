@@ -71,6 +71,7 @@ from candere.learners.batched_learners import BatchedClassifier, BatchedCoach, B
 from candere.learners.coach import act_rows
 from candere.metrics import EVAL_METRICS
 from candere.runs.evaluation import batched_lockstep_returns, make_episodes
+from candere.runs.heap import release_freed_heap
 from candere.runs.run import Run
 from candere.runs.window import NAN, WindowStats
 
@@ -342,6 +343,7 @@ class BatchedRun:
             }
             assert set(seed_run.last_eval) == set(EVAL_METRICS)
             out.append(seed_run.last_eval)
+        release_freed_heap()
         return out
 
     # --- reporting -------------------------------------------------------------------------

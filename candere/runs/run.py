@@ -38,6 +38,7 @@ from candere.learners.build import build_learner
 from candere.learners.references import ClassifierPolicy, behaviour_clone
 from candere.metrics import EVAL_METRICS, FILTER_METRICS
 from candere.runs.evaluation import lockstep_returns, make_episodes
+from candere.runs.heap import release_freed_heap
 from candere.runs.window import NAN, WindowStats
 from candere.seeding import run_generators
 
@@ -304,6 +305,7 @@ class Run:
             "eval/greedy_return_mean": float(by_policy["greedy"].mean()),
             "eval/sampled_return_mean": float(by_policy["sample"].mean()),
         }
+        release_freed_heap()
         return self.last_eval
 
     # --- reporting -------------------------------------------------------------------------
