@@ -64,8 +64,9 @@ def main() -> int:
         batched.release_freed_heap = run.release_freed_heap = release
         start = time.perf_counter()
         rows[name] = growth(args.domain, args.algorithm, args.seeds, args.steps)
-        print(f"{name}: VmRSS MiB after building, then every 1,000 steps: "
-              f"{', '.join(f'{x:.0f}' for x in rows[name])} ({time.perf_counter() - start:.0f} s)", flush=True)
+        sizes = ", ".join(f"{x:.0f}" for x in rows[name])
+        print(f"{name}: VmRSS MiB after building, then every 1,000 steps: {sizes} "
+              f"({time.perf_counter() - start:.0f} s)", flush=True)
     grew = {name: sizes[-1] - sizes[1] for name, sizes in rows.items()}
     print(f"growth from 1,000 to {args.steps:,} steps: without {grew['without the trim']:.0f} MiB, "
           f"with {grew['with the trim']:.0f} MiB")
