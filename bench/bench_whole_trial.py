@@ -41,6 +41,9 @@ import sys
 import tempfile
 import time
 
+PROFILE_WAIT_SECONDS = 600.0
+"""How long to wait for a finished trial's profile: its worker saves it (hundreds of MB for a
+long batched trial) in the trial's cleanup, after the experiment has returned."""
 PARTS = ("setup", "env", "update", "filter", "eval", "report")
 """The ``time/<part>_seconds`` metrics summed per trial."""
 
@@ -122,8 +125,14 @@ def run_trial(config: dict, storage: str, name: str) -> tuple[float, dict[str, f
     profiles = os.environ.get("CANDERE_PROFILE")
     if profiles:  # the trainable names its profile by the trial id, which the trial's folder holds
         folder = os.path.basename(os.path.dirname(trial_dir))
-        found = [f for f in glob.glob(os.path.join(profiles, "*.pyisession"))
-                 if os.path.basename(f)[: -len(".pyisession")] in folder]
+        # the worker writes it in the trial's cleanup, after the experiment has returned
+        deadline = time.monotonic() + PROFILE_WAIT_SECONDS
+        while True:
+            found = [f for f in glob.glob(os.path.join(profiles, "*.pyisession"))
+                     if os.path.basename(f)[: -len(".pyisession")] in folder]
+            if found or time.monotonic() > deadline:
+                break
+            time.sleep(1.0)
         split["profile"] = found[0] if found else ""
     return wall, split
 

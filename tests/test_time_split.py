@@ -67,3 +67,28 @@ def test_a_tune_trial_counts_its_time_outside_step_as_reporting():
     seed_runs = trainable.step()["per_seed"]
     assert sum(seed_run["time/report_seconds"] for seed_run in seed_runs.values()) >= 0.3
     trainable.cleanup()
+
+
+def test_a_profiled_trials_profile_appears_under_its_name_only_when_whole(monkeypatch, tmp_path):
+    pytest.importorskip("pyinstrument", reason="the bench extra's profiler")
+    from pyinstrument.session import Session
+
+    from candere.tune.trainable import PROFILE_ENV, CandereTrainable
+
+    monkeypatch.setenv(PROFILE_ENV, str(tmp_path))
+    seen_while_saving = []
+    save = Session.save
+
+    def watched_save(session, filename):
+        save(session, filename)  # written, not yet under the name a reader looks for
+        seen_while_saving.append(sorted(p.name for p in tmp_path.glob("*.pyisession")))
+
+    monkeypatch.setattr(Session, "save", watched_save)
+    config = {**SMALL, "actor_hidden": [16, 16], "classifier_hidden": [16, 16], "seed": 0,
+              "report_every": 50}
+    trainable = CandereTrainable(config=config)
+    trainable.step()
+    trainable.cleanup()
+    (profile,) = tmp_path.iterdir()
+    assert seen_while_saving == [[]]  # no <trial>.pyisession until the whole file was written
+    assert profile.suffix == ".pyisession" and Session.load(str(profile)).duration > 0

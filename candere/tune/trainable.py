@@ -170,7 +170,10 @@ class CandereTrainable(tune.Trainable):
             profiler.stop()
             folder = Path(os.environ[PROFILE_ENV])
             folder.mkdir(parents=True, exist_ok=True)
-            profiler.last_session.save(str(folder / f"{self.trial_id or 'trial'}.pyisession"))
+            path = folder / f"{self.trial_id or 'trial'}.pyisession"
+            partial = path.with_name(path.name + ".partial")
+            profiler.last_session.save(str(partial))
+            os.replace(partial, path)  # the name appears whole: a reader never sees half a profile
             self._profiler = None
         run = getattr(self, "run", None)
         if run is not None:
