@@ -95,6 +95,11 @@ def _race(root: Path, name: str, search: str, picks: dict[str, dict | None]) -> 
                                                .items() if k != "overrides"},
                                  "pick": f"{algorithm}-pick" if settings is not None else None,
                                  "pick_settings": settings, "candidates": candidates}
+        if settings is not None:  # the rerun command the race writes beside its pick
+            algorithms[algorithm]["command"] = (
+                f"python -m candere.tune fig:all_plot --preset local --only algorithm={algorithm} "
+                "--only domain=cartpole --only noise=0.4 --seeds 400-429 "
+                + " ".join(f"--set {k}={v}" for k, v in sorted(settings.items())))
     folder = root / name
     folder.mkdir(parents=True)
     (folder / "race_table.json").write_text(json.dumps(

@@ -260,23 +260,12 @@ def read_race(folder: str | os.PathLike) -> dict:
     return document
 
 
-def _rerun_command(document: dict, entry: dict, row: dict) -> str | None:
-    """:func:`candere.tune.race.rerun_command` of a race table's pick on the fresh seeds
-    (``None`` where the race's search name does not name its grid or preset), else the
-    command the race stored."""
-    from candere.tune.race import SEARCH_NAME, Candidate, RacePlan, rerun_command
-
-    match = SEARCH_NAME.match(str(document.get("search") or ""))
-    plan = RacePlan(search=Path(str(document.get("search") or "")), name=str(document.get("race")),
-                    storage="", top=int(document.get("top") or 0), seeds=(), per_trial=0,
-                    candidates=[], trials=[], preset=document.get("preset"),
-                    grid=match["alias"] if match else None)
-    candidate = Candidate(algorithm=str(row.get("algorithm")), trial_id=str(row.get("trial_id")),
-                          rank=int(row.get("rank") or 0), order=int(row.get("order") or 0),
-                          tuning_score=math.nan, tuning_area=math.nan,
-                          settings=dict(row.get("settings") or {}),
-                          config=dict(entry.get("condition") or {}))
-    return rerun_command(plan, candidate) or entry.get("command")
+def _rerun_command(entry: dict) -> str | None:
+    """The command that reruns a race table's pick on the fresh seeds: the one the race stored
+    with it (``command``), ``None`` if it stored none. (The analysis does not import
+    :mod:`candere.tune`, which needs Ray.)"""
+    command = entry.get("command")
+    return str(command) if command else None
 
 
 def race_picks(folder: str | os.PathLike) -> dict[str, Pick | None]:
@@ -298,7 +287,7 @@ def race_picks(folder: str | os.PathLike) -> dict[str, Pick | None]:
         picks[str(algorithm)] = Pick(str(algorithm), str(condition.get("domain")),
                                      float(condition.get("noise")), str(row.get("trial_id")),
                                      settings, overrides_label(settings),
-                                     _rerun_command(document, entry, {**row, "settings": settings}))
+                                     _rerun_command(entry))
     return picks
 
 
@@ -325,9 +314,13 @@ def fresh_finals(wide: pd.DataFrame, pick: Pick, last_frac: float = FINAL_FRAC) 
 
 
 def _seeds_text(seeds: Sequence[int]) -> str:
-    from candere.tune.requested_trials import seeds_suffix
-
-    return seeds_suffix(tuple(int(s) for s in seeds))[len("-seeds"):]
+    """``A-B`` for consecutive seeds, else the seeds joined by commas (as ``--seeds`` takes them)."""
+    values = sorted(int(s) for s in seeds)
+    if not values:
+        return ""
+    if values == list(range(values[0], values[-1] + 1)) and len(values) > 1:
+        return f"{values[0]}-{values[-1]}"
+    return ",".join(str(v) for v in values)
 
 
 # --- the gate ------------------------------------------------------------------------------------
